@@ -1,0 +1,9 @@
+//! Configuration and calibration: serde schemas, range checks, and errors that name file, line and key.
+
+mod calibration;
+mod load;
+mod run;
+
+pub use calibration::*;
+pub use load::{line_of_key, load_toml, parse_toml, ConfigError, Problem, Validate, Validator};
+pub use run::*;

@@ -1,0 +1,297 @@
+//! `rollator.toml`: which calibration applies and the pipeline's own settings.
+
+use super::calibration::{BrakeCalibration, EncoderCalibration, KinectCalibration, WalkerCalibration};
+use super::load::{load_toml, parse_toml, ConfigError, Validate, Validator};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The run configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    pub calibration: CalibrationFiles,
+    #[serde(default)]
+    pub localizer: LocalizerConfig,
+    #[serde(default)]
+    pub perception: PerceptionConfig,
+    #[serde(default)]
+    pub map: MapConfig,
+    #[serde(default)]
+    pub control: ControlConfig,
+    #[serde(default)]
+    pub evaluation: EvaluationConfig,
+    /// Seed of every random stream of a run.
+    #[serde(default)]
+    pub seed: u64,
+}
+
+/// Paths of the calibration files, relative to the file that names them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationFiles {
+    pub walker: PathBuf,
+    pub encoders: PathBuf,
+    pub kinect: PathBuf,
+    pub brakes: PathBuf,
+}
+
+/// Which localizer runs, and each one's parameters (kept side by side, so swapping is one line).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct LocalizerConfig {
+    #[serde(default)]
+    pub kind: LocalizerKind,
+    #[serde(default)]
+    pub dead_reckoning: DeadReckoningConfig,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum LocalizerKind {
+    #[default]
+    DeadReckoning,
+}
+
+impl LocalizerKind {
+    pub const ALL: &'static [LocalizerKind] = &[LocalizerKind::DeadReckoning];
+
+    /// The name used in rollator.toml and on the command line.
+    pub fn name(&self) -> &'static str {
+        match self {
+            LocalizerKind::DeadReckoning => "dead-reckoning",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.iter().copied().find(|k| k.name() == name)
+    }
+}
+
+/// Dead reckoning's error model, used only for the covariance it reports.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DeadReckoningConfig {
+    /// Standard deviation of each wheel's travel error per square-root metre travelled.
+    pub wheel_sigma_per_sqrt_m: f64,
+}
+
+impl Default for DeadReckoningConfig {
+    fn default() -> Self {
+        DeadReckoningConfig { wheel_sigma_per_sqrt_m: 0.02 }
+    }
+}
+
+/// Depth frame to obstacle points (thesis ch. 4.1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PerceptionConfig {
+    /// Keep every k-th row and column (1 = full resolution; the thesis's code used 10).
+    pub decimation: u32,
+    /// The height band above the floor that counts as obstacle.
+    pub min_height_m: f64,
+    pub max_height_m: f64,
+}
+
+impl Default for PerceptionConfig {
+    fn default() -> Self {
+        PerceptionConfig { decimation: 1, min_height_m: 0.05, max_height_m: 2.0 }
+    }
+}
+
+/// The persistent occupancy grid (thesis ch. 4.1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MapConfig {
+    pub cell_m: f64,
+    /// Side of the square window kept around the walker.
+    pub window_m: f64,
+    /// A cell is occupied when hits / views exceeds this.
+    pub occupied_ratio: f64,
+    /// Clear the map every this many steps (0 = never; the thesis cleared every 100).
+    pub reset_every_steps: u32,
+}
+
+impl Default for MapConfig {
+    fn default() -> Self {
+        MapConfig { cell_m: 0.05, window_m: 10.0, occupied_ratio: 0.5, reset_every_steps: 0 }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerKind {
+    /// No braking: the manual baseline.
+    None,
+    /// Eq. 5.13: braking proportional to obstacle distance.
+    #[default]
+    OpenLoop,
+    /// Eqs. 5.11-5.17 (corrected): braking from the walker's equations of motion.
+    ClosedLoop,
+}
+
+/// Decisions and controllers (thesis ch. 5.2, 5.3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControlConfig {
+    pub controller: ControllerKind,
+    /// Full braking at or below this obstacle distance.
+    pub d_min_m: f64,
+    /// No braking beyond this obstacle distance.
+    pub d_max_m: f64,
+    /// Half-width of the arc searched for open space, and its sub-arc size.
+    pub arc_half_width_deg: f64,
+    pub sub_arc_deg: f64,
+    /// The range a seen-empty sub-arc counts with.
+    pub seen_empty_range_m: f64,
+    /// Closed loop's model damping (tuned gains, not the walker's physics; see parameters.md).
+    pub model_linear_damping_n_s_per_m: f64,
+    pub model_angular_damping_n_m_s_per_rad: f64,
+    /// Closed loop's desired turning radius is the obstacle distance plus this.
+    pub radius_margin_m: f64,
+    /// A frame older than this releases the brakes.
+    pub stale_after_s: f64,
+}
+
+impl Default for ControlConfig {
+    fn default() -> Self {
+        ControlConfig {
+            controller: ControllerKind::OpenLoop,
+            d_min_m: 0.5,
+            d_max_m: 1.25,
+            arc_half_width_deg: 45.0,
+            sub_arc_deg: 3.0,
+            seen_empty_range_m: 3.5,
+            model_linear_damping_n_s_per_m: 16.0,
+            model_angular_damping_n_m_s_per_rad: 7.0,
+            radius_margin_m: 0.5,
+            stale_after_s: 0.2,
+        }
+    }
+}
+
+/// How estimates are compared with ground truth.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvaluationConfig {
+    /// Largest timestamp difference for two samples to be associated (TUM's rule: 0.02 s).
+    pub max_time_diff_s: f64,
+    /// Added to the second stream's timestamps before association.
+    pub time_offset_s: f64,
+    /// Segment length of the relative pose error per metre.
+    pub rpe_delta_m: f64,
+}
+
+impl Default for EvaluationConfig {
+    fn default() -> Self {
+        EvaluationConfig { max_time_diff_s: 0.02, time_offset_s: 0.0, rpe_delta_m: 1.0 }
+    }
+}
+
+impl Validate for RunConfig {
+    fn validate(&self, v: &mut Validator) {
+        v.section("localizer", |v| {
+            v.section("dead_reckoning", |v| {
+                v.non_negative("wheel_sigma_per_sqrt_m", self.localizer.dead_reckoning.wheel_sigma_per_sqrt_m)
+            })
+        });
+        v.section("perception", |v| {
+            let p = &self.perception;
+            v.check((1..=64).contains(&p.decimation), "decimation", "an integer in [1, 64]", p.decimation);
+            v.within("min_height_m", p.min_height_m, 0.0, 3.0);
+            v.ordered("min_height_m", p.min_height_m, "max_height_m", p.max_height_m);
+        });
+        v.section("map", |v| {
+            let m = &self.map;
+            v.within("cell_m", m.cell_m, 0.005, 1.0);
+            v.within("window_m", m.window_m, 1.0, 200.0);
+            v.check(m.window_m >= 4.0 * m.cell_m, "window_m", "at least 4 cells", m.window_m);
+            v.within("occupied_ratio", m.occupied_ratio, 0.0, 1.0);
+        });
+        v.section("control", |v| {
+            let c = &self.control;
+            v.non_negative("d_min_m", c.d_min_m);
+            v.ordered("d_min_m", c.d_min_m, "d_max_m", c.d_max_m);
+            v.within("arc_half_width_deg", c.arc_half_width_deg, 1.0, 90.0);
+            v.within("sub_arc_deg", c.sub_arc_deg, 0.1, c.arc_half_width_deg.max(0.1));
+            v.positive("seen_empty_range_m", c.seen_empty_range_m);
+            v.positive("model_linear_damping_n_s_per_m", c.model_linear_damping_n_s_per_m);
+            v.positive("model_angular_damping_n_m_s_per_rad", c.model_angular_damping_n_m_s_per_rad);
+            v.non_negative("radius_margin_m", c.radius_margin_m);
+            v.within("stale_after_s", c.stale_after_s, 0.001, 10.0);
+        });
+        v.section("evaluation", |v| {
+            let e = &self.evaluation;
+            v.non_negative("max_time_diff_s", e.max_time_diff_s);
+            v.check(e.time_offset_s.is_finite(), "time_offset_s", "a finite number", e.time_offset_s);
+            v.positive("rpe_delta_m", e.rpe_delta_m);
+        });
+    }
+}
+
+/// All four calibration files, loaded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibration {
+    pub walker: WalkerCalibration,
+    pub encoders: EncoderCalibration,
+    pub kinect: KinectCalibration,
+    pub brakes: BrakeCalibration,
+}
+
+/// A run configuration with its calibration loaded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadedConfig {
+    pub path: PathBuf,
+    pub run: RunConfig,
+    pub calibration: Calibration,
+}
+
+impl Calibration {
+    /// Loads the four files named by `files`, relative to `base`. Reports every file's problems.
+    pub fn load(files: &CalibrationFiles, base: &Path) -> Result<Calibration, Vec<ConfigError>> {
+        let walker = load_toml::<WalkerCalibration>(&base.join(&files.walker));
+        let encoders = load_toml::<EncoderCalibration>(&base.join(&files.encoders));
+        let kinect = load_toml::<KinectCalibration>(&base.join(&files.kinect));
+        let brakes = load_toml::<BrakeCalibration>(&base.join(&files.brakes));
+        match (walker, encoders, kinect, brakes) {
+            (Ok(walker), Ok(encoders), Ok(kinect), Ok(brakes)) => Ok(Calibration { walker, encoders, kinect, brakes }),
+            (w, e, k, b) => Err([w.err(), e.err(), k.err(), b.err()].into_iter().flatten().collect()),
+        }
+    }
+
+    /// The calibration shipped in `calibration/`, compiled in, for the built-in defaults.
+    pub fn builtin() -> Calibration {
+        let p = Path::new;
+        Calibration {
+            walker: parse_toml(p("calibration/walker.toml"), include_str!("../../calibration/walker.toml"))
+                .expect("shipped walker.toml is valid"),
+            encoders: parse_toml(p("calibration/encoders.toml"), include_str!("../../calibration/encoders.toml"))
+                .expect("shipped encoders.toml is valid"),
+            kinect: parse_toml(p("calibration/kinect.toml"), include_str!("../../calibration/kinect.toml"))
+                .expect("shipped kinect.toml is valid"),
+            brakes: parse_toml(p("calibration/brakes.toml"), include_str!("../../calibration/brakes.toml"))
+                .expect("shipped brakes.toml is valid"),
+        }
+    }
+}
+
+/// The problems of a run configuration and of every calibration file it names.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}", .0.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("\n"))]
+pub struct ConfigErrors(pub Vec<ConfigError>);
+
+impl LoadedConfig {
+    /// Loads `rollator.toml` and the calibration files it refers to.
+    pub fn load(path: &Path) -> Result<LoadedConfig, ConfigErrors> {
+        let run: RunConfig = load_toml(path).map_err(|e| ConfigErrors(vec![e]))?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        let calibration = Calibration::load(&run.calibration, base).map_err(ConfigErrors)?;
+        Ok(LoadedConfig { path: path.to_path_buf(), run, calibration })
+    }
+
+    /// The shipped `rollator.toml` with the shipped calibration.
+    pub fn builtin() -> LoadedConfig {
+        let run = parse_toml(Path::new("rollator.toml"), include_str!("../../rollator.toml"))
+            .expect("shipped rollator.toml is valid");
+        LoadedConfig { path: PathBuf::from("rollator.toml"), run, calibration: Calibration::builtin() }
+    }
+}

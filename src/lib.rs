@@ -1,0 +1,17 @@
+//! rollator: an intelligent walker from an ordinary rollator.
+//!
+//! A forward Kinect maps the room, rear-wheel encoders track motion, and two magnetic particle
+//! brakes steer the user around obstacles. This crate holds every part: the calibration and
+//! configuration ([`config`]), the data that flows ([`sensors`]), recorded datasets ([`dataset`]),
+//! localization ([`localize`]) and drift evaluation ([`eval`]).
+//!
+//! Units are SI throughout. World frame: x forward at start, y left, z up, heading
+//! counter-clockwise. Camera frames: z forward, x right, y down. A transform `a_from_b` maps
+//! coordinates in frame `b` to frame `a`.
+
+pub mod config;
+pub mod dataset;
+pub mod eval;
+pub mod geometry;
+pub mod localize;
+pub mod sensors;
