@@ -1,1 +1,33 @@
-fn main() {}
+//! The `rollator` binary: a thin layer over the library.
+
+mod cli;
+
+use clap::{Parser, Subcommand};
+
+/// Tools for an intelligent walker: evaluate localization, check configuration, import recordings.
+#[derive(Debug, Parser)]
+#[command(name = "rollator", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Absolute trajectory error between two TUM trajectory files (evo_ape compatible).
+    Ate(cli::traj::AteArgs),
+    /// Relative pose error between two TUM trajectory files (evo_rpe compatible).
+    Rpe(cli::traj::RpeArgs),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Ate(a) => cli::traj::run_ate(a),
+        Command::Rpe(a) => cli::traj::run_rpe(a),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}

@@ -1,0 +1,3 @@
+//! The `rollator` command line: parse, call the library, report.
+
+pub mod traj;
