@@ -80,12 +80,32 @@ impl Validate for WalkerCalibration {
         v.section("frame", |v| {
             v.positive("length_m", self.frame.length_m);
             v.positive("width_m", self.frame.width_m);
-            v.within("rear_wheel_protrusion_m", self.frame.rear_wheel_protrusion_m, 0.0, 0.5);
-            v.within("rear_overhang_m", self.frame.rear_overhang_m, 0.0, self.frame.length_m.max(0.0));
+            v.within(
+                "rear_wheel_protrusion_m",
+                self.frame.rear_wheel_protrusion_m,
+                0.0,
+                0.5,
+            );
+            v.within(
+                "rear_overhang_m",
+                self.frame.rear_overhang_m,
+                0.0,
+                self.frame.length_m.max(0.0),
+            );
         });
         v.section("wheels", |v| {
-            v.within("rear_wheel_diameter_m", self.wheels.rear_wheel_diameter_m, 0.02, 1.0);
-            v.within("front_castor_diameter_m", self.wheels.front_castor_diameter_m, 0.02, 1.0);
+            v.within(
+                "rear_wheel_diameter_m",
+                self.wheels.rear_wheel_diameter_m,
+                0.02,
+                1.0,
+            );
+            v.within(
+                "front_castor_diameter_m",
+                self.wheels.front_castor_diameter_m,
+                0.02,
+                1.0,
+            );
             v.within("rear_track_m", self.wheels.rear_track_m, 0.1, 2.0);
             v.within("front_track_m", self.wheels.front_track_m, 0.1, 2.0);
             v.positive("wheelbase_m", self.wheels.wheelbase_m);
@@ -128,9 +148,24 @@ pub struct EncoderCalibration {
 impl Validate for EncoderCalibration {
     fn validate(&self, v: &mut Validator) {
         v.positive("counts_per_revolution", self.counts_per_revolution);
-        v.check(self.sign_left == 1 || self.sign_left == -1, "sign_left", "1 or -1", self.sign_left);
-        v.check(self.sign_right == 1 || self.sign_right == -1, "sign_right", "1 or -1", self.sign_right);
-        v.check((2..=64).contains(&self.counter_bits), "counter_bits", "an integer in [2, 64]", self.counter_bits);
+        v.check(
+            self.sign_left == 1 || self.sign_left == -1,
+            "sign_left",
+            "1 or -1",
+            self.sign_left,
+        );
+        v.check(
+            self.sign_right == 1 || self.sign_right == -1,
+            "sign_right",
+            "1 or -1",
+            self.sign_right,
+        );
+        v.check(
+            (2..=64).contains(&self.counter_bits),
+            "counter_bits",
+            "an integer in [2, 64]",
+            self.counter_bits,
+        );
         v.positive("sample_rate_hz", self.sample_rate_hz);
         v.positive("max_wheel_speed_m_per_s", self.max_wheel_speed_m_per_s);
     }
@@ -150,8 +185,18 @@ pub struct PinholeIntrinsics {
 
 impl PinholeIntrinsics {
     pub fn validate(&self, v: &mut Validator) {
-        v.check((16..=8192).contains(&self.width_px), "width_px", "an image width in [16, 8192]", self.width_px);
-        v.check((16..=8192).contains(&self.height_px), "height_px", "an image height in [16, 8192]", self.height_px);
+        v.check(
+            (16..=8192).contains(&self.width_px),
+            "width_px",
+            "an image width in [16, 8192]",
+            self.width_px,
+        );
+        v.check(
+            (16..=8192).contains(&self.height_px),
+            "height_px",
+            "an image height in [16, 8192]",
+            self.height_px,
+        );
         v.positive("fx_px", self.fx_px);
         v.positive("fy_px", self.fy_px);
         v.within("cx_px", self.cx_px, 0.0, self.width_px as f64);
@@ -202,7 +247,11 @@ impl CameraMount {
         let roll = Rotation3::from_axis_angle(&Vector3::z_axis(), self.roll_rad);
         let r = yaw * pitch * level * roll;
         Pose3::from_parts(
-            Translation3::new(self.ahead_of_rear_axle_m, self.left_of_centre_m, self.height_m),
+            Translation3::new(
+                self.ahead_of_rear_axle_m,
+                self.left_of_centre_m,
+                self.height_m,
+            ),
             UnitQuaternion::from_rotation_matrix(&r),
         )
     }
@@ -224,12 +273,22 @@ impl Validate for KinectCalibration {
         v.section("depth", |v| {
             self.depth.intrinsics.validate(v);
             v.positive("min_range_m", self.depth.min_range_m);
-            v.ordered("min_range_m", self.depth.min_range_m, "max_range_m", self.depth.max_range_m);
+            v.ordered(
+                "min_range_m",
+                self.depth.min_range_m,
+                "max_range_m",
+                self.depth.max_range_m,
+            );
         });
         v.section("rgb", |v| self.rgb.validate(v));
         v.section("mount", |v| {
             v.within("height_m", self.mount.height_m, 0.0, 3.0);
-            v.within("ahead_of_rear_axle_m", self.mount.ahead_of_rear_axle_m, -2.0, 2.0);
+            v.within(
+                "ahead_of_rear_axle_m",
+                self.mount.ahead_of_rear_axle_m,
+                -2.0,
+                2.0,
+            );
             v.within("left_of_centre_m", self.mount.left_of_centre_m, -1.0, 1.0);
             v.within("pitch_down_rad", self.mount.pitch_down_rad, -1.2, 1.2);
             v.within("yaw_left_rad", self.mount.yaw_left_rad, -1.6, 1.6);
@@ -296,15 +355,45 @@ impl Validate for BrakeCalibration {
     fn validate(&self, v: &mut Validator) {
         let (d, t) = (&self.curve_duty, &self.curve_torque_n_m);
         v.check(d.len() >= 2, "curve_duty", "at least two points", d.len());
-        v.check(d.len() == t.len(), "curve_torque_n_m", &format!("as many points as curve_duty ({})", d.len()), t.len());
-        v.check(d.iter().all(|x| (0.0..=1.0).contains(x)), "curve_duty", "duties in [0, 1]", format!("{d:?}"));
-        v.check(d.windows(2).all(|w| w[1] > w[0]), "curve_duty", "strictly increasing duties", format!("{d:?}"));
-        v.check(t.iter().all(|x| x.is_finite() && *x >= 0.0), "curve_torque_n_m", "torques >= 0", format!("{t:?}"));
-        v.check(t.windows(2).all(|w| w[1] >= w[0]), "curve_torque_n_m", "non-decreasing torques", format!("{t:?}"));
+        v.check(
+            d.len() == t.len(),
+            "curve_torque_n_m",
+            &format!("as many points as curve_duty ({})", d.len()),
+            t.len(),
+        );
+        v.check(
+            d.iter().all(|x| (0.0..=1.0).contains(x)),
+            "curve_duty",
+            "duties in [0, 1]",
+            format!("{d:?}"),
+        );
+        v.check(
+            d.windows(2).all(|w| w[1] > w[0]),
+            "curve_duty",
+            "strictly increasing duties",
+            format!("{d:?}"),
+        );
+        v.check(
+            t.iter().all(|x| x.is_finite() && *x >= 0.0),
+            "curve_torque_n_m",
+            "torques >= 0",
+            format!("{t:?}"),
+        );
+        v.check(
+            t.windows(2).all(|w| w[1] >= w[0]),
+            "curve_torque_n_m",
+            "non-decreasing torques",
+            format!("{t:?}"),
+        );
         v.positive("max_torque_n_m", self.max_torque_n_m);
         v.within("response_time_s", self.response_time_s, 0.0, 1.0);
         v.non_negative("hysteresis_n_m", self.hysteresis_n_m);
-        v.check((1..=65535).contains(&self.pwm_steps), "pwm_steps", "an integer in [1, 65535]", self.pwm_steps);
+        v.check(
+            (1..=65535).contains(&self.pwm_steps),
+            "pwm_steps",
+            "an integer in [1, 65535]",
+            self.pwm_steps,
+        );
     }
 }
 
@@ -373,5 +462,134 @@ mod tests {
         assert_eq!(b.duty_for_torque(f64::NAN), 0.0);
         assert_eq!(b.duty_for_torque(100.0), 1.0);
         assert_eq!(b.torque_for_duty(-1.0), 0.068);
+    }
+}
+
+/// What turns encoder counts into wheel travel: the part of `walker.toml` and `encoders.toml`
+/// that dead reckoning needs, in one place so a dataset can carry it for another robot.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OdometryCalibration {
+    pub counts_per_revolution: f64,
+    pub wheel_diameter_left_m: f64,
+    pub wheel_diameter_right_m: f64,
+    /// Between the wheels' floor contact points.
+    pub track_m: f64,
+    pub sign_left: i8,
+    pub sign_right: i8,
+    pub counter_bits: u32,
+    pub max_wheel_speed_m_per_s: f64,
+}
+
+impl OdometryCalibration {
+    pub fn from_walker(walker: &WalkerCalibration, encoders: &EncoderCalibration) -> Self {
+        OdometryCalibration {
+            counts_per_revolution: encoders.counts_per_revolution,
+            wheel_diameter_left_m: walker.wheels.rear_wheel_diameter_m,
+            wheel_diameter_right_m: walker.wheels.rear_wheel_diameter_m,
+            track_m: walker.wheels.rear_track_m,
+            sign_left: encoders.sign_left,
+            sign_right: encoders.sign_right,
+            counter_bits: encoders.counter_bits,
+            max_wheel_speed_m_per_s: encoders.max_wheel_speed_m_per_s,
+        }
+    }
+
+    /// Ground travel of the left wheel per count (pi d / counts; eq. 4.9 with the diameter, not the radius).
+    pub fn metres_per_count_left(&self) -> f64 {
+        std::f64::consts::PI * self.wheel_diameter_left_m / self.counts_per_revolution
+    }
+
+    pub fn metres_per_count_right(&self) -> f64 {
+        std::f64::consts::PI * self.wheel_diameter_right_m / self.counts_per_revolution
+    }
+
+    /// The signed difference `new - old` of two raw counter values, unwrapped at the counter width
+    /// (the shortest way round), before the wheel's sign is applied.
+    pub fn count_delta(&self, old: i64, new: i64) -> i64 {
+        if self.counter_bits >= 64 {
+            return new.wrapping_sub(old);
+        }
+        let modulus = 1i128 << self.counter_bits;
+        let mut d = (new as i128 - old as i128).rem_euclid(modulus);
+        if d >= modulus / 2 {
+            d -= modulus;
+        }
+        d as i64
+    }
+}
+
+impl Validate for OdometryCalibration {
+    fn validate(&self, v: &mut Validator) {
+        v.positive("counts_per_revolution", self.counts_per_revolution);
+        v.within(
+            "wheel_diameter_left_m",
+            self.wheel_diameter_left_m,
+            0.005,
+            2.0,
+        );
+        v.within(
+            "wheel_diameter_right_m",
+            self.wheel_diameter_right_m,
+            0.005,
+            2.0,
+        );
+        v.within("track_m", self.track_m, 0.02, 5.0);
+        v.check(
+            self.sign_left == 1 || self.sign_left == -1,
+            "sign_left",
+            "1 or -1",
+            self.sign_left,
+        );
+        v.check(
+            self.sign_right == 1 || self.sign_right == -1,
+            "sign_right",
+            "1 or -1",
+            self.sign_right,
+        );
+        v.check(
+            (2..=64).contains(&self.counter_bits),
+            "counter_bits",
+            "an integer in [2, 64]",
+            self.counter_bits,
+        );
+        v.positive("max_wheel_speed_m_per_s", self.max_wheel_speed_m_per_s);
+    }
+}
+
+#[cfg(test)]
+mod odometry_tests {
+    use super::*;
+
+    fn odo(bits: u32) -> OdometryCalibration {
+        OdometryCalibration {
+            counts_per_revolution: 256.0,
+            wheel_diameter_left_m: 0.204,
+            wheel_diameter_right_m: 0.204,
+            track_m: 0.64,
+            sign_left: 1,
+            sign_right: 1,
+            counter_bits: bits,
+            max_wheel_speed_m_per_s: 3.0,
+        }
+    }
+
+    #[test]
+    fn counter_deltas_unwrap_at_the_width() {
+        let o = odo(16);
+        assert_eq!(o.count_delta(65530, 4), 10);
+        assert_eq!(o.count_delta(4, 65530), -10);
+        assert_eq!(o.count_delta(100, 300), 200);
+        let o = odo(32);
+        assert_eq!(o.count_delta(u32::MAX as i64, 0), 1);
+        assert_eq!(o.count_delta(-5, 5), 10);
+        let o = odo(64);
+        assert_eq!(o.count_delta(i64::MAX, i64::MIN), 1);
+    }
+
+    #[test]
+    fn a_count_is_two_and_a_half_millimetres() {
+        let mpc = odo(32).metres_per_count_left();
+        assert!((mpc - 0.0025).abs() < 0.00001, "{mpc}");
     }
 }

@@ -45,7 +45,11 @@ impl ConfigError {
     pub fn single(file: &Path, key: &str, line: Option<usize>, message: impl Into<String>) -> Self {
         ConfigError {
             file: file.to_path_buf(),
-            problems: vec![Problem { key: key.to_string(), line, message: message.into() }],
+            problems: vec![Problem {
+                key: key.to_string(),
+                line,
+                message: message.into(),
+            }],
         }
     }
 }
@@ -82,7 +86,11 @@ impl Validator {
     pub fn check(&mut self, ok: bool, name: &str, expected: &str, found: impl fmt::Display) {
         if !ok {
             let key = self.key(name);
-            self.problems.push(Problem { key, line: None, message: format!("expected {expected}, found {found}") });
+            self.problems.push(Problem {
+                key,
+                line: None,
+                message: format!("expected {expected}, found {found}"),
+            });
         }
     }
 
@@ -96,7 +104,12 @@ impl Validator {
 
     /// `lo <= v <= hi`.
     pub fn within(&mut self, name: &str, v: f64, lo: f64, hi: f64) {
-        self.check(v.is_finite() && v >= lo && v <= hi, name, &format!("a number in [{lo}, {hi}]"), v);
+        self.check(
+            v.is_finite() && v >= lo && v <= hi,
+            name,
+            &format!("a number in [{lo}, {hi}]"),
+            v,
+        );
     }
 
     /// `small < large`, reported on `large_name`.
@@ -117,7 +130,10 @@ impl Validator {
                 p
             })
             .collect();
-        Err(ConfigError { file: file.to_path_buf(), problems })
+        Err(ConfigError {
+            file: file.to_path_buf(),
+            problems,
+        })
     }
 }
 
@@ -127,16 +143,26 @@ pub trait Validate {
 }
 
 /// Parses `text` (the contents of `file`) as `T`, then validates it.
-pub fn parse_toml<T: DeserializeOwned + Validate>(file: &Path, text: &str) -> Result<T, ConfigError> {
+pub fn parse_toml<T: DeserializeOwned + Validate>(
+    file: &Path,
+    text: &str,
+) -> Result<T, ConfigError> {
     let de = toml::Deserializer::new(text);
     let value: T = serde_path_to_error::deserialize(de).map_err(|e| {
         let key = e.path().to_string();
         let key = if key == "." { String::new() } else { key };
         let inner = e.into_inner();
-        let line = inner.span().map(|s| line_of_offset(text, s.start)).or_else(|| line_of_key(text, &key));
+        let line = inner
+            .span()
+            .map(|s| line_of_offset(text, s.start))
+            .or_else(|| line_of_key(text, &key));
         ConfigError {
             file: file.to_path_buf(),
-            problems: vec![Problem { key, line, message: inner.message().trim().to_string() }],
+            problems: vec![Problem {
+                key,
+                line,
+                message: inner.message().trim().to_string(),
+            }],
         }
     })?;
     let mut v = Validator::new();
@@ -153,7 +179,11 @@ pub fn load_toml<T: DeserializeOwned + Validate>(file: &Path) -> Result<T, Confi
 }
 
 fn line_of_offset(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())].bytes().filter(|&b| b == b'\n').count() + 1
+    text[..offset.min(text.len())]
+        .bytes()
+        .filter(|&b| b == b'\n')
+        .count()
+        + 1
 }
 
 /// Finds the line that sets a dotted key, looking inside the right `[table]`. A best effort for
@@ -227,7 +257,10 @@ mod tests {
         let text = "# comment\n[body]\nmass_kg = -3.0\n";
         let e = parse_toml::<Outer>(Path::new("w.toml"), text).unwrap_err();
         let s = e.to_string();
-        assert_eq!(s, "w.toml:3: key `body.mass_kg`: expected a positive number, found -3");
+        assert_eq!(
+            s,
+            "w.toml:3: key `body.mass_kg`: expected a positive number, found -3"
+        );
     }
 
     #[test]
@@ -247,6 +280,10 @@ mod tests {
     #[test]
     fn unreadable_file_names_the_file() {
         let e = load_toml::<Outer>(Path::new("/nonexistent/x.toml")).unwrap_err();
-        assert!(e.to_string().starts_with("/nonexistent/x.toml: cannot read"), "{e}");
+        assert!(
+            e.to_string()
+                .starts_with("/nonexistent/x.toml: cannot read"),
+            "{e}"
+        );
     }
 }

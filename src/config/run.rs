@@ -1,6 +1,8 @@
 //! `rollator.toml`: which calibration applies and the pipeline's own settings.
 
-use super::calibration::{BrakeCalibration, EncoderCalibration, KinectCalibration, WalkerCalibration};
+use super::calibration::{
+    BrakeCalibration, EncoderCalibration, KinectCalibration, WalkerCalibration,
+};
 use super::load::{load_toml, parse_toml, ConfigError, Validate, Validator};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -77,7 +79,9 @@ pub struct DeadReckoningConfig {
 
 impl Default for DeadReckoningConfig {
     fn default() -> Self {
-        DeadReckoningConfig { wheel_sigma_per_sqrt_m: 0.02 }
+        DeadReckoningConfig {
+            wheel_sigma_per_sqrt_m: 0.02,
+        }
     }
 }
 
@@ -94,7 +98,11 @@ pub struct PerceptionConfig {
 
 impl Default for PerceptionConfig {
     fn default() -> Self {
-        PerceptionConfig { decimation: 1, min_height_m: 0.05, max_height_m: 2.0 }
+        PerceptionConfig {
+            decimation: 1,
+            min_height_m: 0.05,
+            max_height_m: 2.0,
+        }
     }
 }
 
@@ -113,7 +121,12 @@ pub struct MapConfig {
 
 impl Default for MapConfig {
     fn default() -> Self {
-        MapConfig { cell_m: 0.05, window_m: 10.0, occupied_ratio: 0.5, reset_every_steps: 0 }
+        MapConfig {
+            cell_m: 0.05,
+            window_m: 10.0,
+            occupied_ratio: 0.5,
+            reset_every_steps: 0,
+        }
     }
 }
 
@@ -183,7 +196,11 @@ pub struct EvaluationConfig {
 
 impl Default for EvaluationConfig {
     fn default() -> Self {
-        EvaluationConfig { max_time_diff_s: 0.02, time_offset_s: 0.0, rpe_delta_m: 1.0 }
+        EvaluationConfig {
+            max_time_diff_s: 0.02,
+            time_offset_s: 0.0,
+            rpe_delta_m: 1.0,
+        }
     }
 }
 
@@ -191,20 +208,38 @@ impl Validate for RunConfig {
     fn validate(&self, v: &mut Validator) {
         v.section("localizer", |v| {
             v.section("dead_reckoning", |v| {
-                v.non_negative("wheel_sigma_per_sqrt_m", self.localizer.dead_reckoning.wheel_sigma_per_sqrt_m)
+                v.non_negative(
+                    "wheel_sigma_per_sqrt_m",
+                    self.localizer.dead_reckoning.wheel_sigma_per_sqrt_m,
+                )
             })
         });
         v.section("perception", |v| {
             let p = &self.perception;
-            v.check((1..=64).contains(&p.decimation), "decimation", "an integer in [1, 64]", p.decimation);
+            v.check(
+                (1..=64).contains(&p.decimation),
+                "decimation",
+                "an integer in [1, 64]",
+                p.decimation,
+            );
             v.within("min_height_m", p.min_height_m, 0.0, 3.0);
-            v.ordered("min_height_m", p.min_height_m, "max_height_m", p.max_height_m);
+            v.ordered(
+                "min_height_m",
+                p.min_height_m,
+                "max_height_m",
+                p.max_height_m,
+            );
         });
         v.section("map", |v| {
             let m = &self.map;
             v.within("cell_m", m.cell_m, 0.005, 1.0);
             v.within("window_m", m.window_m, 1.0, 200.0);
-            v.check(m.window_m >= 4.0 * m.cell_m, "window_m", "at least 4 cells", m.window_m);
+            v.check(
+                m.window_m >= 4.0 * m.cell_m,
+                "window_m",
+                "at least 4 cells",
+                m.window_m,
+            );
             v.within("occupied_ratio", m.occupied_ratio, 0.0, 1.0);
         });
         v.section("control", |v| {
@@ -212,17 +247,33 @@ impl Validate for RunConfig {
             v.non_negative("d_min_m", c.d_min_m);
             v.ordered("d_min_m", c.d_min_m, "d_max_m", c.d_max_m);
             v.within("arc_half_width_deg", c.arc_half_width_deg, 1.0, 90.0);
-            v.within("sub_arc_deg", c.sub_arc_deg, 0.1, c.arc_half_width_deg.max(0.1));
+            v.within(
+                "sub_arc_deg",
+                c.sub_arc_deg,
+                0.1,
+                c.arc_half_width_deg.max(0.1),
+            );
             v.positive("seen_empty_range_m", c.seen_empty_range_m);
-            v.positive("model_linear_damping_n_s_per_m", c.model_linear_damping_n_s_per_m);
-            v.positive("model_angular_damping_n_m_s_per_rad", c.model_angular_damping_n_m_s_per_rad);
+            v.positive(
+                "model_linear_damping_n_s_per_m",
+                c.model_linear_damping_n_s_per_m,
+            );
+            v.positive(
+                "model_angular_damping_n_m_s_per_rad",
+                c.model_angular_damping_n_m_s_per_rad,
+            );
             v.non_negative("radius_margin_m", c.radius_margin_m);
             v.within("stale_after_s", c.stale_after_s, 0.001, 10.0);
         });
         v.section("evaluation", |v| {
             let e = &self.evaluation;
             v.non_negative("max_time_diff_s", e.max_time_diff_s);
-            v.check(e.time_offset_s.is_finite(), "time_offset_s", "a finite number", e.time_offset_s);
+            v.check(
+                e.time_offset_s.is_finite(),
+                "time_offset_s",
+                "a finite number",
+                e.time_offset_s,
+            );
             v.positive("rpe_delta_m", e.rpe_delta_m);
         });
     }
@@ -253,8 +304,16 @@ impl Calibration {
         let kinect = load_toml::<KinectCalibration>(&base.join(&files.kinect));
         let brakes = load_toml::<BrakeCalibration>(&base.join(&files.brakes));
         match (walker, encoders, kinect, brakes) {
-            (Ok(walker), Ok(encoders), Ok(kinect), Ok(brakes)) => Ok(Calibration { walker, encoders, kinect, brakes }),
-            (w, e, k, b) => Err([w.err(), e.err(), k.err(), b.err()].into_iter().flatten().collect()),
+            (Ok(walker), Ok(encoders), Ok(kinect), Ok(brakes)) => Ok(Calibration {
+                walker,
+                encoders,
+                kinect,
+                brakes,
+            }),
+            (w, e, k, b) => Err([w.err(), e.err(), k.err(), b.err()]
+                .into_iter()
+                .flatten()
+                .collect()),
         }
     }
 
@@ -262,14 +321,26 @@ impl Calibration {
     pub fn builtin() -> Calibration {
         let p = Path::new;
         Calibration {
-            walker: parse_toml(p("calibration/walker.toml"), include_str!("../../calibration/walker.toml"))
-                .expect("shipped walker.toml is valid"),
-            encoders: parse_toml(p("calibration/encoders.toml"), include_str!("../../calibration/encoders.toml"))
-                .expect("shipped encoders.toml is valid"),
-            kinect: parse_toml(p("calibration/kinect.toml"), include_str!("../../calibration/kinect.toml"))
-                .expect("shipped kinect.toml is valid"),
-            brakes: parse_toml(p("calibration/brakes.toml"), include_str!("../../calibration/brakes.toml"))
-                .expect("shipped brakes.toml is valid"),
+            walker: parse_toml(
+                p("calibration/walker.toml"),
+                include_str!("../../calibration/walker.toml"),
+            )
+            .expect("shipped walker.toml is valid"),
+            encoders: parse_toml(
+                p("calibration/encoders.toml"),
+                include_str!("../../calibration/encoders.toml"),
+            )
+            .expect("shipped encoders.toml is valid"),
+            kinect: parse_toml(
+                p("calibration/kinect.toml"),
+                include_str!("../../calibration/kinect.toml"),
+            )
+            .expect("shipped kinect.toml is valid"),
+            brakes: parse_toml(
+                p("calibration/brakes.toml"),
+                include_str!("../../calibration/brakes.toml"),
+            )
+            .expect("shipped brakes.toml is valid"),
         }
     }
 }
@@ -285,13 +356,24 @@ impl LoadedConfig {
         let run: RunConfig = load_toml(path).map_err(|e| ConfigErrors(vec![e]))?;
         let base = path.parent().unwrap_or(Path::new("."));
         let calibration = Calibration::load(&run.calibration, base).map_err(ConfigErrors)?;
-        Ok(LoadedConfig { path: path.to_path_buf(), run, calibration })
+        Ok(LoadedConfig {
+            path: path.to_path_buf(),
+            run,
+            calibration,
+        })
     }
 
     /// The shipped `rollator.toml` with the shipped calibration.
     pub fn builtin() -> LoadedConfig {
-        let run = parse_toml(Path::new("rollator.toml"), include_str!("../../rollator.toml"))
-            .expect("shipped rollator.toml is valid");
-        LoadedConfig { path: PathBuf::from("rollator.toml"), run, calibration: Calibration::builtin() }
+        let run = parse_toml(
+            Path::new("rollator.toml"),
+            include_str!("../../rollator.toml"),
+        )
+        .expect("shipped rollator.toml is valid");
+        LoadedConfig {
+            path: PathBuf::from("rollator.toml"),
+            run,
+            calibration: Calibration::builtin(),
+        }
     }
 }

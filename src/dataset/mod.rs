@@ -5,4 +5,6 @@ mod error;
 pub mod tum;
 
 pub use error::DatasetError;
-pub use tum::{parse_tum_trajectory, read_tum_trajectory, tum_line, write_tum_trajectory, Trajectory};
+pub use tum::{
+    parse_tum_trajectory, read_tum_trajectory, tum_line, write_tum_trajectory, Trajectory,
+};

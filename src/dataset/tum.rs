@@ -25,7 +25,10 @@ impl Trajectory {
     }
     /// Length of the path through the positions, in metres.
     pub fn path_length(&self) -> f64 {
-        self.poses.windows(2).map(|w| (w[1].translation.vector - w[0].translation.vector).norm()).sum()
+        self.poses
+            .windows(2)
+            .map(|w| (w[1].translation.vector - w[0].translation.vector).norm())
+            .sum()
     }
 }
 
@@ -38,32 +41,54 @@ pub fn parse_tum_trajectory(file: &Path, text: &str) -> Result<Trajectory, Datas
         if line.is_empty() || line.starts_with('#') {
             continue;
         }
-        let fields: Vec<&str> = line.split(|c: char| c.is_whitespace() || c == ',').filter(|s| !s.is_empty()).collect();
+        let fields: Vec<&str> = line
+            .split(|c: char| c.is_whitespace() || c == ',')
+            .filter(|s| !s.is_empty())
+            .collect();
         if fields.len() != 8 {
             return Err(DatasetError::line(
                 file,
                 line_no,
-                format!("expected 8 fields `timestamp tx ty tz qx qy qz qw`, found {}", fields.len()),
+                format!(
+                    "expected 8 fields `timestamp tx ty tz qx qy qz qw`, found {}",
+                    fields.len()
+                ),
             ));
         }
         let mut v = [0.0; 8];
         for (k, f) in fields.iter().enumerate() {
             v[k] = f.parse::<f64>().map_err(|_| {
-                DatasetError::line(file, line_no, format!("field {} `{f}` is not a number", k + 1))
+                DatasetError::line(
+                    file,
+                    line_no,
+                    format!("field {} `{f}` is not a number", k + 1),
+                )
             })?;
         }
         if !v[0].is_finite() {
-            return Err(DatasetError::line(file, line_no, format!("timestamp `{}` is not finite", fields[0])));
+            return Err(DatasetError::line(
+                file,
+                line_no,
+                format!("timestamp `{}` is not finite", fields[0]),
+            ));
         }
-        let pose = pose3_from_tum([v[1], v[2], v[3]], [v[4], v[5], v[6], v[7]]).ok_or_else(|| {
-            DatasetError::line(file, line_no, "pose has a non-finite value or a zero quaternion")
-        })?;
+        let pose =
+            pose3_from_tum([v[1], v[2], v[3]], [v[4], v[5], v[6], v[7]]).ok_or_else(|| {
+                DatasetError::line(
+                    file,
+                    line_no,
+                    "pose has a non-finite value or a zero quaternion",
+                )
+            })?;
         if let Some(&last) = traj.stamps.last() {
             if v[0] <= last {
                 return Err(DatasetError::line(
                     file,
                     line_no,
-                    format!("timestamp {} does not increase (previous {last})", fields[0]),
+                    format!(
+                        "timestamp {} does not increase (previous {last})",
+                        fields[0]
+                    ),
                 ));
             }
         }
@@ -74,7 +99,8 @@ pub fn parse_tum_trajectory(file: &Path, text: &str) -> Result<Trajectory, Datas
 
 /// Reads a TUM trajectory file.
 pub fn read_tum_trajectory(file: &Path) -> Result<Trajectory, DatasetError> {
-    let text = std::fs::read_to_string(file).map_err(|e| DatasetError::file(file, format!("cannot read: {e}")))?;
+    let text = std::fs::read_to_string(file)
+        .map_err(|e| DatasetError::file(file, format!("cannot read: {e}")))?;
     parse_tum_trajectory(file, &text)
 }
 
@@ -82,11 +108,18 @@ pub fn read_tum_trajectory(file: &Path) -> Result<Trajectory, DatasetError> {
 pub fn tum_line(t: f64, p: &Pose3) -> String {
     let q = p.rotation.quaternion();
     let tr = p.translation.vector;
-    format!("{t:.6} {:.9} {:.9} {:.9} {:.9} {:.9} {:.9} {:.9}", tr.x, tr.y, tr.z, q.i, q.j, q.k, q.w)
+    format!(
+        "{t:.6} {:.9} {:.9} {:.9} {:.9} {:.9} {:.9} {:.9}",
+        tr.x, tr.y, tr.z, q.i, q.j, q.k, q.w
+    )
 }
 
 /// Writes a TUM trajectory file, with a header comment.
-pub fn write_tum_trajectory(file: &Path, traj: &Trajectory, header: &str) -> Result<(), DatasetError> {
+pub fn write_tum_trajectory(
+    file: &Path,
+    traj: &Trajectory,
+    header: &str,
+) -> Result<(), DatasetError> {
     let err = |e: std::io::Error| DatasetError::file(file, format!("cannot write: {e}"));
     let mut out = std::io::BufWriter::new(std::fs::File::create(file).map_err(err)?);
     for h in header.lines() {
@@ -108,7 +141,10 @@ mod tests {
     fn round_trips_through_text() {
         let mut t = Trajectory::default();
         for k in 0..20 {
-            t.push(100.0 + k as f64 * 0.05, pose3_from_pose2(&Pose2::new(k as f64 * 0.1, -0.2 * k as f64, 0.3 * k as f64)));
+            t.push(
+                100.0 + k as f64 * 0.05,
+                pose3_from_pose2(&Pose2::new(k as f64 * 0.1, -0.2 * k as f64, 0.3 * k as f64)),
+            );
         }
         let dir = tempfile::tempdir().unwrap();
         let f = dir.path().join("t.tum");
@@ -125,11 +161,18 @@ mod tests {
     fn malformed_lines_name_the_line() {
         let f = Path::new("gt.txt");
         let e = parse_tum_trajectory(f, "# c\n1 0 0 0 0 0 0 1\n2 0 0 0 0 0 1\n").unwrap_err();
-        assert!(e.to_string().starts_with("gt.txt:3: expected 8 fields"), "{e}");
+        assert!(
+            e.to_string().starts_with("gt.txt:3: expected 8 fields"),
+            "{e}"
+        );
         let e = parse_tum_trajectory(f, "1 0 0 0 0 0 0 1\n2 0 x 0 0 0 0 1\n").unwrap_err();
         assert!(e.to_string().starts_with("gt.txt:2: field 3 `x`"), "{e}");
         let e = parse_tum_trajectory(f, "1 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n").unwrap_err();
-        assert!(e.to_string().starts_with("gt.txt:2: timestamp 1 does not increase"), "{e}");
+        assert!(
+            e.to_string()
+                .starts_with("gt.txt:2: timestamp 1 does not increase"),
+            "{e}"
+        );
         let e = parse_tum_trajectory(f, "1 0 0 0 0 0 0 0\n").unwrap_err();
         assert!(e.to_string().contains("zero quaternion"), "{e}");
         let e = parse_tum_trajectory(f, "nan 0 0 0 0 0 0 1\n").unwrap_err();

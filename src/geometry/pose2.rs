@@ -14,10 +14,18 @@ pub struct Pose2 {
 }
 
 impl Pose2 {
-    pub const IDENTITY: Pose2 = Pose2 { x: 0.0, y: 0.0, heading: 0.0 };
+    pub const IDENTITY: Pose2 = Pose2 {
+        x: 0.0,
+        y: 0.0,
+        heading: 0.0,
+    };
 
     pub fn new(x: f64, y: f64, heading: f64) -> Self {
-        Pose2 { x, y, heading: wrap_angle(heading) }
+        Pose2 {
+            x,
+            y,
+            heading: wrap_angle(heading),
+        }
     }
 
     pub fn translation(&self) -> Vector2<f64> {
@@ -37,7 +45,11 @@ impl Pose2 {
     /// The inverse transform (`body_from_world` for a `world_from_body` pose).
     pub fn inverse(&self) -> Pose2 {
         let (s, c) = self.heading.sin_cos();
-        Pose2::new(-c * self.x - s * self.y, s * self.x - c * self.y, -self.heading)
+        Pose2::new(
+            -c * self.x - s * self.y,
+            s * self.x - c * self.y,
+            -self.heading,
+        )
     }
 
     /// `self^-1 * other`: where `other` is, seen from `self`.
@@ -94,18 +106,28 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     fn random_pose(rng: &mut ChaCha8Rng) -> Pose2 {
-        Pose2::new(rng.random_range(-10.0..10.0), rng.random_range(-10.0..10.0), rng.random_range(-4.0..4.0))
+        Pose2::new(
+            rng.random_range(-10.0..10.0),
+            rng.random_range(-10.0..10.0),
+            rng.random_range(-4.0..4.0),
+        )
     }
 
     fn close(a: &Pose2, b: &Pose2) -> bool {
-        (a.x - b.x).abs() < 1e-9 && (a.y - b.y).abs() < 1e-9 && angle_diff(a.heading, b.heading).abs() < 1e-9
+        (a.x - b.x).abs() < 1e-9
+            && (a.y - b.y).abs() < 1e-9
+            && angle_diff(a.heading, b.heading).abs() < 1e-9
     }
 
     #[test]
     fn group_laws_hold_on_random_poses() {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         for _ in 0..1000 {
-            let (a, b, c) = (random_pose(&mut rng), random_pose(&mut rng), random_pose(&mut rng));
+            let (a, b, c) = (
+                random_pose(&mut rng),
+                random_pose(&mut rng),
+                random_pose(&mut rng),
+            );
             assert!(close(&(a * Pose2::IDENTITY), &a));
             assert!(close(&(Pose2::IDENTITY * a), &a));
             assert!(close(&(a * a.inverse()), &Pose2::IDENTITY));
@@ -144,7 +166,11 @@ mod tests {
         let b = Pose2::new(2.0, 4.0, -3.0);
         let m = a.interpolate(&b, 0.5);
         assert!((m.x - 1.0).abs() < 1e-12 && (m.y - 2.0).abs() < 1e-12);
-        assert!((m.heading.abs() - std::f64::consts::PI).abs() < 1e-9, "{}", m.heading);
+        assert!(
+            (m.heading.abs() - std::f64::consts::PI).abs() < 1e-9,
+            "{}",
+            m.heading
+        );
         assert!(close(&a.interpolate(&b, 0.0), &a));
         assert!(close(&a.interpolate(&b, 1.0), &b));
     }

@@ -28,7 +28,10 @@ pub fn pose3_from_tum(t: [f64; 3], q_xyzw: [f64; 4]) -> Option<Pose3> {
     if !n.is_finite() || n < 1e-9 || t.iter().any(|v| !v.is_finite()) {
         return None;
     }
-    Some(Isometry3::from_parts(Translation3::new(t[0], t[1], t[2]), UnitQuaternion::from_quaternion(q)))
+    Some(Isometry3::from_parts(
+        Translation3::new(t[0], t[1], t[2]),
+        UnitQuaternion::from_quaternion(q),
+    ))
 }
 
 #[cfg(test)]

@@ -29,7 +29,11 @@ pub struct DepthImage {
 
 impl DepthImage {
     pub fn new(width: usize, height: usize) -> Self {
-        DepthImage { width, height, metres: vec![0.0; width * height] }
+        DepthImage {
+            width,
+            height,
+            metres: vec![0.0; width * height],
+        }
     }
     /// Depth at column `u`, row `v`, or `None` outside the image or where there is no return.
     pub fn at(&self, u: usize, v: usize) -> Option<f32> {
@@ -51,7 +55,11 @@ pub struct RgbImage {
 
 impl RgbImage {
     pub fn new(width: usize, height: usize) -> Self {
-        RgbImage { width, height, data: vec![0; width * height * 3] }
+        RgbImage {
+            width,
+            height,
+            data: vec![0; width * height * 3],
+        }
     }
 }
 
@@ -86,7 +94,11 @@ pub struct BrakeCommand {
 impl BrakeCommand {
     /// Both brakes released: the fail-safe state.
     pub fn released(t: Time) -> Self {
-        BrakeCommand { t, left: 0.0, right: 0.0 }
+        BrakeCommand {
+            t,
+            left: 0.0,
+            right: 0.0,
+        }
     }
 }
 
