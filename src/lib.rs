@@ -13,5 +13,6 @@ pub mod config;
 pub mod dataset;
 pub mod eval;
 pub mod geometry;
+pub mod import;
 pub mod localize;
 pub mod sensors;

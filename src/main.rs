@@ -18,6 +18,8 @@ enum Command {
     Ate(cli::traj::AteArgs),
     /// Relative pose error between two TUM trajectory files (evo_rpe compatible).
     Rpe(cli::traj::RpeArgs),
+    /// Configuration and calibration files.
+    Config(cli::config_cmd::ConfigArgs),
 }
 
 fn main() {
@@ -25,6 +27,7 @@ fn main() {
     let result = match &cli.command {
         Command::Ate(a) => cli::traj::run_ate(a),
         Command::Rpe(a) => cli::traj::run_rpe(a),
+        Command::Config(a) => cli::config_cmd::run_config(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
