@@ -16,3 +16,4 @@ pub mod geometry;
 pub mod import;
 pub mod localize;
 pub mod sensors;
+pub mod sim;
