@@ -15,5 +15,6 @@ pub mod eval;
 pub mod geometry;
 pub mod import;
 pub mod localize;
+pub mod plot;
 pub mod sensors;
 pub mod sim;

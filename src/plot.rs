@@ -1,0 +1,200 @@
+//! PNG plots of what a person would rather look at than read (plotters, with an embedded font so
+//! no system font library is needed).
+
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: cannot draw the plot: {message}")]
+pub struct PlotError {
+    pub file: String,
+    pub message: String,
+}
+
+fn register_fonts() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // The bytes are a valid TrueType font shipped by the `dejavu` crate.
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Bold, dejavu::sans::bold());
+    });
+}
+
+/// One named polyline of (x, y) points in metres.
+pub struct Series<'a> {
+    pub name: &'a str,
+    pub points: &'a [(f64, f64)],
+    pub color: RGBColor,
+    /// Dashed reference lines are drawn thinner.
+    pub width: u32,
+}
+
+/// The colours used for successive estimates, after black for ground truth.
+pub const PALETTE: [RGBColor; 6] = [
+    RGBColor(214, 39, 40),
+    RGBColor(31, 119, 180),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+/// Draws trajectories seen from above (x right, y up, equal scale), with start markers and a legend.
+pub fn plot_top_view(file: &Path, title: &str, series: &[Series<'_>]) -> Result<(), PlotError> {
+    register_fonts();
+    let err = |e: String| PlotError {
+        file: file.display().to_string(),
+        message: e,
+    };
+    let pts = series
+        .iter()
+        .flat_map(|s| s.points.iter())
+        .filter(|p| p.0.is_finite() && p.1.is_finite());
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for &(x, y) in pts {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    if x0 > x1 {
+        return Err(err("no finite points to plot".into()));
+    }
+    // Equal scale: pad the shorter side so one metre is as long on both axes.
+    let (w_px, h_px) = (1000u32, 800u32);
+    let (plot_w, plot_h) = (w_px as f64 - 110.0, h_px as f64 - 110.0);
+    let span = ((x1 - x0) / plot_w).max((y1 - y0) / plot_h).max(1e-3) * 1.1;
+    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+    let (hx, hy) = (span * plot_w / 2.0, span * plot_h / 2.0);
+    let root = BitMapBackend::new(file, (w_px, h_px)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d((cx - hx)..(cx + hx), (cy - hy)..(cy + hy))
+        .map_err(|e| err(e.to_string()))?;
+    chart
+        .configure_mesh()
+        .x_desc("x [m]")
+        .y_desc("y [m]")
+        .label_style(("sans-serif", 15))
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    for s in series {
+        let color = s.color;
+        let line = thin_out(s.points, span);
+        // plotters' wide strokes thin out on steep segments; draw each segment as a quad instead.
+        let half = 0.5 * span * s.width.max(1) as f64;
+        let quads = line.windows(2).filter_map(move |w| {
+            let (dx, dy) = (w[1].0 - w[0].0, w[1].1 - w[0].1);
+            let n = dx.hypot(dy);
+            (n > 0.0).then(|| {
+                let (ox, oy) = (-dy / n * half, dx / n * half);
+                Polygon::new(
+                    vec![
+                        (w[0].0 + ox, w[0].1 + oy),
+                        (w[1].0 + ox, w[1].1 + oy),
+                        (w[1].0 - ox, w[1].1 - oy),
+                        (w[0].0 - ox, w[0].1 - oy),
+                    ],
+                    color.filled(),
+                )
+            })
+        });
+        chart
+            .draw_series(quads)
+            .map_err(|e| err(e.to_string()))?
+            .label(s.name)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
+            });
+        if let Some(&start) = line.first() {
+            chart
+                .draw_series(std::iter::once(Circle::new(start, 5, color.filled())))
+                .map_err(|e| err(e.to_string()))?;
+        }
+        if let Some(&end) = line.last() {
+            chart
+                .draw_series(std::iter::once(Cross::new(end, 6, color.stroke_width(2))))
+                .map_err(|e| err(e.to_string()))?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 16))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    root.present().map_err(|e| err(e.to_string()))?;
+    Ok(())
+}
+
+/// Drops points closer than half a pixel to the last kept one, and non-finite points.
+fn thin_out(points: &[(f64, f64)], metres_per_px: f64) -> Vec<(f64, f64)> {
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    for &p in points.iter().filter(|p| p.0.is_finite() && p.1.is_finite()) {
+        match out.last() {
+            Some(&q) if (p.0 - q.0).hypot(p.1 - q.1) < 0.5 * metres_per_px => {}
+            _ => out.push(p),
+        }
+    }
+    if let (Some(&last), Some(&kept)) = (
+        points
+            .iter()
+            .rev()
+            .find(|p| p.0.is_finite() && p.1.is_finite()),
+        out.last(),
+    ) {
+        if last != kept {
+            out.push(last);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn draws_a_png_and_refuses_empty_input() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("p.png");
+        let a: Vec<(f64, f64)> = (0..100)
+            .map(|i| ((i as f64 * 0.1).cos(), (i as f64 * 0.1).sin()))
+            .collect();
+        plot_top_view(
+            &f,
+            "test",
+            &[Series {
+                name: "circle",
+                points: &a,
+                color: BLACK,
+                width: 2,
+            }],
+        )
+        .unwrap();
+        let bytes = std::fs::read(&f).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG");
+        let e = plot_top_view(
+            &f,
+            "test",
+            &[Series {
+                name: "none",
+                points: &[],
+                color: BLACK,
+                width: 2,
+            }],
+        );
+        assert!(e.is_err());
+    }
+}
