@@ -54,9 +54,9 @@ pub fn run_config(args: &ConfigArgs) -> Result<()> {
         ConfigKind::Run => LoadedConfig::load(file)
             .map(|c| {
                 format!(
-                    "run configuration with localizer `{}`, controller `{:?}`, and 4 calibration files",
+                    "run configuration with localizer `{}`, controller `{}`, and 4 calibration files",
                     c.run.localizer.kind.name(),
-                    c.run.control.controller
+                    c.run.control.controller.name()
                 )
             })
             .map_err(|e| e.to_string()),

@@ -142,6 +142,17 @@ pub enum ControllerKind {
     ClosedLoop,
 }
 
+impl ControllerKind {
+    /// The name used in rollator.toml and on the command line.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ControllerKind::None => "none",
+            ControllerKind::OpenLoop => "open-loop",
+            ControllerKind::ClosedLoop => "closed-loop",
+        }
+    }
+}
+
 /// Decisions and controllers (thesis ch. 5.2, 5.3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
