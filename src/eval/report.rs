@@ -1,0 +1,1 @@
+//! Evaluation of a localizer over a recorded dataset: metrics, tables and plots.
