@@ -12,6 +12,20 @@ pub enum DatasetError {
         line: usize,
         message: String,
     },
+    /// A writer refused a sample whose timestamp is not later than the stream's previous one.
+    #[error("{}: timestamp {t} does not increase (previous {previous})", file.display())]
+    NotIncreasing {
+        file: PathBuf,
+        t: f64,
+        previous: f64,
+    },
+    /// A writer refused a sample with a NaN or out-of-range value.
+    #[error("{}: sample at t = {t}: {message}", file.display())]
+    BadSample {
+        file: PathBuf,
+        t: f64,
+        message: String,
+    },
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
 }

@@ -1,0 +1,526 @@
+//! Writing a dataset, one sample at a time, as a recorder or the simulator produces it.
+
+use super::config::{DatasetConfig, DATASET_TOML};
+use super::error::DatasetError;
+use super::image::{check_size, write_png};
+use super::reader::Stream;
+use super::tum::tum_line;
+use crate::config::{Validate, Validator};
+use crate::sensors::{
+    AccelSample, BrakeCommand, DepthFrame, EncoderReading, GroundTruthPose, LandmarkObservation,
+    RgbFrame, Time,
+};
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// How [`DatasetWriter::create_with`] treats a directory that already holds a dataset.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct WriterOptions {
+    /// Delete the existing dataset's files (the known text files and the `rgb/` and `depth/`
+    /// directories) instead of refusing. Other files in the directory are left alone.
+    pub overwrite: bool,
+}
+
+/// What a writer wrote.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct WriteStats {
+    pub rgb: usize,
+    pub depth: usize,
+    pub encoders: usize,
+    pub accelerometer: usize,
+    pub brakes: usize,
+    pub landmarks: usize,
+    pub ground_truth: usize,
+    /// Depth pixels written as 0 (no data) because they were 0 or NaN.
+    pub depth_no_data_pixels: u64,
+}
+
+/// The largest |t| accepted: timestamps are stored in integer microseconds.
+const MAX_ABS_TIME: f64 = 1e12;
+
+/// Timestamps are written with microsecond resolution, as TUM does.
+fn micros(t: Time) -> i64 {
+    (t * 1e6).round() as i64
+}
+
+/// `1311868164.363181`: the text of a timestamp, from its microseconds so that the file name,
+/// the index line and the monotonicity check all agree.
+fn format_micros(us: i64) -> String {
+    let sign = if us < 0 { "-" } else { "" };
+    let a = us.unsigned_abs();
+    format!("{sign}{}.{:06}", a / 1_000_000, a % 1_000_000)
+}
+
+/// One output text file, created when its first sample arrives.
+struct TextStream {
+    file: PathBuf,
+    header: &'static str,
+    /// Whether equal timestamps are allowed (landmarks of one image).
+    strict: bool,
+    out: Option<BufWriter<File>>,
+    last_us: Option<i64>,
+}
+
+impl TextStream {
+    fn new(file: PathBuf, header: &'static str, strict: bool) -> Self {
+        TextStream {
+            file,
+            header,
+            strict,
+            out: None,
+            last_us: None,
+        }
+    }
+
+    /// Checks that `t` is usable and later than the previous sample; returns its microseconds.
+    fn check_t(&self, t: Time) -> Result<i64, DatasetError> {
+        if !t.is_finite() || t.abs() > MAX_ABS_TIME {
+            return Err(DatasetError::BadSample {
+                file: self.file.clone(),
+                t,
+                message: "timestamp is not a finite number of seconds below 1e12".into(),
+            });
+        }
+        let us = micros(t);
+        if let Some(last) = self.last_us {
+            if us < last || (self.strict && us == last) {
+                return Err(DatasetError::NotIncreasing {
+                    file: self.file.clone(),
+                    t,
+                    previous: last as f64 * 1e-6,
+                });
+            }
+        }
+        Ok(us)
+    }
+
+    fn io_err(&self, e: std::io::Error) -> DatasetError {
+        DatasetError::file(&self.file, format!("cannot write: {e}"))
+    }
+
+    /// Appends `line` (the timestamp already checked by [`Self::check_t`]).
+    fn append(&mut self, us: i64, line: &str) -> Result<(), DatasetError> {
+        if self.out.is_none() {
+            let f = File::create(&self.file).map_err(|e| self.io_err(e))?;
+            let mut w = BufWriter::new(f);
+            w.write_all(self.header.as_bytes())
+                .map_err(|e| self.io_err(e))?;
+            self.out = Some(w);
+        }
+        let res = match self.out.as_mut() {
+            Some(w) => writeln!(w, "{line}"),
+            None => Ok(()),
+        };
+        res.map_err(|e| self.io_err(e))?;
+        self.last_us = Some(us);
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<(), DatasetError> {
+        let res = match self.out.as_mut() {
+            Some(w) => w.flush(),
+            None => Ok(()),
+        };
+        res.map_err(|e| self.io_err(e))
+    }
+}
+
+fn bad(file: &Path, t: Time, message: impl Into<String>) -> DatasetError {
+    DatasetError::BadSample {
+        file: file.to_path_buf(),
+        t,
+        message: message.into(),
+    }
+}
+
+/// Writes a dataset directory. Each `write_*` either writes the whole sample or, when the sample
+/// is invalid (time not increasing, NaN, out of range), nothing, returning the error; what was
+/// written before stays intact. Text files are flushed by [`Self::finish`] and on drop.
+pub struct DatasetWriter {
+    dir: PathBuf,
+    config: DatasetConfig,
+    rgb: TextStream,
+    depth: TextStream,
+    encoders: TextStream,
+    accel: TextStream,
+    brakes: TextStream,
+    landmarks: TextStream,
+    ground_truth: TextStream,
+    stats: WriteStats,
+}
+
+/// Files whose presence means a directory already holds a dataset.
+fn dataset_files(config: &DatasetConfig) -> Vec<String> {
+    let mut v: Vec<String> = Stream::ALL
+        .iter()
+        .map(|s| s.file_name().to_string())
+        .collect();
+    v.push(DATASET_TOML.to_string());
+    v.push(config.groundtruth_file().to_string());
+    v
+}
+
+impl DatasetWriter {
+    /// Creates a dataset in `dir` (created if needed) and writes `dataset.toml`. Refuses a
+    /// directory that already holds a dataset.
+    pub fn create(dir: impl AsRef<Path>, config: &DatasetConfig) -> Result<Self, DatasetError> {
+        Self::create_with(dir, config, WriterOptions::default())
+    }
+
+    pub fn create_with(
+        dir: impl AsRef<Path>,
+        config: &DatasetConfig,
+        options: WriterOptions,
+    ) -> Result<Self, DatasetError> {
+        let dir = dir.as_ref().to_path_buf();
+        let toml_path = dir.join(DATASET_TOML);
+        let mut v = Validator::new();
+        config.validate(&mut v);
+        v.finish(&toml_path, "")?;
+        std::fs::create_dir_all(&dir)
+            .map_err(|e| DatasetError::file(&dir, format!("cannot create: {e}")))?;
+        let existing: Vec<String> = dataset_files(config)
+            .into_iter()
+            .filter(|f| dir.join(f).exists())
+            .collect();
+        if !existing.is_empty() {
+            if !options.overwrite {
+                return Err(DatasetError::file(
+                    &dir,
+                    format!(
+                        "already holds a dataset ({}); pass the overwrite option to replace it",
+                        existing.join(", ")
+                    ),
+                ));
+            }
+            for f in &existing {
+                let p = dir.join(f);
+                std::fs::remove_file(&p)
+                    .map_err(|e| DatasetError::file(&p, format!("cannot remove: {e}")))?;
+            }
+            for d in ["rgb", "depth"] {
+                let p = dir.join(d);
+                if p.is_dir() {
+                    std::fs::remove_dir_all(&p)
+                        .map_err(|e| DatasetError::file(&p, format!("cannot remove: {e}")))?;
+                }
+            }
+        }
+        let text = toml::to_string(config)
+            .map_err(|e| DatasetError::file(&toml_path, format!("cannot serialize: {e}")))?;
+        std::fs::write(&toml_path, format!("# rollator dataset (see datasets/README.md)\n{text}"))
+            .map_err(|e| DatasetError::file(&toml_path, format!("cannot write: {e}")))?;
+        let f = |name: &str| dir.join(name);
+        Ok(DatasetWriter {
+            rgb: TextStream::new(
+                f("rgb.txt"),
+                "# color images\n# timestamp filename\n",
+                true,
+            ),
+            depth: TextStream::new(
+                f("depth.txt"),
+                "# depth maps\n# timestamp filename\n",
+                true,
+            ),
+            encoders: TextStream::new(
+                f("encoders.txt"),
+                "# rear-wheel encoders: cumulative raw counts\n# timestamp left_count right_count\n",
+                true,
+            ),
+            accel: TextStream::new(
+                f("accelerometer.txt"),
+                "# accelerometer data (m/s^2, camera frame)\n# timestamp ax ay az\n",
+                true,
+            ),
+            brakes: TextStream::new(
+                f("brakes.txt"),
+                "# brake commands: PWM 0..=brake_pwm_steps\n# timestamp left_pwm right_pwm\n",
+                true,
+            ),
+            landmarks: TextStream::new(
+                f("landmarks.txt"),
+                "# landmark observations (m, rad, walker frame)\n# timestamp id range bearing\n",
+                false,
+            ),
+            ground_truth: TextStream::new(
+                f(config.groundtruth_file()),
+                "# ground truth trajectory\n# timestamp tx ty tz qx qy qz qw\n",
+                true,
+            ),
+            dir,
+            config: config.clone(),
+            stats: WriteStats::default(),
+        })
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    pub fn stats(&self) -> &WriteStats {
+        &self.stats
+    }
+
+    fn image_dir(&self, sub: &str) -> Result<PathBuf, DatasetError> {
+        let d = self.dir.join(sub);
+        std::fs::create_dir_all(&d)
+            .map_err(|e| DatasetError::file(&d, format!("cannot create: {e}")))?;
+        Ok(d)
+    }
+
+    /// Writes `rgb/<t>.png` (8-bit RGB) and its line in `rgb.txt`.
+    pub fn write_rgb(&mut self, frame: &RgbFrame) -> Result<(), DatasetError> {
+        let us = self.rgb.check_t(frame.t)?;
+        let img = &frame.image;
+        let file = &self.rgb.file;
+        if img.width == 0 || img.height == 0 || img.data.len() != img.width * img.height * 3 {
+            return Err(bad(
+                file,
+                frame.t,
+                format!(
+                    "rgb image {}x{} holds {} bytes, expected {}",
+                    img.width,
+                    img.height,
+                    img.data.len(),
+                    img.width * img.height * 3
+                ),
+            ));
+        }
+        self.check_expected_size(Stream::Rgb, frame.t, img.width, img.height)?;
+        let name = format!("rgb/{}.png", format_micros(us));
+        self.image_dir("rgb")?;
+        write_png(
+            &self.dir.join(&name),
+            img.width,
+            img.height,
+            png::ColorType::Rgb,
+            png::BitDepth::Eight,
+            &img.data,
+        )?;
+        self.rgb
+            .append(us, &format!("{} {name}", format_micros(us)))?;
+        self.stats.rgb += 1;
+        Ok(())
+    }
+
+    fn check_expected_size(
+        &self,
+        s: Stream,
+        t: Time,
+        width: usize,
+        height: usize,
+    ) -> Result<(), DatasetError> {
+        let found = super::config::ImageSize {
+            width: width as u32,
+            height: height as u32,
+        };
+        check_size(found, self.config.images).map_err(|m| {
+            let file = if s == Stream::Rgb {
+                &self.rgb.file
+            } else {
+                &self.depth.file
+            };
+            bad(file, t, m)
+        })
+    }
+
+    /// Writes `depth/<t>.png` (16-bit, `depth_scale` units per metre) and its line in
+    /// `depth.txt`. 0 and NaN become 0 (no data) and are counted; returns how many. A depth that
+    /// is negative, infinite, too far for 16 bits, or so small that it would round to 0 is an
+    /// error and nothing is written.
+    pub fn write_depth(&mut self, frame: &DepthFrame) -> Result<usize, DatasetError> {
+        let us = self.depth.check_t(frame.t)?;
+        let img = &frame.image;
+        let file = self.depth.file.clone();
+        if img.width == 0 || img.height == 0 || img.metres.len() != img.width * img.height {
+            return Err(bad(
+                &file,
+                frame.t,
+                format!(
+                    "depth image {}x{} holds {} values, expected {}",
+                    img.width,
+                    img.height,
+                    img.metres.len(),
+                    img.width * img.height
+                ),
+            ));
+        }
+        self.check_expected_size(Stream::Depth, frame.t, img.width, img.height)?;
+        let scale = self.config.depth_scale;
+        let mut bytes = Vec::with_capacity(img.metres.len() * 2);
+        let mut no_data = 0usize;
+        for (k, &m) in img.metres.iter().enumerate() {
+            let raw = if m == 0.0 || m.is_nan() {
+                no_data += 1;
+                0u16
+            } else {
+                let r = (m as f64 * scale).round();
+                if !(1.0..=65535.0).contains(&r) {
+                    return Err(bad(
+                        &file,
+                        frame.t,
+                        format!(
+                            "depth {m} m at pixel ({}, {}) does not fit 16 bits at {scale} units \
+                             per metre (range {} to {} m)",
+                            k % img.width,
+                            k / img.width,
+                            0.5 / scale,
+                            65535.0 / scale
+                        ),
+                    ));
+                }
+                r as u16
+            };
+            bytes.extend_from_slice(&raw.to_be_bytes());
+        }
+        let name = format!("depth/{}.png", format_micros(us));
+        self.image_dir("depth")?;
+        write_png(
+            &self.dir.join(&name),
+            img.width,
+            img.height,
+            png::ColorType::Grayscale,
+            png::BitDepth::Sixteen,
+            &bytes,
+        )?;
+        self.depth
+            .append(us, &format!("{} {name}", format_micros(us)))?;
+        self.stats.depth += 1;
+        self.stats.depth_no_data_pixels += no_data as u64;
+        Ok(no_data)
+    }
+
+    pub fn write_encoder(&mut self, r: &EncoderReading) -> Result<(), DatasetError> {
+        let us = self.encoders.check_t(r.t)?;
+        self.encoders.append(
+            us,
+            &format!("{} {} {}", format_micros(us), r.left, r.right),
+        )?;
+        self.stats.encoders += 1;
+        Ok(())
+    }
+
+    pub fn write_accel(&mut self, a: &AccelSample) -> Result<(), DatasetError> {
+        let us = self.accel.check_t(a.t)?;
+        let f = a.specific_force;
+        if !(f.x.is_finite() && f.y.is_finite() && f.z.is_finite()) {
+            return Err(bad(
+                &self.accel.file,
+                a.t,
+                format!("specific force ({}, {}, {}) is not finite", f.x, f.y, f.z),
+            ));
+        }
+        self.accel.append(
+            us,
+            &format!("{} {} {} {}", format_micros(us), f.x, f.y, f.z),
+        )?;
+        self.stats.accelerometer += 1;
+        Ok(())
+    }
+
+    /// Writes duties in [0, 1] as integer PWM (rounded to `brake_pwm_steps`).
+    pub fn write_brake(&mut self, b: &BrakeCommand) -> Result<(), DatasetError> {
+        let us = self.brakes.check_t(b.t)?;
+        let steps = self.config.brake_pwm_steps as f64;
+        let mut pwm = [0u32; 2];
+        for (k, (side, d)) in [("left", b.left), ("right", b.right)].into_iter().enumerate() {
+            if !(0.0..=1.0).contains(&d) {
+                return Err(bad(
+                    &self.brakes.file,
+                    b.t,
+                    format!("{side} duty {d} is not in [0, 1]"),
+                ));
+            }
+            pwm[k] = (d * steps).round() as u32;
+        }
+        self.brakes.append(
+            us,
+            &format!("{} {} {}", format_micros(us), pwm[0], pwm[1]),
+        )?;
+        self.stats.brakes += 1;
+        Ok(())
+    }
+
+    /// Landmarks seen in one image share its timestamp; each id at most once per instant.
+    pub fn write_landmark(&mut self, o: &LandmarkObservation) -> Result<(), DatasetError> {
+        let us = self.landmarks.check_t(o.t)?;
+        if !(o.range.is_finite() && o.range >= 0.0) {
+            return Err(bad(
+                &self.landmarks.file,
+                o.t,
+                format!("range {} is not a finite number >= 0", o.range),
+            ));
+        }
+        if !o.bearing.is_finite() {
+            return Err(bad(
+                &self.landmarks.file,
+                o.t,
+                format!("bearing {} is not finite", o.bearing),
+            ));
+        }
+        self.landmarks.append(
+            us,
+            &format!("{} {} {} {}", format_micros(us), o.id, o.range, o.bearing),
+        )?;
+        self.stats.landmarks += 1;
+        Ok(())
+    }
+
+    pub fn write_ground_truth(&mut self, g: &GroundTruthPose) -> Result<(), DatasetError> {
+        let us = self.ground_truth.check_t(g.t)?;
+        let tr = g.pose.translation.vector;
+        let q = g.pose.rotation.quaternion();
+        if !(tr.iter().all(|v| v.is_finite()) && q.coords.iter().all(|v| v.is_finite())) {
+            return Err(bad(&self.ground_truth.file, g.t, "pose is not finite"));
+        }
+        let line = tum_line(g.t, &g.pose);
+        // tum_line formats the stamp itself; replace it with the microsecond text used everywhere.
+        let rest = line.split_once(' ').map_or("", |(_, r)| r);
+        self.ground_truth
+            .append(us, &format!("{} {rest}", format_micros(us)))?;
+        self.stats.ground_truth += 1;
+        Ok(())
+    }
+
+    fn flush_all(&mut self) -> Result<(), DatasetError> {
+        for s in [
+            &mut self.rgb,
+            &mut self.depth,
+            &mut self.encoders,
+            &mut self.accel,
+            &mut self.brakes,
+            &mut self.landmarks,
+            &mut self.ground_truth,
+        ] {
+            s.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Flushes every file and reports what was written.
+    pub fn finish(mut self) -> Result<WriteStats, DatasetError> {
+        self.flush_all()?;
+        Ok(self.stats.clone())
+    }
+}
+
+impl Drop for DatasetWriter {
+    /// A recorder that stops on an error still leaves every sample written so far readable.
+    fn drop(&mut self) {
+        let _ = self.flush_all();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn timestamps_print_in_microseconds() {
+        assert_eq!(format_micros(micros(1311868164.363181)), "1311868164.363181");
+        assert_eq!(format_micros(micros(0.5)), "0.500000");
+        assert_eq!(format_micros(micros(-1.25)), "-1.250000");
+        assert_eq!(format_micros(micros(-0.000001)), "-0.000001");
+    }
+}
