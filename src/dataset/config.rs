@@ -94,8 +94,12 @@ impl DatasetConfig {
 /// True when `p` is a plain relative path that stays inside the dataset directory.
 fn is_inside(p: &std::path::Path) -> bool {
     !p.as_os_str().is_empty()
-        && p.components()
-            .all(|c| matches!(c, std::path::Component::Normal(_) | std::path::Component::CurDir))
+        && p.components().all(|c| {
+            matches!(
+                c,
+                std::path::Component::Normal(_) | std::path::Component::CurDir
+            )
+        })
 }
 
 impl Validate for DatasetConfig {
@@ -180,8 +184,8 @@ mod tests {
                 .starts_with("d/dataset.toml:2: key `depth_scale`"),
             "{e}"
         );
-        let e = parse_toml::<DatasetConfig>(Path::new("dataset.toml"), "nmae = \"x\"\n")
-            .unwrap_err();
+        let e =
+            parse_toml::<DatasetConfig>(Path::new("dataset.toml"), "nmae = \"x\"\n").unwrap_err();
         assert!(e.to_string().starts_with("dataset.toml:1"), "{e}");
         assert!(e.to_string().contains("nmae"), "{e}");
         let e = parse_toml::<DatasetConfig>(
@@ -200,16 +204,18 @@ mod tests {
                 .starts_with("dataset.toml:2: key `images.width`"),
             "{e}"
         );
-        let e = parse_toml::<DatasetConfig>(Path::new("dataset.toml"), "simulation = 3\n")
-            .unwrap_err();
+        let e =
+            parse_toml::<DatasetConfig>(Path::new("dataset.toml"), "simulation = 3\n").unwrap_err();
         assert!(
-            e.to_string().starts_with("dataset.toml:1: key `simulation`"),
+            e.to_string()
+                .starts_with("dataset.toml:1: key `simulation`"),
             "{e}"
         );
         let e = parse_toml::<DatasetConfig>(Path::new("dataset.toml"), "calibration = \"../c\"\n")
             .unwrap_err();
         assert!(
-            e.to_string().starts_with("dataset.toml:1: key `calibration`"),
+            e.to_string()
+                .starts_with("dataset.toml:1: key `calibration`"),
             "{e}"
         );
     }

@@ -450,7 +450,12 @@ impl Dataset {
     /// Pairs rgb with depth images by TUM's rule (see [`super::associate`]); indices into
     /// [`Self::rgb_index`] and [`Self::depth_index`].
     pub fn associate_rgb_depth(&self, max_difference: f64) -> Vec<(usize, usize)> {
-        super::associate(&self.rgb_stamps(), &self.depth_stamps(), max_difference, 0.0)
+        super::associate(
+            &self.rgb_stamps(),
+            &self.depth_stamps(),
+            max_difference,
+            0.0,
+        )
     }
 
     /// Number of samples of a stream.

@@ -35,10 +35,7 @@ pub(crate) fn expect_fields(file: &Path, row: &Row, layout: &str) -> Result<(), 
         return Err(DatasetError::line(
             file,
             row.line,
-            format!(
-                "expected {n} fields `{layout}`, found {}",
-                row.fields.len()
-            ),
+            format!("expected {n} fields `{layout}`, found {}", row.fields.len()),
         ));
     }
     Ok(())
@@ -114,7 +111,11 @@ impl TimeOrder {
                     format!(
                         "timestamp {} does not {} (previous {last_text} at line {last_line})",
                         row.fields[0],
-                        if self.strict { "increase" } else { "go forward" }
+                        if self.strict {
+                            "increase"
+                        } else {
+                            "go forward"
+                        }
                     ),
                 ));
             }
@@ -289,7 +290,12 @@ pub(crate) fn parse_landmarks(
             ));
         }
         let bearing = finite(file, &row, 3, "bearing")?;
-        if out.iter().rev().take_while(|o| o.t == t).any(|o| o.id == id) {
+        if out
+            .iter()
+            .rev()
+            .take_while(|o| o.t == t)
+            .any(|o| o.id == id)
+        {
             return Err(DatasetError::line(
                 file,
                 row.line,

@@ -158,6 +158,8 @@ fn dataset_files(config: &DatasetConfig) -> Vec<String> {
         .collect();
     v.push(DATASET_TOML.to_string());
     v.push(config.groundtruth_file().to_string());
+    v.sort();
+    v.dedup();
     v
 }
 
@@ -209,8 +211,11 @@ impl DatasetWriter {
         }
         let text = toml::to_string(config)
             .map_err(|e| DatasetError::file(&toml_path, format!("cannot serialize: {e}")))?;
-        std::fs::write(&toml_path, format!("# rollator dataset (see datasets/README.md)\n{text}"))
-            .map_err(|e| DatasetError::file(&toml_path, format!("cannot write: {e}")))?;
+        std::fs::write(
+            &toml_path,
+            format!("# rollator dataset (see datasets/README.md)\n{text}"),
+        )
+        .map_err(|e| DatasetError::file(&toml_path, format!("cannot write: {e}")))?;
         let f = |name: &str| dir.join(name);
         Ok(DatasetWriter {
             rgb: TextStream::new(
@@ -393,10 +398,8 @@ impl DatasetWriter {
 
     pub fn write_encoder(&mut self, r: &EncoderReading) -> Result<(), DatasetError> {
         let us = self.encoders.check_t(r.t)?;
-        self.encoders.append(
-            us,
-            &format!("{} {} {}", format_micros(us), r.left, r.right),
-        )?;
+        self.encoders
+            .append(us, &format!("{} {} {}", format_micros(us), r.left, r.right))?;
         self.stats.encoders += 1;
         Ok(())
     }
@@ -424,7 +427,10 @@ impl DatasetWriter {
         let us = self.brakes.check_t(b.t)?;
         let steps = self.config.brake_pwm_steps as f64;
         let mut pwm = [0u32; 2];
-        for (k, (side, d)) in [("left", b.left), ("right", b.right)].into_iter().enumerate() {
+        for (k, (side, d)) in [("left", b.left), ("right", b.right)]
+            .into_iter()
+            .enumerate()
+        {
             if !(0.0..=1.0).contains(&d) {
                 return Err(bad(
                     &self.brakes.file,
@@ -434,10 +440,8 @@ impl DatasetWriter {
             }
             pwm[k] = (d * steps).round() as u32;
         }
-        self.brakes.append(
-            us,
-            &format!("{} {} {}", format_micros(us), pwm[0], pwm[1]),
-        )?;
+        self.brakes
+            .append(us, &format!("{} {} {}", format_micros(us), pwm[0], pwm[1]))?;
         self.stats.brakes += 1;
         Ok(())
     }
@@ -518,7 +522,10 @@ mod tests {
 
     #[test]
     fn timestamps_print_in_microseconds() {
-        assert_eq!(format_micros(micros(1311868164.363181)), "1311868164.363181");
+        assert_eq!(
+            format_micros(micros(1311868164.363181)),
+            "1311868164.363181"
+        );
         assert_eq!(format_micros(micros(0.5)), "0.500000");
         assert_eq!(format_micros(micros(-1.25)), "-1.250000");
         assert_eq!(format_micros(micros(-0.000001)), "-0.000001");
