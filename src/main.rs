@@ -18,6 +18,8 @@ enum Command {
     Ate(cli::traj::AteArgs),
     /// Relative pose error between two TUM trajectory files (evo_rpe compatible).
     Rpe(cli::traj::RpeArgs),
+    /// Check a recorded dataset or show its streams.
+    Dataset(cli::dataset::DatasetArgs),
 }
 
 fn main() {
@@ -25,6 +27,7 @@ fn main() {
     let result = match &cli.command {
         Command::Ate(a) => cli::traj::run_ate(a),
         Command::Rpe(a) => cli::traj::run_rpe(a),
+        Command::Dataset(a) => cli::dataset::run_dataset(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
