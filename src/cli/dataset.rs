@@ -27,7 +27,8 @@ pub enum DatasetCommand {
 pub fn run_dataset(args: &DatasetArgs) -> anyhow::Result<()> {
     match &args.command {
         DatasetCommand::Check { dir } => {
-            let report = validate(dir).with_context(|| format!("{} is not valid", dir.display()))?;
+            let report =
+                validate(dir).with_context(|| format!("{} is not valid", dir.display()))?;
             println!("{}: valid", dir.display());
             print_streams(&report.streams);
             if let Some((a, b)) = report.time_span {
@@ -89,10 +90,10 @@ fn print_streams(streams: &[StreamSummary]) {
         let rate = s
             .rate_hz()
             .map_or_else(|| "-".to_string(), |r| format!("{r:.2}"));
-        let file = s
-            .file
-            .file_name()
-            .map_or_else(|| s.file.display().to_string(), |f| f.to_string_lossy().into());
+        let file = s.file.file_name().map_or_else(
+            || s.file.display().to_string(),
+            |f| f.to_string_lossy().into(),
+        );
         println!(
             "{:<14} {:>8} {:>12.3} {:>10}  {file}",
             s.stream.name(),
