@@ -106,16 +106,16 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let ds = Dataset::open(text_dir.path()).unwrap();
             ds.records_with(ReadOptions::without_images())
-                .map(|r| black_box(r.unwrap().t()))
-                .count()
+                .map(|r| r.unwrap().t())
+                .sum::<f64>()
         })
     });
     let text = Dataset::open(text_dir.path()).unwrap();
     g.bench_function("stream records of an opened dataset, no images", |b| {
         b.iter(|| {
             text.records_with(ReadOptions::without_images())
-                .map(|r| black_box(r.unwrap().t()))
-                .count()
+                .map(|r| r.unwrap().t())
+                .sum::<f64>()
         })
     });
     g.finish();

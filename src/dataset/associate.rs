@@ -17,7 +17,7 @@ pub fn associate(
     max_difference: f64,
     offset: f64,
 ) -> Vec<(usize, usize)> {
-    if !(max_difference > 0.0) || !offset.is_finite() {
+    if max_difference.is_nan() || max_difference <= 0.0 || !offset.is_finite() {
         return Vec::new();
     }
     let mut shifted: Vec<(f64, usize)> = second
