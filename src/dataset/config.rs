@@ -220,3 +220,23 @@ mod tests {
         );
     }
 }
+
+#[cfg(test)]
+mod readme_tests {
+    use super::*;
+    use crate::config::parse_toml;
+    use std::path::Path;
+
+    /// The example in `datasets/README.md` is a valid `dataset.toml`.
+    #[test]
+    fn readme_example_parses() {
+        let readme = include_str!("../../datasets/README.md");
+        let start = readme.find("```toml\n").expect("a toml block") + 8;
+        let len = readme[start..].find("```").expect("its end");
+        let c: DatasetConfig =
+            parse_toml(Path::new("README example"), &readme[start..start + len]).unwrap();
+        assert_eq!(c.groundtruth_body, GroundTruthBody::RearAxle);
+        assert_eq!(c.odometry.unwrap().counter_bits, 16);
+        assert_eq!(c.simulation.unwrap()["seed"].as_integer(), Some(42));
+    }
+}
