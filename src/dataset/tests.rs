@@ -170,11 +170,13 @@ fn round_trip_every_stream() {
     );
 
     for w in &written {
-        let r = read
-            .iter()
-            .find(|r| r.stream() == w.stream() && (r.t() - w.t()).abs() < 1e-9 && same(r, w))
-            .unwrap_or_else(|| panic!("{:?} not read back", w.stream()));
-        let _ = r;
+        assert!(
+            read.iter()
+                .any(|r| r.stream() == w.stream() && (r.t() - w.t()).abs() < 1e-9 && same(r, w)),
+            "{:?} at {} not read back",
+            w.stream(),
+            w.t()
+        );
     }
 }
 
