@@ -20,6 +20,8 @@ enum Command {
     Rpe(cli::traj::RpeArgs),
     /// Configuration and calibration files.
     Config(cli::config_cmd::ConfigArgs),
+    /// Check a recorded dataset or show its streams.
+    Dataset(cli::dataset::DatasetArgs),
 }
 
 fn main() {
@@ -28,6 +30,7 @@ fn main() {
         Command::Ate(a) => cli::traj::run_ate(a),
         Command::Rpe(a) => cli::traj::run_rpe(a),
         Command::Config(a) => cli::config_cmd::run_config(a),
+        Command::Dataset(a) => cli::dataset::run_dataset(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
