@@ -14,6 +14,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Run localizers over a recorded dataset and report their drift (ATE, RPE, drift %), with a plot.
+    Eval(cli::eval_cmd::EvalArgs),
     /// Absolute trajectory error between two TUM trajectory files (evo_ape compatible).
     Ate(cli::traj::AteArgs),
     /// Relative pose error between two TUM trajectory files (evo_rpe compatible).
@@ -22,15 +24,22 @@ enum Command {
     Config(cli::config_cmd::ConfigArgs),
     /// Check a recorded dataset or show its streams.
     Dataset(cli::dataset::DatasetArgs),
+    /// Convert another recorder's format into a recorded dataset.
+    Import(cli::import_cmd::ImportArgs),
+    /// Write a synthetic recording.
+    Generate(cli::generate::GenerateArgs),
 }
 
 fn main() {
     let cli = Cli::parse();
     let result = match &cli.command {
+        Command::Eval(a) => cli::eval_cmd::run_eval(a),
         Command::Ate(a) => cli::traj::run_ate(a),
         Command::Rpe(a) => cli::traj::run_rpe(a),
         Command::Config(a) => cli::config_cmd::run_config(a),
         Command::Dataset(a) => cli::dataset::run_dataset(a),
+        Command::Import(a) => cli::import_cmd::run_import(a),
+        Command::Generate(a) => cli::generate::run_generate(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

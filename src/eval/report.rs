@@ -1,1 +1,426 @@
 //! Evaluation of a localizer over a recorded dataset: metrics, tables and plots.
+//!
+//! The localizer starts at the ground-truth pose at the first encoder reading, so its estimate and
+//! the ground truth share a frame and the ATE needs no alignment (one can still be asked for).
+
+use super::{ape, rpe, Alignment, ApeOptions, DeltaUnit, EvalError, RpeOptions, RpeRelation};
+use crate::config::{
+    load_toml, Calibration, EncoderCalibration, OdometryCalibration, WalkerCalibration,
+};
+use crate::dataset::{Dataset, DatasetError, GroundTruthBody, Trajectory};
+use crate::geometry::{angle_diff, pose2_from_pose3, pose3_from_pose2, Pose3};
+use crate::localize::{Localizer, Odometer, OdometryRejections};
+use crate::plot::{plot_top_view, PlotError, Series, PALETTE};
+use serde::Serialize;
+use std::path::Path;
+use std::time::Instant;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error(transparent)]
+    Dataset(#[from] DatasetError),
+    #[error("{dataset}: {message}")]
+    Unusable { dataset: String, message: String },
+    #[error("{0}")]
+    Eval(#[from] EvalError),
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+    #[error("{file}: cannot write: {message}")]
+    Write { file: String, message: String },
+}
+
+/// How estimates are compared with ground truth.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EvalOptions {
+    pub alignment: Alignment,
+    /// Largest stamp difference of an associated pair.
+    pub max_diff: f64,
+    /// Added to the estimate's stamps before association.
+    pub offset: f64,
+    /// Segment length of the per-metre relative pose error.
+    pub rpe_delta_m: f64,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        EvalOptions {
+            alignment: Alignment::None,
+            max_diff: 0.02,
+            offset: 0.0,
+            rpe_delta_m: 1.0,
+        }
+    }
+}
+
+/// The metrics of one localizer on one dataset, SI units. Keys are part of the CLI's JSON output.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Metrics {
+    pub localizer: String,
+    /// Translation RMSE of the absolute trajectory error, m.
+    pub ate_rmse: f64,
+    /// Mean translation error of segments `rpe_delta_m` long, divided by their length (m per m);
+    /// `null` when the path is shorter than one segment.
+    pub rpe_trans_per_m: Option<f64>,
+    /// Final position error as a percentage of the distance travelled.
+    pub drift_percent: f64,
+    /// At the last associated pose, m.
+    pub final_position_error: f64,
+    /// At the last associated pose, rad (absolute).
+    pub final_heading_error: f64,
+    /// Ground-truth path length over the evaluated span, m.
+    pub distance: f64,
+    /// Localizer updates (odometry predictions and corrections).
+    pub updates: u64,
+    /// Wall-clock seconds the localizer spent per update.
+    pub seconds_per_update: f64,
+    /// Associated pose pairs.
+    pub matched: usize,
+}
+
+/// What running a localizer over a dataset produced.
+#[derive(Debug, Clone)]
+pub struct LocalizerRun {
+    pub name: String,
+    /// The estimate after every update, as 3-D poses on the floor (z = 0).
+    pub estimate: Trajectory,
+    pub updates: u64,
+    pub seconds: f64,
+    pub rejections: OdometryRejections,
+}
+
+/// Where the odometry calibration of a dataset comes from, in order: its `dataset.toml`
+/// `[odometry]`, the walker.toml and encoders.toml of its calibration directory, or `fallback`.
+pub fn resolve_odometry(
+    dataset: &Dataset,
+    fallback: &Calibration,
+) -> Result<(OdometryCalibration, String), ReportError> {
+    if let Some(o) = &dataset.config().odometry {
+        return Ok((o.clone(), "dataset.toml [odometry]".into()));
+    }
+    if let Some(dir) = dataset.calibration_dir() {
+        let walker: WalkerCalibration =
+            load_toml(&dir.join("walker.toml")).map_err(DatasetError::from)?;
+        let encoders: EncoderCalibration =
+            load_toml(&dir.join("encoders.toml")).map_err(DatasetError::from)?;
+        return Ok((
+            OdometryCalibration::from_walker(&walker, &encoders),
+            format!("{}", dir.display()),
+        ));
+    }
+    Ok((
+        OdometryCalibration::from_walker(&fallback.walker, &fallback.encoders),
+        "the run configuration's calibration".into(),
+    ))
+}
+
+/// The ground truth of a dataset, checked to be of the walker (rear-axle) body.
+pub fn walker_ground_truth(dataset: &Dataset) -> Result<&Trajectory, ReportError> {
+    let unusable = |message: String| ReportError::Unusable {
+        dataset: dataset.dir().display().to_string(),
+        message,
+    };
+    let gt = dataset
+        .ground_truth()
+        .filter(|g| !g.is_empty())
+        .ok_or_else(|| {
+            unusable(format!(
+                "has no ground truth ({})",
+                dataset.config().groundtruth_file()
+            ))
+        })?;
+    if dataset.config().groundtruth_body != GroundTruthBody::RearAxle {
+        return Err(unusable(
+            "its ground truth is of the camera; evaluating a walker localizer needs rear-axle ground truth \
+             (groundtruth_body = \"rear-axle\" in dataset.toml)"
+                .into(),
+        ));
+    }
+    Ok(gt)
+}
+
+/// The pose at time `t`, interpolated between the two nearest stamps (translation linearly,
+/// rotation by slerp); `None` outside the trajectory's span.
+pub fn interpolate_pose(traj: &Trajectory, t: f64) -> Option<Pose3> {
+    let s = &traj.stamps;
+    if s.is_empty() || t < s[0] || t > s[s.len() - 1] {
+        return None;
+    }
+    let i = s.partition_point(|&x| x <= t);
+    if i == 0 || i >= s.len() {
+        return Some(traj.poses[i.min(s.len() - 1)]);
+    }
+    let (a, b) = (&traj.poses[i - 1], &traj.poses[i]);
+    let f = (t - s[i - 1]) / (s[i] - s[i - 1]);
+    Some(a.lerp_slerp(b, f))
+}
+
+/// Runs `localizer` over the dataset's encoder stream, starting at the ground-truth pose.
+pub fn run_localizer(
+    dataset: &Dataset,
+    localizer: &mut dyn Localizer,
+    odometry: &OdometryCalibration,
+    progress: &indicatif::ProgressBar,
+) -> Result<LocalizerRun, ReportError> {
+    let gt = walker_ground_truth(dataset)?;
+    let readings = dataset.encoder_readings();
+    let unusable = |message: String| ReportError::Unusable {
+        dataset: dataset.dir().display().to_string(),
+        message,
+    };
+    if readings.len() < 2 {
+        return Err(unusable(format!(
+            "has {} encoder readings; at least 2 are needed",
+            readings.len()
+        )));
+    }
+    // Start at the ground truth where the encoders start (or where the ground truth starts, if later).
+    let first = readings
+        .iter()
+        .position(|r| r.t >= gt.stamps[0])
+        .ok_or_else(|| unusable("its encoder readings all precede the ground truth".into()))?;
+    let t0 = readings[first].t;
+    let start = interpolate_pose(gt, t0)
+        .ok_or_else(|| unusable("ground truth does not cover the encoders".into()))?;
+    localizer.reset(pose2_from_pose3(&start), t0);
+    let mut odo = Odometer::new(odometry.clone());
+    let mut estimate = Trajectory::default();
+    estimate.push(t0, pose3_from_pose2(&localizer.estimate().pose));
+    let mut updates = 0;
+    let mut busy = 0.0;
+    progress.set_length((readings.len() - first) as u64);
+    for r in &readings[first..] {
+        progress.inc(1);
+        let Ok(Some(delta)) = odo.update(r) else {
+            continue;
+        };
+        let clock = Instant::now();
+        localizer.predict(&delta);
+        busy += clock.elapsed().as_secs_f64();
+        updates += 1;
+        let e = localizer.estimate();
+        if e.t > *estimate.stamps.last().unwrap_or(&f64::MIN) {
+            estimate.push(e.t, pose3_from_pose2(&e.pose));
+        }
+    }
+    Ok(LocalizerRun {
+        name: localizer.name().to_string(),
+        estimate,
+        updates,
+        seconds: busy,
+        rejections: odo.rejections(),
+    })
+}
+
+/// Compares a run with the ground truth.
+pub fn metrics(
+    gt: &Trajectory,
+    run: &LocalizerRun,
+    opts: &EvalOptions,
+) -> Result<Metrics, ReportError> {
+    let ape_opts = ApeOptions {
+        alignment: opts.alignment,
+        max_diff: opts.max_diff,
+        offset: opts.offset,
+    };
+    let ate = ape(gt, &run.estimate, &ape_opts)?;
+    let rpe_opts = RpeOptions {
+        alignment: opts.alignment,
+        delta: opts.rpe_delta_m,
+        unit: DeltaUnit::Metres,
+        relation: RpeRelation::Translation,
+        max_diff: opts.max_diff,
+        offset: opts.offset,
+        ..RpeOptions::default()
+    };
+    let rpe_per_m = match rpe(gt, &run.estimate, &rpe_opts) {
+        Ok(s) => Some(s.mean / opts.rpe_delta_m),
+        Err(EvalError::NoPairs { .. }) => None,
+        Err(e) => return Err(e.into()),
+    };
+    // Final errors at the last estimate pose the ground truth covers.
+    let (mut fin_pos, mut fin_head, mut t_end) = (f64::NAN, f64::NAN, f64::NAN);
+    for (t, p) in run.estimate.stamps.iter().zip(&run.estimate.poses).rev() {
+        if let Some(g) = interpolate_pose(gt, t + opts.offset) {
+            let (e, g) = (pose2_from_pose3(p), pose2_from_pose3(&g));
+            fin_pos = (e.translation() - g.translation()).norm();
+            fin_head = angle_diff(e.heading, g.heading).abs();
+            t_end = t + opts.offset;
+            break;
+        }
+    }
+    let t_start = run.estimate.stamps[0] + opts.offset;
+    let mut span = Trajectory::default();
+    for (t, p) in gt.stamps.iter().zip(&gt.poses) {
+        if *t >= t_start && *t <= t_end {
+            span.push(*t, *p);
+        }
+    }
+    let distance = span.path_length();
+    Ok(Metrics {
+        localizer: run.name.clone(),
+        ate_rmse: ate.rmse,
+        rpe_trans_per_m: rpe_per_m,
+        drift_percent: if distance > 0.0 {
+            100.0 * fin_pos / distance
+        } else {
+            0.0
+        },
+        final_position_error: fin_pos,
+        final_heading_error: fin_head,
+        distance,
+        updates: run.updates,
+        seconds_per_update: if run.updates > 0 {
+            run.seconds / run.updates as f64
+        } else {
+            0.0
+        },
+        matched: ate.matched,
+    })
+}
+
+/// A fixed-width table of metrics, one row per localizer.
+pub fn metrics_table(rows: &[Metrics]) -> String {
+    let mut s = format!(
+        "{:<16} {:>10} {:>12} {:>9} {:>11} {:>11} {:>10} {:>8} {:>12}\n",
+        "localizer",
+        "ATE [m]",
+        "RPE [m/m]",
+        "drift %",
+        "final [m]",
+        "final [deg]",
+        "dist [m]",
+        "updates",
+        "us/update"
+    );
+    for m in rows {
+        let rpe = m
+            .rpe_trans_per_m
+            .map_or("-".to_string(), |v| format!("{v:.4}"));
+        s += &format!(
+            "{:<16} {:>10.4} {:>12} {:>9.2} {:>11.4} {:>11.2} {:>10.2} {:>8} {:>12.3}\n",
+            m.localizer,
+            m.ate_rmse,
+            rpe,
+            m.drift_percent,
+            m.final_position_error,
+            m.final_heading_error.to_degrees(),
+            m.distance,
+            m.updates,
+            m.seconds_per_update * 1e6
+        );
+    }
+    s
+}
+
+/// Plots the estimates over the ground truth, seen from above.
+pub fn plot_runs(
+    file: &Path,
+    title: &str,
+    gt: &Trajectory,
+    runs: &[LocalizerRun],
+) -> Result<(), ReportError> {
+    let xy = |t: &Trajectory| -> Vec<(f64, f64)> {
+        t.poses
+            .iter()
+            .map(|p| (p.translation.x, p.translation.y))
+            .collect()
+    };
+    let gt_xy = xy(gt);
+    let est: Vec<Vec<(f64, f64)>> = runs.iter().map(|r| xy(&r.estimate)).collect();
+    let mut series = vec![Series {
+        name: "ground truth",
+        points: &gt_xy,
+        color: plotters::style::BLACK,
+        width: 3,
+    }];
+    for (i, (r, pts)) in runs.iter().zip(&est).enumerate() {
+        series.push(Series {
+            name: &r.name,
+            points: pts,
+            color: PALETTE[i % PALETTE.len()],
+            width: 2,
+        });
+    }
+    plot_top_view(file, title, &series)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Pose2;
+
+    #[test]
+    fn interpolation_is_linear_between_stamps_and_none_outside() {
+        let mut t = Trajectory::default();
+        t.push(1.0, pose3_from_pose2(&Pose2::new(0.0, 0.0, 0.0)));
+        t.push(2.0, pose3_from_pose2(&Pose2::new(2.0, 4.0, 1.0)));
+        let m = pose2_from_pose3(&interpolate_pose(&t, 1.25).unwrap());
+        assert!(
+            (m.x - 0.5).abs() < 1e-12
+                && (m.y - 1.0).abs() < 1e-12
+                && (m.heading - 0.25).abs() < 1e-12
+        );
+        assert!(interpolate_pose(&t, 0.99).is_none());
+        assert!(interpolate_pose(&t, 2.01).is_none());
+        assert_eq!(interpolate_pose(&t, 2.0).unwrap(), t.poses[1]);
+    }
+
+    #[test]
+    fn a_perfect_estimate_scores_zero() {
+        let mut gt = Trajectory::default();
+        for k in 0..300 {
+            let a = k as f64 * 0.01;
+            gt.push(
+                k as f64 * 0.01,
+                pose3_from_pose2(&Pose2::new(3.0 * a.sin(), 3.0 * (1.0 - a.cos()), a)),
+            );
+        }
+        let run = LocalizerRun {
+            name: "oracle".into(),
+            estimate: gt.clone(),
+            updates: 299,
+            seconds: 0.0,
+            rejections: OdometryRejections::default(),
+        };
+        let m = metrics(&gt, &run, &EvalOptions::default()).unwrap();
+        assert!(m.ate_rmse < 1e-12 && m.final_position_error < 1e-12 && m.drift_percent < 1e-9);
+        assert_eq!(m.rpe_trans_per_m.map(|v| v < 1e-12), Some(true));
+        assert!((m.distance - gt.path_length()).abs() < 1e-12);
+        assert_eq!(m.matched, 300);
+    }
+
+    #[test]
+    fn a_shifted_estimate_reports_the_shift() {
+        let mut gt = Trajectory::default();
+        let mut est = Trajectory::default();
+        for k in 0..200 {
+            let x = k as f64 * 0.01;
+            gt.push(x, pose3_from_pose2(&Pose2::new(x, 0.0, 0.0)));
+            est.push(x, pose3_from_pose2(&Pose2::new(x, 0.1, 0.0)));
+        }
+        let run = LocalizerRun {
+            name: "off".into(),
+            estimate: est,
+            updates: 1,
+            seconds: 0.0,
+            rejections: Default::default(),
+        };
+        let m = metrics(&gt, &run, &EvalOptions::default()).unwrap();
+        assert!((m.ate_rmse - 0.1).abs() < 1e-12);
+        assert!((m.final_position_error - 0.1).abs() < 1e-12);
+        assert!((m.drift_percent - 100.0 * 0.1 / 1.99).abs() < 1e-9);
+        // A constant offset is no relative error; with SE(2) alignment the ATE vanishes too.
+        assert!(m.rpe_trans_per_m.unwrap() < 1e-12);
+        let aligned = metrics(
+            &gt,
+            &run,
+            &EvalOptions {
+                alignment: Alignment::Se2,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert!(aligned.ate_rmse < 1e-9);
+    }
+}

@@ -202,6 +202,32 @@ pub fn read_run(run_csv: &Path, metadata_csv: &Path) -> Result<ImportedRun, Impo
     parse_run(run_csv, &read(run_csv)?, odometry)
 }
 
+/// Writes an imported run as a recorded dataset (`encoders.txt`, `groundtruth.txt`, `dataset.toml`
+/// with the robot's odometry calibration).
+pub fn write_dataset(
+    run: &ImportedRun,
+    dir: &Path,
+    overwrite: bool,
+) -> Result<crate::dataset::WriteStats, crate::dataset::DatasetError> {
+    use crate::dataset::{DatasetConfig, DatasetWriter, GroundTruthBody, WriterOptions};
+    use crate::sensors::GroundTruthPose;
+    let config = DatasetConfig {
+        name: "OptiOdom run".into(),
+        notes: run.notes.clone(),
+        groundtruth_body: GroundTruthBody::RearAxle,
+        odometry: Some(run.odometry.clone()),
+        ..DatasetConfig::default()
+    };
+    let mut w = DatasetWriter::create_with(dir, &config, WriterOptions { overwrite })?;
+    for r in &run.encoders {
+        w.write_encoder(r)?;
+    }
+    for (t, pose) in run.ground_truth.stamps.iter().zip(&run.ground_truth.poses) {
+        w.write_ground_truth(&GroundTruthPose { t: *t, pose: *pose })?;
+    }
+    w.finish()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
