@@ -14,6 +14,7 @@ pub mod dataset;
 pub mod eval;
 pub mod geometry;
 pub mod import;
+pub mod landmarks;
 pub mod localize;
 pub mod plot;
 pub mod sensors;
