@@ -4,3 +4,4 @@
 //! exactly, with encoders that count its wheels' rotation with quantisation and a little noise.
 
 pub mod kinematic;
+pub mod scene;
