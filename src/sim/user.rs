@@ -1,0 +1,517 @@
+//! A simulated walker user: pushes both handles to follow a route at a preferred speed, sees
+//! obstacles as well as their vision allows (how far, how late, how noisily), and yields to the
+//! brakes the way a walker user does (a braked side turns them; they follow it rather than fight it).
+//!
+//! The user's only outputs are the two handle forces, like a person's.
+
+use crate::config::{Validate, Validator};
+use crate::geometry::{angle_diff, Pose2};
+use nalgebra::Vector2;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::f64::consts::PI;
+
+/// The parameters of a user, as in a `--user FILE.toml` (every key required, see the built-in profiles).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UserProfile {
+    pub name: String,
+    /// Walking speed the user aims for on open ground.
+    pub preferred_speed_m_per_s: f64,
+    /// Relative spread of the preferred speed and the gains between simulated individuals.
+    pub variation: f64,
+    /// How far the user sees obstacles (0 = blind).
+    pub vision_range_m: f64,
+    /// How late an obstacle is acted on after it comes into view.
+    pub reaction_delay_s: f64,
+    /// Standard deviation of the perceived distance, relative to the distance.
+    pub perception_noise: f64,
+    /// Field of view of the user's obstacle vision, full angle.
+    pub vision_fov_deg: f64,
+    /// How strongly the user steers away from seen obstacles (rad of heading per unit of threat).
+    pub avoidance_gain: f64,
+    /// How readily the user follows the brakes' turn instead of steering back (0 = fights, 1 = follows).
+    pub brake_compliance: f64,
+    /// Force gain of the speed control, N per m/s of speed error.
+    pub push_gain_n_per_m_per_s: f64,
+    /// Largest forward push on both handles together.
+    pub max_push_n: f64,
+    /// Steering: handle force difference per radian of heading error, and per rad/s of yaw rate.
+    pub steer_gain_n_per_rad: f64,
+    pub steer_damping_n_s_per_rad: f64,
+    /// How far ahead along the route the user aims.
+    pub lookahead_m: f64,
+}
+
+impl UserProfile {
+    /// Fully sighted: sees 4 m ahead, reacts in 0.3 s.
+    pub fn sighted() -> Self {
+        UserProfile {
+            name: "sighted".into(),
+            preferred_speed_m_per_s: 1.0,
+            variation: 0.1,
+            vision_range_m: 4.0,
+            reaction_delay_s: 0.3,
+            perception_noise: 0.03,
+            vision_fov_deg: 120.0,
+            avoidance_gain: 1.2,
+            brake_compliance: 0.8,
+            push_gain_n_per_m_per_s: 60.0,
+            max_push_n: 60.0,
+            steer_gain_n_per_rad: 40.0,
+            steer_damping_n_s_per_rad: 12.0,
+            lookahead_m: 0.8,
+        }
+    }
+
+    /// The thesis's vision-impairing goggles: blurred, narrow and short sight, late reactions.
+    pub fn impaired() -> Self {
+        UserProfile {
+            name: "impaired".into(),
+            vision_range_m: 0.9,
+            reaction_delay_s: 0.8,
+            perception_noise: 0.25,
+            vision_fov_deg: 60.0,
+            avoidance_gain: 0.8,
+            ..Self::sighted()
+        }
+    }
+
+    /// No useful vision at all: follows the route from memory.
+    pub fn blind() -> Self {
+        UserProfile {
+            name: "blind".into(),
+            preferred_speed_m_per_s: 0.9,
+            vision_range_m: 0.0,
+            reaction_delay_s: 1.0,
+            perception_noise: 0.0,
+            vision_fov_deg: 0.0,
+            avoidance_gain: 0.0,
+            ..Self::sighted()
+        }
+    }
+
+    /// A built-in profile by name, or `None`.
+    pub fn builtin(name: &str) -> Option<Self> {
+        match name {
+            "sighted" => Some(Self::sighted()),
+            "impaired" => Some(Self::impaired()),
+            "blind" => Some(Self::blind()),
+            _ => None,
+        }
+    }
+
+    /// This profile as one individual: speed and gains drawn around the profile's values.
+    pub fn individual(&self, rng: &mut ChaCha8Rng) -> Self {
+        let mut p = self.clone();
+        let spread = self.variation.clamp(0.0, 0.5);
+        let mut vary = |x: f64| x * (1.0 + spread * rng.random_range(-1.0..1.0));
+        p.preferred_speed_m_per_s = vary(p.preferred_speed_m_per_s);
+        p.push_gain_n_per_m_per_s = vary(p.push_gain_n_per_m_per_s);
+        p.steer_gain_n_per_rad = vary(p.steer_gain_n_per_rad);
+        p.vision_range_m = vary(p.vision_range_m);
+        p.reaction_delay_s = vary(p.reaction_delay_s);
+        p
+    }
+}
+
+impl Validate for UserProfile {
+    fn validate(&self, v: &mut Validator) {
+        v.within(
+            "preferred_speed_m_per_s",
+            self.preferred_speed_m_per_s,
+            0.1,
+            2.5,
+        );
+        v.within("variation", self.variation, 0.0, 0.5);
+        v.within("vision_range_m", self.vision_range_m, 0.0, 20.0);
+        v.within("reaction_delay_s", self.reaction_delay_s, 0.0, 5.0);
+        v.within("perception_noise", self.perception_noise, 0.0, 2.0);
+        v.within("vision_fov_deg", self.vision_fov_deg, 0.0, 360.0);
+        v.within("avoidance_gain", self.avoidance_gain, 0.0, 10.0);
+        v.within("brake_compliance", self.brake_compliance, 0.0, 1.0);
+        v.positive("push_gain_n_per_m_per_s", self.push_gain_n_per_m_per_s);
+        v.positive("max_push_n", self.max_push_n);
+        v.non_negative("steer_gain_n_per_rad", self.steer_gain_n_per_rad);
+        v.non_negative("steer_damping_n_s_per_rad", self.steer_damping_n_s_per_rad);
+        v.within("lookahead_m", self.lookahead_m, 0.1, 5.0);
+    }
+}
+
+/// What the user can know of the room: the free distance along a horizontal line from a point
+/// (any obstacle at a height that matters to a walker), `None` if nothing within `max`.
+pub trait ObstacleSense {
+    fn free_distance(&self, origin: Vector2<f64>, direction: Vector2<f64>, max: f64)
+        -> Option<f64>;
+}
+
+/// The handle forces a user applies, N, positive pushing forward.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct UserPush {
+    pub left_n: f64,
+    pub right_n: f64,
+}
+
+/// What the user feels of the walker at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UserFeel {
+    pub t: f64,
+    /// Where the walker is (the user walks with it, so they know it well enough).
+    pub pose: Pose2,
+    pub speed: f64,
+    pub yaw_rate: f64,
+    /// Brake duty felt on each handle.
+    pub brake_left: f64,
+    pub brake_right: f64,
+    /// The walker is touching something.
+    pub in_contact: bool,
+}
+
+/// Where the user is in their walk.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UserPhase {
+    Walking,
+    /// Backing off after bumping into something.
+    BackingOff,
+    /// The last waypoint is reached.
+    Arrived,
+}
+
+/// A simulated user following a route.
+#[derive(Debug, Clone)]
+pub struct SimUser {
+    profile: UserProfile,
+    route: Vec<Vector2<f64>>,
+    /// Index of the route segment being walked (from waypoint k to k + 1).
+    segment: usize,
+    phase: UserPhase,
+    back_off_until: f64,
+    back_off_turn: f64,
+    /// Perceived avoidance headings, delayed by the reaction time.
+    seen: VecDeque<(f64, f64)>,
+    rng: ChaCha8Rng,
+    noise: Normal<f64>,
+    last_look: f64,
+    /// The user's learned push for holding their speed (integral of the speed error), N.
+    learned_push: f64,
+    last_t: f64,
+}
+
+/// Distance of the user's eyes' reference point ahead of the rear axle (between the handles' front).
+const EYES_AHEAD_M: f64 = 0.6;
+/// Time between two looks at the room.
+const LOOK_PERIOD_S: f64 = 0.05;
+/// Rays per look across the field of view.
+const LOOK_RAYS: usize = 11;
+
+impl SimUser {
+    /// A user walking `route` (waypoints, world frame), the first point being where they start.
+    pub fn new(profile: UserProfile, route: Vec<Vector2<f64>>, seed: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let profile = profile.individual(&mut rng);
+        SimUser {
+            profile,
+            route,
+            segment: 0,
+            phase: UserPhase::Walking,
+            back_off_until: 0.0,
+            back_off_turn: 0.0,
+            seen: VecDeque::new(),
+            rng,
+            noise: Normal::new(0.0, 1.0).expect("unit normal"),
+            last_look: f64::NEG_INFINITY,
+            learned_push: 0.0,
+            last_t: f64::NAN,
+        }
+    }
+
+    pub fn profile(&self) -> &UserProfile {
+        &self.profile
+    }
+
+    pub fn phase(&self) -> UserPhase {
+        self.phase
+    }
+
+    /// Fraction of the route's segments completed.
+    pub fn progress(&self) -> f64 {
+        if self.route.len() < 2 {
+            return 1.0;
+        }
+        self.segment as f64 / (self.route.len() - 1) as f64
+    }
+
+    /// The point `lookahead` metres along the route past the walker's projection onto it.
+    fn aim_point(&mut self, p: Vector2<f64>) -> Option<Vector2<f64>> {
+        if self.route.len() < 2 {
+            return None;
+        }
+        // Advance past segments whose end is behind the walker or close.
+        while self.segment + 1 < self.route.len() {
+            let (a, b) = (self.route[self.segment], self.route[self.segment + 1]);
+            let ab = b - a;
+            let s = ((p - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
+            let last = self.segment + 2 == self.route.len();
+            let reach = if last {
+                0.3
+            } else {
+                0.5 * self.profile.lookahead_m
+            };
+            if s >= 1.0 || (p - b).norm() < reach {
+                self.segment += 1;
+            } else {
+                break;
+            }
+        }
+        if self.segment + 1 >= self.route.len() {
+            return None;
+        }
+        let (a, b) = (self.route[self.segment], self.route[self.segment + 1]);
+        let ab = b - a;
+        let s = ((p - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
+        let mut remaining = self.profile.lookahead_m;
+        let mut here = a + s * ab;
+        let mut k = self.segment;
+        loop {
+            let end = self.route[k + 1];
+            let d = (end - here).norm();
+            if d >= remaining || k + 2 >= self.route.len() {
+                return Some(if d > 1e-9 {
+                    here + (end - here) * (remaining.min(d) / d)
+                } else {
+                    end
+                });
+            }
+            remaining -= d;
+            here = end;
+            k += 1;
+        }
+    }
+
+    /// Looks at the room: the heading change that would steer clear of what is seen.
+    fn look(&mut self, pose: &Pose2, world: &dyn ObstacleSense) -> f64 {
+        let range = self.profile.vision_range_m;
+        if range <= 0.0 || self.profile.vision_fov_deg <= 0.0 {
+            return 0.0;
+        }
+        let eyes = pose.transform_point(Vector2::new(EYES_AHEAD_M, 0.0));
+        let half = 0.5 * self.profile.vision_fov_deg.to_radians();
+        let mut push = 0.0;
+        for k in 0..LOOK_RAYS {
+            let rel = -half + 2.0 * half * k as f64 / (LOOK_RAYS - 1) as f64;
+            let a = pose.heading + rel;
+            let dir = Vector2::new(a.cos(), a.sin());
+            let Some(d) = world.free_distance(eyes, dir, range) else {
+                continue;
+            };
+            let d = (d * (1.0 + self.profile.perception_noise * self.noise.sample(&mut self.rng)))
+                .max(0.0);
+            if d >= range {
+                continue;
+            }
+            // Closer and more central obstacles push harder, away from their side.
+            let threat = (1.0 - d / range) * rel.cos().max(0.0);
+            let away = if rel.abs() < 1e-6 {
+                if self.rng.random_bool(0.5) {
+                    1.0
+                } else {
+                    -1.0
+                }
+            } else {
+                -rel.signum()
+            };
+            push += away * threat;
+        }
+        (self.profile.avoidance_gain * push / LOOK_RAYS as f64 * 3.0).clamp(-PI / 2.0, PI / 2.0)
+    }
+
+    /// What was seen one reaction time ago (the newest look at least that old).
+    fn delayed_avoidance(&mut self, now: f64) -> f64 {
+        let cutoff = now - self.profile.reaction_delay_s;
+        while self.seen.len() >= 2 && self.seen[1].0 <= cutoff {
+            self.seen.pop_front();
+        }
+        match self.seen.front() {
+            Some(&(t, a)) if t <= cutoff => a,
+            _ => 0.0,
+        }
+    }
+
+    /// The user's handle forces at this instant.
+    pub fn push(&mut self, feel: &UserFeel, world: &dyn ObstacleSense) -> UserPush {
+        if feel.in_contact && self.phase == UserPhase::Walking {
+            // Bumped into something: back off and turn away, as a person does.
+            self.phase = UserPhase::BackingOff;
+            self.back_off_until = feel.t + 0.8;
+            self.back_off_turn = if self.rng.random_bool(0.5) { 1.0 } else { -1.0 };
+        }
+        if self.phase == UserPhase::BackingOff {
+            if feel.t >= self.back_off_until {
+                self.phase = UserPhase::Walking;
+            } else {
+                let p = &self.profile;
+                let back = -0.3 * p.max_push_n;
+                let turn = 0.3 * p.steer_gain_n_per_rad * self.back_off_turn;
+                return UserPush {
+                    left_n: 0.5 * (back - turn),
+                    right_n: 0.5 * (back + turn),
+                };
+            }
+        }
+        let here = feel.pose.translation();
+        let Some(aim) = self.aim_point(here) else {
+            self.phase = UserPhase::Arrived;
+            // Hold the walker back to a stop.
+            let p = &self.profile;
+            let f = (-p.push_gain_n_per_m_per_s * feel.speed).clamp(-p.max_push_n, p.max_push_n);
+            return UserPush {
+                left_n: 0.5 * f,
+                right_n: 0.5 * f,
+            };
+        };
+        if feel.t - self.last_look >= LOOK_PERIOD_S {
+            self.last_look = feel.t;
+            let avoid = self.look(&feel.pose, world);
+            self.seen.push_back((feel.t, avoid));
+        }
+        let avoid = self.delayed_avoidance(feel.t);
+        let p = &self.profile;
+        let to_aim = aim - here;
+        let wanted = to_aim.y.atan2(to_aim.x) + avoid;
+        let error = angle_diff(wanted, feel.pose.heading);
+        // Asymmetric braking is felt as the walker turning; a compliant user lets it.
+        let asym = (feel.brake_left - feel.brake_right).abs();
+        let follow = 1.0 - p.brake_compliance * (asym / 0.3).min(1.0);
+        let steer =
+            follow * p.steer_gain_n_per_rad * error - p.steer_damping_n_s_per_rad * feel.yaw_rate;
+        // Slow down for sharp turns and for what is seen close ahead.
+        let target = p.preferred_speed_m_per_s
+            * (1.0 - 0.5 * (error.abs() / (PI / 2.0)).min(1.0))
+            * (1.0 - 0.5 * avoid.abs().min(1.0));
+        // Proportional push plus what the user has learned it takes to keep going (integral action,
+        // limited to what they can give), so the walker's friction is overcome without a model of it.
+        let dt = if self.last_t.is_finite() {
+            (feel.t - self.last_t).clamp(0.0, 0.1)
+        } else {
+            0.0
+        };
+        self.last_t = feel.t;
+        let error_v = target - feel.speed;
+        self.learned_push = (self.learned_push + 0.5 * p.push_gain_n_per_m_per_s * error_v * dt)
+            .clamp(0.0, 0.5 * p.max_push_n);
+        let forward = (p.push_gain_n_per_m_per_s * error_v + self.learned_push)
+            .clamp(-p.max_push_n, p.max_push_n);
+        let steer = steer.clamp(-p.max_push_n, p.max_push_n);
+        UserPush {
+            left_n: 0.5 * (forward - steer),
+            right_n: 0.5 * (forward + steer),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Empty;
+    impl ObstacleSense for Empty {
+        fn free_distance(&self, _: Vector2<f64>, _: Vector2<f64>, _: f64) -> Option<f64> {
+            None
+        }
+    }
+
+    /// A wall across the way at x = `x`.
+    struct WallAhead(f64);
+    impl ObstacleSense for WallAhead {
+        fn free_distance(&self, o: Vector2<f64>, d: Vector2<f64>, max: f64) -> Option<f64> {
+            (d.x > 1e-9)
+                .then(|| (self.0 - o.x) / d.x)
+                .filter(|s| *s >= 0.0 && *s <= max)
+        }
+    }
+
+    fn feel(t: f64, pose: Pose2) -> UserFeel {
+        UserFeel {
+            t,
+            pose,
+            speed: 0.5,
+            yaw_rate: 0.0,
+            brake_left: 0.0,
+            brake_right: 0.0,
+            in_contact: false,
+        }
+    }
+
+    fn straight_route() -> Vec<Vector2<f64>> {
+        vec![Vector2::new(0.0, 0.0), Vector2::new(10.0, 0.0)]
+    }
+
+    #[test]
+    fn a_user_on_course_pushes_evenly_and_steers_back_to_the_route() {
+        let mut u = SimUser::new(UserProfile::sighted(), straight_route(), 1);
+        let f = u.push(&feel(0.0, Pose2::new(1.0, 0.0, 0.0)), &Empty);
+        assert!(
+            (f.left_n - f.right_n).abs() < 1e-9 && f.left_n > 0.0,
+            "{f:?}"
+        );
+        // Off to the left of the route: steer right (more push on the left handle).
+        let f = u.push(&feel(0.1, Pose2::new(2.0, 0.5, 0.0)), &Empty);
+        assert!(f.left_n > f.right_n, "{f:?}");
+        let f = u.push(&feel(0.2, Pose2::new(3.0, -0.5, 0.0)), &Empty);
+        assert!(f.right_n > f.left_n, "{f:?}");
+    }
+
+    #[test]
+    fn profiles_differ_in_what_they_see() {
+        let wall = WallAhead(3.0);
+        let pose = Pose2::new(1.0, 0.1, 0.05);
+        let mut sighted = SimUser::new(UserProfile::sighted(), straight_route(), 3);
+        let mut blind = SimUser::new(UserProfile::blind(), straight_route(), 3);
+        assert!(sighted.look(&pose, &wall).abs() > 0.0);
+        assert_eq!(blind.look(&pose, &wall), 0.0);
+        let mut impaired = SimUser::new(UserProfile::impaired(), straight_route(), 3);
+        // 1.4 m to the wall: beyond the goggles' 0.9 m.
+        assert_eq!(impaired.look(&pose, &wall), 0.0);
+    }
+
+    #[test]
+    fn a_compliant_user_lets_the_brakes_turn_them() {
+        let mut u = SimUser::new(UserProfile::sighted(), straight_route(), 1);
+        let off = Pose2::new(2.0, 0.0, 0.4);
+        let free = u.push(&feel(0.0, off), &Empty);
+        let mut braked = feel(0.0, off);
+        braked.brake_left = 0.6;
+        let mut u2 = SimUser::new(UserProfile::sighted(), straight_route(), 1);
+        let yielding = u2.push(&braked, &Empty);
+        assert!(
+            (yielding.left_n - yielding.right_n).abs() < 0.5 * (free.left_n - free.right_n).abs()
+        );
+    }
+
+    #[test]
+    fn arrival_and_contact_change_the_phase() {
+        let mut u = SimUser::new(UserProfile::sighted(), straight_route(), 1);
+        let mut f = feel(0.0, Pose2::new(5.0, 0.0, 0.0));
+        f.in_contact = true;
+        let back = u.push(&f, &Empty);
+        assert_eq!(u.phase(), UserPhase::BackingOff);
+        assert!(back.left_n + back.right_n < 0.0);
+        let f = feel(2.0, Pose2::new(9.9, 0.0, 0.0));
+        u.push(&f, &Empty);
+        assert_eq!(u.phase(), UserPhase::Arrived);
+        assert_eq!(u.progress(), 1.0);
+    }
+
+    #[test]
+    fn same_seed_same_individual() {
+        let a = SimUser::new(UserProfile::impaired(), straight_route(), 9);
+        let b = SimUser::new(UserProfile::impaired(), straight_route(), 9);
+        let c = SimUser::new(UserProfile::impaired(), straight_route(), 10);
+        assert_eq!(a.profile(), b.profile());
+        assert_ne!(a.profile(), c.profile());
+        assert!((a.profile().preferred_speed_m_per_s - 1.0).abs() <= 0.1 + 1e-12);
+    }
+}
