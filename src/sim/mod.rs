@@ -3,6 +3,7 @@
 //! For now a kinematic generator: a walker that follows a route of straight lines and arcs
 //! exactly, with encoders that count its wheels' rotation with quantisation and a little noise.
 
+pub mod contact;
 pub mod kinematic;
 pub mod scene;
 pub mod user;
