@@ -45,6 +45,18 @@ pub struct MassProperties {
     pub mass_kg: f64,
     /// About the vertical axis through the rear-axle midpoint.
     pub inertia_kg_m2: f64,
+    /// Share of the total weight (mass_kg * g) carried by the two rear wheels together; the rest
+    /// rests on the front castors. Sets the rear wheels' normal loads, hence their traction limit
+    /// and creep in the simulator (`sim::floor`). The thesis assumes the centre of mass on the rear
+    /// axle for the yaw dynamics (which would be 1.0) but never measured the load split.
+    #[serde(default = "default_rear_load_fraction")]
+    pub rear_load_fraction: f64,
+}
+
+/// Frame (17.9 kg) about midway between the axles, the 2 x 6.8 kg handle weights about 0.1 m ahead
+/// of the rear axle on a 0.6 m wheelbase: (0.5 * 17.9 + 0.83 * 13.6) / 31.5 = 0.64, rounded to 0.65.
+fn default_rear_load_fraction() -> f64 {
+    0.65
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -113,6 +125,12 @@ impl Validate for WalkerCalibration {
         v.section("mass", |v| {
             v.positive("mass_kg", self.mass.mass_kg);
             v.positive("inertia_kg_m2", self.mass.inertia_kg_m2);
+            v.within(
+                "rear_load_fraction",
+                self.mass.rear_load_fraction,
+                0.05,
+                1.0,
+            );
         });
         v.section("damping", |v| {
             v.non_negative("linear_n_s_per_m", self.damping.linear_n_s_per_m);

@@ -1,7 +1,21 @@
 //! Simulation: stand-ins for the walker, the room and the user.
 //!
-//! For now a kinematic generator: a walker that follows a route of straight lines and arcs
-//! exactly, with encoders that count its wheels' rotation with quantisation and a little noise.
+//! - `kinematic`: a walker that follows a route of straight lines and arcs exactly, with encoders
+//!   that count its wheels' rotation with quantisation and a little noise.
+//! - `walker`, `brakes`, `floor`, `encoders`: the walker's dynamics under handle forces and brake
+//!   commands, with wheel-floor creep and skidding and quantised encoders (`docs/DYNAMICS.md`).
 
+pub mod brakes;
+pub mod encoders;
+pub mod floor;
 pub mod kinematic;
 pub mod scene;
+pub mod walker;
+
+pub use brakes::BrakeSim;
+pub use encoders::{EncoderSim, EncoderSimError};
+pub use floor::{FloorCondition, FloorError, Traction, GRAVITY_M_PER_S2};
+pub use walker::{
+    DynamicsError, DynamicsParams, HandleForces, SteadyState, StepReport, WalkerSim, WalkerState,
+    WheelReport, WheelState, DEFAULT_MAX_STEP_S,
+};
