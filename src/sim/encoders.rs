@@ -33,6 +33,8 @@ pub enum EncoderSimError {
     NotFinite { t: Time },
 }
 
+const SAMPLE_TOLERANCE_S: f64 = 1e-9;
+
 /// Both rear-wheel encoders and the board's sampling.
 #[derive(Debug, Clone)]
 pub struct EncoderSim {
@@ -129,7 +131,9 @@ impl EncoderSim {
         let mut n = 0;
         loop {
             let tk = start + self.next_index as f64 / self.rate_hz;
-            if tk > t {
+            // A sample due within a nanosecond counts as due now: the simulator's clock sums its
+            // steps and may land a hair before a sample time.
+            if tk > t + SAMPLE_TOLERANCE_S {
                 break;
             }
             let angles = if t > t_prev {

@@ -579,12 +579,12 @@ impl WalkerSim {
                     let ul = if c.stuck[0] {
                         0.0
                     } else {
-                        uf[0] + pp * c.force[0] + qq * c.force[1]
+                        uf[0] + (pp * c.force[0] + qq * c.force[1])
                     };
                     let ur = if c.stuck[1] {
                         0.0
                     } else {
-                        uf[1] + qq * c.force[0] + pp * c.force[1]
+                        uf[1] + (qq * c.force[0] + pp * c.force[1])
                     };
                     (0.5 * (ul + ur), (ur - ul) / (2.0 * r))
                 }
@@ -678,7 +678,8 @@ fn solve_contact(uf: [f64; 2], p: f64, q: f64, lim: [f64; 2]) -> Contact {
                 let (a, b) = [(1.0, 1.0), (-1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)][k];
                 let sg = [s0[0] * a, s0[1] * b];
                 let f = [-sg[0] * lim[0], -sg[1] * lim[1]];
-                let u = [uf[0] + p * f[0] + q * f[1], uf[1] + q * f[0] + p * f[1]];
+                // Parenthesised so that swapping the wheels swaps the results bit for bit.
+                let u = [uf[0] + (p * f[0] + q * f[1]), uf[1] + (q * f[0] + p * f[1])];
                 let viol = (-sg[0] * u[0]).max(0.0) + (-sg[1] * u[1]).max(0.0);
                 let c = Contact {
                     force: f,
@@ -692,7 +693,7 @@ fn solve_contact(uf: [f64; 2], p: f64, q: f64, lim: [f64; 2]) -> Contact {
                 let sg = if k % 2 == 0 { 1.0 } else { -1.0 };
                 let fo = -sg * lim[other];
                 let fs = -(uf[stuck] + q * fo) / p;
-                let uo = uf[other] + q * fs + p * fo;
+                let uo = uf[other] + (q * fs + p * fo);
                 let viol = (fs.abs() - lim[stuck]).max(0.0) + (-sg * uo).max(0.0);
                 let mut c = Contact {
                     force: [0.0; 2],
