@@ -131,7 +131,7 @@ mod tests {
         for k in 0..2000 {
             let duty = if (k / 100) % 2 == 0 { 0.6 } else { 0.0 };
             let t = b.step(0.001, duty);
-            assert!(t >= 0.068 && t <= 3.95);
+            assert!((0.068..=3.95).contains(&t));
         }
         for _ in 0..1000 {
             b.step(0.001, 0.6);

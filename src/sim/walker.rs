@@ -690,7 +690,7 @@ fn solve_contact(uf: [f64; 2], p: f64, q: f64, lim: [f64; 2]) -> Contact {
             4..=7 => {
                 let stuck = (k - 4) / 2;
                 let other = 1 - stuck;
-                let sg = if k % 2 == 0 { 1.0 } else { -1.0 };
+                let sg = if k.is_multiple_of(2) { 1.0 } else { -1.0 };
                 let fo = -sg * lim[other];
                 let fs = -(uf[stuck] + q * fo) / p;
                 let uo = uf[other] + (q * fs + p * fo);
