@@ -137,7 +137,9 @@ fn a_straight_push_coasts_down_linearly_with_rolling_friction() {
     let drag = 2.0 * 0.068 / p.wheel_radius_m;
     let coulomb = (p.rolling_friction_n + drag) / p.mass_kg;
     let mut last = 1.0;
+    let mut steps = 0usize;
     while s.state().v_m_per_s > 0.0 {
+        steps += 1;
         s.step(DT, HandleForces::default(), &brake(0.0, 0.0))
             .unwrap();
         let v = s.state().v_m_per_s;
@@ -151,6 +153,15 @@ fn a_straight_push_coasts_down_linearly_with_rolling_friction() {
         }
         last = v;
     }
+    // Closed form: m v' = -c - D v gives v(t) = (v0 + c/D) e^(-D t/m) - c/D, zero at
+    // t_stop = (m/D) ln(1 + D v0 / c).
+    let c = p.rolling_friction_n + drag;
+    let d = p.linear_damping_n_s_per_m;
+    let t_stop = p.mass_kg / d * (1.0 + d * 1.0 / c).ln();
+    assert!(
+        (steps as f64 * DT - t_stop).abs() <= 2.0 * DT,
+        "{steps} vs {t_stop}"
+    );
 }
 
 #[test]
