@@ -1,0 +1,125 @@
+//! `rollator simulate`: records a simulated run (walker, room, user, Kinect) as a dataset.
+
+use anyhow::{bail, Context, Result};
+use rollator::config::{LoadedConfig, Validate};
+use rollator::sim::record::record;
+use rollator::sim::simulator::{Floor, SimSettings};
+use rollator::sim::user::UserProfile;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FloorArg {
+    Clean,
+    Dusty,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct SimulateArgs {
+    /// A built-in world (corner, obstacle-course, hallway) or a world TOML file.
+    #[arg(long, default_value = "corner")]
+    pub world: String,
+    /// A built-in user (sighted, impaired, blind) or a user TOML file with the same keys.
+    #[arg(long, default_value = "impaired")]
+    pub user: String,
+    #[arg(long, value_enum, default_value = "clean")]
+    pub floor: FloorArg,
+    /// Seed of every random stream of the run (the user's individual traits, sensor noise).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Longest simulated time; the run ends earlier when the user completes the route.
+    #[arg(long, default_value_t = 60.0)]
+    pub duration: f64,
+    /// Depth / RGB frames per second (the Kinect's 30 by default).
+    #[arg(long)]
+    pub frame_rate: Option<f64>,
+    /// Record no RGB images.
+    #[arg(long)]
+    pub no_rgb: bool,
+    /// Record no depth images.
+    #[arg(long)]
+    pub no_depth: bool,
+    /// Reproduce a recording: take every setting from this dataset.toml's [simulation] table.
+    #[arg(long, conflicts_with_all = ["world", "user", "seed", "duration", "frame_rate"])]
+    pub settings: Option<PathBuf>,
+    /// Run configuration naming the calibration; the shipped one when not given.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// The dataset directory to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Replace a dataset already in the output directory.
+    #[arg(long)]
+    pub overwrite: bool,
+}
+
+/// A built-in profile name or a TOML file of a profile.
+pub fn user_profile(spec: &str) -> Result<UserProfile> {
+    if let Some(p) = UserProfile::builtin(spec) {
+        return Ok(p);
+    }
+    let path = Path::new(spec);
+    if !path.exists() {
+        bail!("unknown user `{spec}`: expected sighted, impaired, blind, or a user TOML file");
+    }
+    Ok(rollator::config::load_toml::<UserProfile>(path)?)
+}
+
+/// The [simulation] table of a recording's dataset.toml.
+pub fn settings_from_dataset_toml(path: &Path) -> Result<SimSettings> {
+    #[derive(serde::Deserialize)]
+    struct Only {
+        simulation: Option<toml::Value>,
+    }
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let only: Only = toml::from_str(&text).with_context(|| format!("{}: not a dataset.toml", path.display()))?;
+    let table = only.simulation.with_context(|| format!("{}: has no [simulation] table", path.display()))?;
+    let settings: SimSettings = table.try_into().with_context(|| format!("{}: key `simulation`", path.display()))?;
+    let mut v = rollator::config::Validator::new();
+    v.section("simulation", |v| v.section("user", |v| settings.user.validate(v)));
+    v.finish(path, &text)?;
+    Ok(settings)
+}
+
+pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
+    let config = match &args.config {
+        Some(p) => LoadedConfig::load(p).map_err(|e| anyhow::anyhow!("{e}"))?,
+        None => LoadedConfig::builtin(),
+    };
+    let settings = match &args.settings {
+        Some(p) => settings_from_dataset_toml(p)?,
+        None => {
+            let floor = match args.floor {
+                FloorArg::Clean => Floor::Clean,
+                FloorArg::Dusty => Floor::Dusty,
+            };
+            let mut s = SimSettings::new(&args.world, floor, user_profile(&args.user)?, args.seed, args.duration);
+            s.frame_rate_hz = args.frame_rate.unwrap_or(config.calibration.kinect.frame_rate_hz);
+            s.render_rgb = !args.no_rgb;
+            s.render_depth = !args.no_depth;
+            s
+        }
+    };
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("simulating [{bar:40}] {pos}/{len} x 0.1 s ({elapsed})")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    let summary = record(&settings, &config.calibration, &args.out, args.overwrite, &bar)?;
+    bar.finish_and_clear();
+    println!(
+        "wrote {}: {:.1} s, {:.1} m walked{}, {} depth + {} RGB frames, {} encoder readings",
+        args.out.display(),
+        summary.duration_s,
+        summary.distance_m,
+        if summary.route_completed { ", route completed" } else { ", route not completed" },
+        summary.depth_frames,
+        summary.rgb_frames,
+        summary.encoder_readings
+    );
+    println!(
+        "collisions: {} front, {} side, {} wheel (collisions.txt)",
+        summary.collisions_front, summary.collisions_side, summary.collisions_wheel
+    );
+    Ok(())
+}
