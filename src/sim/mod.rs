@@ -5,3 +5,4 @@
 
 pub mod kinematic;
 pub mod scene;
+pub mod world;

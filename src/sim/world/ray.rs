@@ -1,0 +1,539 @@
+//! Ray casting: a uniform 2-D grid over the floor plan, walked cell by cell (Amanatides & Woo
+//! DDA), each prism tested analytically in its own frame (slab test), plus floor and ceiling.
+
+use super::geom::{Face, Rect2, Solid};
+use super::{Bounds, World};
+use crate::sim::scene::{Scene, SceneHit, TagHit};
+use nalgebra::{Point3, Vector2, Vector3};
+
+/// Hits closer than this to the ray origin are ignored (the origin's own surface).
+const EPS: f64 = 1e-9;
+
+/// A solid reduced to what the inner loop needs.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Prism {
+    cx: f64,
+    cy: f64,
+    c: f64,
+    s: f64,
+    hl: f64,
+    hw: f64,
+    z0: f64,
+    z1: f64,
+}
+
+impl Prism {
+    fn of(s: &Solid) -> Prism {
+        let (sn, cs) = s.footprint.yaw.sin_cos();
+        Prism {
+            cx: s.footprint.cx,
+            cy: s.footprint.cy,
+            c: cs,
+            s: sn,
+            hl: s.footprint.half_length,
+            hw: s.footprint.half_width,
+            z0: s.z_min,
+            z1: s.z_max,
+        }
+    }
+}
+
+/// Face codes: the local normal facing the ray origin, 0 +x, 1 -x, 2 +y, 3 -y, 4 +z, 5 -z.
+/// Returns `(t, code, entering)`; `entering` is false when the origin is inside the prism.
+#[inline(always)]
+fn slab(p: &Prism, o: &[f64; 3], d: &[f64; 3], t_max: f64) -> Option<(f64, u8, bool)> {
+    let (rx, ry) = (o[0] - p.cx, o[1] - p.cy);
+    let lo = [p.c * rx + p.s * ry, -p.s * rx + p.c * ry, o[2]];
+    let ld = [p.c * d[0] + p.s * d[1], -p.s * d[0] + p.c * d[1], d[2]];
+    let lb = [-p.hl, -p.hw, p.z0];
+    let hb = [p.hl, p.hw, p.z1];
+    let (mut tn, mut tf) = (f64::NEG_INFINITY, f64::INFINITY);
+    let (mut cn, mut cf) = (0u8, 0u8);
+    for a in 0..3 {
+        if ld[a] == 0.0 {
+            if lo[a] < lb[a] || lo[a] > hb[a] {
+                return None;
+            }
+            continue;
+        }
+        let inv = 1.0 / ld[a];
+        let t1 = (lb[a] - lo[a]) * inv;
+        let t2 = (hb[a] - lo[a]) * inv;
+        // The normal facing the origin is minus the direction's sign on this axis.
+        let code = 2 * a as u8 + u8::from(inv > 0.0);
+        let (ta, tb) = if inv > 0.0 { (t1, t2) } else { (t2, t1) };
+        if ta > tn {
+            tn = ta;
+            cn = code;
+        }
+        if tb < tf {
+            tf = tb;
+            cf = code;
+        }
+        if tn > tf || tf <= EPS || tn > t_max {
+            return None;
+        }
+    }
+    if tn > EPS {
+        Some((tn, cn, true))
+    } else if tf <= t_max {
+        Some((tf, cf, false))
+    } else {
+        None
+    }
+}
+
+/// The ray-prism test of one solid (for tests and brute force): distance, unit normal facing the
+/// origin (world frame) and whether the ray enters from outside.
+pub fn ray_solid(
+    solid: &Solid,
+    origin: &Point3<f64>,
+    direction: &Vector3<f64>,
+    max_distance: f64,
+) -> Option<(f64, Vector3<f64>, bool)> {
+    let p = Prism::of(solid);
+    let o = [origin.x, origin.y, origin.z];
+    let d = [direction.x, direction.y, direction.z];
+    slab(&p, &o, &d, max_distance).map(|(t, code, enter)| (t, normal_of(&p, code), enter))
+}
+
+fn normal_of(p: &Prism, code: u8) -> Vector3<f64> {
+    let sign = if code % 2 == 0 { 1.0 } else { -1.0 };
+    match code / 2 {
+        0 => Vector3::new(p.c * sign, p.s * sign, 0.0),
+        1 => Vector3::new(-p.s * sign, p.c * sign, 0.0),
+        _ => Vector3::new(0.0, 0.0, sign),
+    }
+}
+
+fn face_of(code: u8) -> Option<Face> {
+    match code {
+        0 => Some(Face::PlusX),
+        1 => Some(Face::MinusX),
+        2 => Some(Face::PlusY),
+        3 => Some(Face::MinusY),
+        _ => None,
+    }
+}
+
+/// A tag reduced to what a hit test needs.
+#[derive(Debug, Clone, Copy)]
+struct TagFast {
+    tag: u32,
+    face: Face,
+    centre: Vector3<f64>,
+    right: Vector3<f64>,
+    inv_size: f64,
+    q: f64,
+}
+
+/// The uniform grid over the floor plan.
+#[derive(Debug, Clone)]
+pub(crate) struct Grid {
+    x0: f64,
+    y0: f64,
+    cell: f64,
+    inv_cell: f64,
+    nx: usize,
+    ny: usize,
+    /// `cells[k]..cells[k + 1]` index `items` for cell `k = iy * nx + ix`.
+    cells: Vec<u32>,
+    items: Vec<u32>,
+    pub(crate) prisms: Vec<Prism>,
+    /// `solid_tags[i]..solid_tags[i + 1]` index `tags` for solid `i`.
+    solid_tags: Vec<u32>,
+    tags: Vec<TagFast>,
+}
+
+/// Target cell size, metres; grown for huge worlds to cap the cell count.
+const CELL_M: f64 = 0.5;
+const MAX_CELLS: f64 = 4.0e6;
+
+impl Grid {
+    pub(crate) fn build(solids: &[Solid], b: &Bounds) -> Grid {
+        let (w, h) = (b.max.x - b.min.x, b.max.y - b.min.y);
+        let mut cell = CELL_M;
+        while (w / cell + 3.0) * (h / cell + 3.0) > MAX_CELLS {
+            cell *= 2.0;
+        }
+        let nx = (w / cell).ceil() as usize + 2;
+        let ny = (h / cell).ceil() as usize + 2;
+        let x0 = b.min.x - cell;
+        let y0 = b.min.y - cell;
+        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); nx * ny];
+        for (i, s) in solids.iter().enumerate() {
+            let (ax0, ay0, ax1, ay1) = s.footprint.aabb();
+            let ix0 = (((ax0 - x0) / cell).floor() as isize).clamp(0, nx as isize - 1) as usize;
+            let ix1 = (((ax1 - x0) / cell).floor() as isize).clamp(0, nx as isize - 1) as usize;
+            let iy0 = (((ay0 - y0) / cell).floor() as isize).clamp(0, ny as isize - 1) as usize;
+            let iy1 = (((ay1 - y0) / cell).floor() as isize).clamp(0, ny as isize - 1) as usize;
+            for iy in iy0..=iy1 {
+                for ix in ix0..=ix1 {
+                    let r = Rect2::new(
+                        x0 + (ix as f64 + 0.5) * cell,
+                        y0 + (iy as f64 + 0.5) * cell,
+                        0.5 * cell + 1e-6,
+                        0.5 * cell + 1e-6,
+                        0.0,
+                    );
+                    if s.footprint.yaw == 0.0 || r.penetration(&s.footprint).is_some() {
+                        lists[iy * nx + ix].push(i as u32);
+                    }
+                }
+            }
+        }
+        let mut cells = Vec::with_capacity(nx * ny + 1);
+        let mut items = Vec::new();
+        cells.push(0);
+        for l in &lists {
+            items.extend_from_slice(l);
+            cells.push(items.len() as u32);
+        }
+        Grid {
+            x0,
+            y0,
+            cell,
+            inv_cell: 1.0 / cell,
+            nx,
+            ny,
+            cells,
+            items,
+            prisms: solids.iter().map(Prism::of).collect(),
+            solid_tags: vec![0; solids.len() + 1],
+            tags: Vec::new(),
+        }
+    }
+
+    /// Fills in the tag lookup (needs the placements, which the grid does not own).
+    pub(crate) fn attach_tags(
+        &mut self,
+        world_tags: &[super::TagPlacement],
+        faces: &[(usize, Face)],
+    ) {
+        let n = self.prisms.len();
+        let mut order: Vec<usize> = (0..faces.len()).collect();
+        order.sort_by_key(|&t| faces[t].0);
+        self.tags.clear();
+        self.solid_tags = vec![0; n + 1];
+        for &t in &order {
+            let tag = &world_tags[t];
+            let pose = &tag.world_from_tag;
+            self.tags.push(TagFast {
+                tag: t as u32,
+                face: faces[t].1,
+                centre: pose.translation.vector,
+                right: pose.rotation * Vector3::x(),
+                inv_size: 1.0 / tag.size_m,
+                q: super::file::quiet_zone(tag.family),
+            });
+            self.solid_tags[faces[t].0 + 1] += 1;
+        }
+        for i in 0..n {
+            self.solid_tags[i + 1] += self.solid_tags[i];
+        }
+    }
+
+    #[inline(always)]
+    fn cell_items(&self, k: usize) -> &[u32] {
+        &self.items[self.cells[k] as usize..self.cells[k + 1] as usize]
+    }
+
+    /// Visits the cells a 2-D ray `o + t d` crosses for `t` in `[0, t_max]`, in order, with the
+    /// parameter at which the ray leaves each; stops when `visit` returns true.
+    #[inline(always)]
+    fn walk(
+        &self,
+        ox: f64,
+        oy: f64,
+        dx: f64,
+        dy: f64,
+        t_max: f64,
+        mut visit: impl FnMut(&[u32], f64) -> bool,
+    ) {
+        let gx1 = self.x0 + self.nx as f64 * self.cell;
+        let gy1 = self.y0 + self.ny as f64 * self.cell;
+        let (mut t0, mut t1) = (0.0f64, t_max);
+        for (o, d, lo, hi) in [(ox, dx, self.x0, gx1), (oy, dy, self.y0, gy1)] {
+            if d == 0.0 {
+                if o < lo || o >= hi {
+                    return;
+                }
+            } else {
+                let inv = 1.0 / d;
+                let (a, b) = ((lo - o) * inv, (hi - o) * inv);
+                let (a, b) = if a < b { (a, b) } else { (b, a) };
+                t0 = t0.max(a);
+                t1 = t1.min(b);
+            }
+        }
+        if t0 > t1 {
+            return;
+        }
+        let px = ox + dx * t0;
+        let py = oy + dy * t0;
+        let mut ix =
+            (((px - self.x0) * self.inv_cell).floor() as isize).clamp(0, self.nx as isize - 1);
+        let mut iy =
+            (((py - self.y0) * self.inv_cell).floor() as isize).clamp(0, self.ny as isize - 1);
+        let (sx, mut tnx, tdx) = if dx > 0.0 {
+            (
+                1,
+                (self.x0 + (ix + 1) as f64 * self.cell - ox) / dx,
+                self.cell / dx,
+            )
+        } else if dx < 0.0 {
+            (
+                -1,
+                (self.x0 + ix as f64 * self.cell - ox) / dx,
+                -self.cell / dx,
+            )
+        } else {
+            (0, f64::INFINITY, f64::INFINITY)
+        };
+        let (sy, mut tny, tdy) = if dy > 0.0 {
+            (
+                1,
+                (self.y0 + (iy + 1) as f64 * self.cell - oy) / dy,
+                self.cell / dy,
+            )
+        } else if dy < 0.0 {
+            (
+                -1,
+                (self.y0 + iy as f64 * self.cell - oy) / dy,
+                -self.cell / dy,
+            )
+        } else {
+            (0, f64::INFINITY, f64::INFINITY)
+        };
+        let (nx, ny) = (self.nx as isize, self.ny as isize);
+        loop {
+            let exit = tnx.min(tny);
+            let k = iy as usize * self.nx + ix as usize;
+            if visit(self.cell_items(k), exit) || exit >= t1 {
+                return;
+            }
+            if tnx < tny {
+                ix += sx;
+                tnx += tdx;
+                if ix < 0 || ix >= nx {
+                    return;
+                }
+            } else {
+                iy += sy;
+                tny += tdy;
+                if iy < 0 || iy >= ny {
+                    return;
+                }
+            }
+        }
+    }
+
+    /// Solid indices whose cells overlap the axis-aligned box (each once, ascending).
+    pub(crate) fn candidates(&self, x0: f64, y0: f64, x1: f64, y1: f64, out: &mut Vec<u32>) {
+        out.clear();
+        let cx = |x: f64| {
+            (((x - self.x0) * self.inv_cell).floor() as isize).clamp(0, self.nx as isize - 1)
+                as usize
+        };
+        let cy = |y: f64| {
+            (((y - self.y0) * self.inv_cell).floor() as isize).clamp(0, self.ny as isize - 1)
+                as usize
+        };
+        for iy in cy(y0)..=cy(y1) {
+            for ix in cx(x0)..=cx(x1) {
+                out.extend_from_slice(self.cell_items(iy * self.nx + ix));
+            }
+        }
+        out.sort_unstable();
+        out.dedup();
+    }
+
+    /// First prism hit along a 3-D ray within `t_max`: `(t, solid, face code, entering)`.
+    #[inline]
+    fn cast(&self, o: &[f64; 3], d: &[f64; 3], t_max: f64) -> Option<(f64, u32, u8, bool)> {
+        let mut best: Option<(f64, u32, u8, bool)> = None;
+        let mut t_best = t_max;
+        self.walk(o[0], o[1], d[0], d[1], t_max, |items, exit| {
+            for &i in items {
+                let p = &self.prisms[i as usize];
+                if let Some((t, code, enter)) = slab(p, o, d, t_best) {
+                    if t < t_best || best.is_none() {
+                        t_best = t;
+                        best = Some((t, i, code, enter));
+                    }
+                }
+            }
+            best.is_some() && t_best <= exit
+        });
+        best
+    }
+
+    fn tag_at(&self, solid: u32, face: Face, p: &Vector3<f64>) -> Option<(u32, f64, f64)> {
+        let (a, b) = (
+            self.solid_tags[solid as usize] as usize,
+            self.solid_tags[solid as usize + 1] as usize,
+        );
+        for t in &self.tags[a..b] {
+            if t.face != face {
+                continue;
+            }
+            let d = p - t.centre;
+            let u = d.dot(&t.right) * t.inv_size + 0.5;
+            let v = -d.z * t.inv_size + 0.5;
+            if u >= -t.q && u <= 1.0 + t.q && v >= -t.q && v <= 1.0 + t.q {
+                return Some((t.tag, u, v));
+            }
+        }
+        None
+    }
+}
+
+impl World {
+    /// Brute force over every solid (for tests and as a reference): same result as
+    /// [`Scene::raycast`] up to ties.
+    pub fn raycast_brute_force(
+        &self,
+        origin: &Point3<f64>,
+        direction: &Vector3<f64>,
+        max_distance: f64,
+    ) -> Option<SceneHit> {
+        let o = [origin.x, origin.y, origin.z];
+        let d = [direction.x, direction.y, direction.z];
+        let (mut t_max, mut plane) = self.planes(&o, &d, max_distance);
+        let mut best = None;
+        for (i, p) in self.grid.prisms.iter().enumerate() {
+            if let Some((t, code, enter)) = slab(p, &o, &d, t_max) {
+                if t < t_max || best.is_none() {
+                    t_max = t;
+                    best = Some((t, i as u32, code, enter));
+                    plane = None;
+                }
+            }
+        }
+        self.finish_hit(origin, direction, best, plane, t_max)
+    }
+
+    /// The nearer of floor and ceiling within range: `(range, Some(normal z, albedo))`.
+    #[inline]
+    fn planes(&self, o: &[f64; 3], d: &[f64; 3], max: f64) -> (f64, Option<(f64, f32)>) {
+        let mut t_max = max;
+        let mut plane = None;
+        if d[2] != 0.0 {
+            let t = -o[2] / d[2];
+            if t > EPS && t <= t_max {
+                t_max = t;
+                plane = Some((o[2].signum(), self.floor_albedo));
+            }
+            if let Some(c) = self.ceiling {
+                let t = (c.height - o[2]) / d[2];
+                if t > EPS && t <= t_max {
+                    t_max = t;
+                    plane = Some(((o[2] - c.height).signum(), c.albedo));
+                }
+            }
+        }
+        (t_max, plane)
+    }
+
+    #[inline]
+    fn finish_hit(
+        &self,
+        origin: &Point3<f64>,
+        direction: &Vector3<f64>,
+        solid: Option<(f64, u32, u8, bool)>,
+        plane: Option<(f64, f32)>,
+        t_plane: f64,
+    ) -> Option<SceneHit> {
+        if let Some((t, i, code, enter)) = solid {
+            let p = &self.grid.prisms[i as usize];
+            let mut tag = None;
+            if enter {
+                if let Some(face) = face_of(code) {
+                    let hit = origin.coords + direction * t;
+                    if let Some((k, u, v)) = self.grid.tag_at(i, face, &hit) {
+                        let pl = &self.tags[k as usize];
+                        tag = Some(TagHit {
+                            family: pl.family,
+                            id: pl.id,
+                            u,
+                            v,
+                        });
+                    }
+                }
+            }
+            return Some(SceneHit {
+                distance: t,
+                normal: normal_of(p, code),
+                albedo: self.solids[i as usize].albedo,
+                tag,
+            });
+        }
+        plane.map(|(nz, albedo)| SceneHit {
+            distance: t_plane,
+            normal: Vector3::new(0.0, 0.0, nz),
+            albedo,
+            tag: None,
+        })
+    }
+
+    /// Distance along a horizontal line from `origin_xy` in direction `direction_xy` (need not
+    /// be unit length) to the first solid whose height range overlaps `height_range`
+    /// (`(z_lo, z_hi)`), within `max_distance`. `Some(0.0)` when the origin is inside one.
+    pub fn first_obstacle_along(
+        &self,
+        origin_xy: Vector2<f64>,
+        direction_xy: Vector2<f64>,
+        height_range: (f64, f64),
+        max_distance: f64,
+    ) -> Option<f64> {
+        let n = direction_xy.norm();
+        if !(n > 0.0 && n.is_finite()) || max_distance.is_nan() {
+            return None;
+        }
+        let dir = direction_xy / n;
+        let (lo, hi) = height_range;
+        let o = [origin_xy.x, origin_xy.y, 0.0];
+        let d = [dir.x, dir.y, 0.0];
+        let mut best: Option<f64> = None;
+        let mut t_best = max_distance;
+        self.grid
+            .walk(o[0], o[1], d[0], d[1], max_distance, |items, exit| {
+                for &i in items {
+                    let p = &self.grid.prisms[i as usize];
+                    if !(p.z0 < hi && p.z1 > lo) {
+                        continue;
+                    }
+                    // A copy of the prism with the ray's own z band: only the plan view matters.
+                    let flat = Prism {
+                        z0: -1.0,
+                        z1: 1.0,
+                        ..*p
+                    };
+                    if let Some((t, _, enter)) = slab(&flat, &o, &d, f64::INFINITY) {
+                        let t = if enter { t } else { 0.0 };
+                        if t <= t_best && (t < t_best || best.is_none()) {
+                            t_best = t;
+                            best = Some(t);
+                        }
+                    }
+                }
+                best.is_some() && t_best <= exit
+            });
+        best
+    }
+}
+
+impl Scene for World {
+    fn raycast(
+        &self,
+        origin: &Point3<f64>,
+        direction: &Vector3<f64>,
+        max_distance: f64,
+    ) -> Option<SceneHit> {
+        let o = [origin.x, origin.y, origin.z];
+        let d = [direction.x, direction.y, direction.z];
+        let (t_max, plane) = self.planes(&o, &d, max_distance);
+        let solid = self.grid.cast(&o, &d, t_max);
+        self.finish_hit(origin, direction, solid, plane, t_max)
+    }
+}
