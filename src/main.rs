@@ -28,6 +28,8 @@ enum Command {
     Import(cli::import_cmd::ImportArgs),
     /// Write a synthetic recording.
     Generate(cli::generate::GenerateArgs),
+    /// Simulated worlds: check a world file, export its true occupancy grid and plan view.
+    World(cli::world::WorldArgs),
 }
 
 fn main() {
@@ -40,6 +42,7 @@ fn main() {
         Command::Dataset(a) => cli::dataset::run_dataset(a),
         Command::Import(a) => cli::import_cmd::run_import(a),
         Command::Generate(a) => cli::generate::run_generate(a),
+        Command::World(a) => cli::world::run_world(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -6,3 +6,4 @@ pub mod eval_cmd;
 pub mod generate;
 pub mod import_cmd;
 pub mod traj;
+pub mod world;

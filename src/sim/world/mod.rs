@@ -25,6 +25,7 @@ pub mod collide;
 pub mod file;
 mod geom;
 pub mod occupancy;
+mod plan;
 mod ray;
 
 pub use ray::ray_solid;

@@ -334,13 +334,7 @@ fn edt_1d(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
     v[0] = 0;
     z[0] = f64::NEG_INFINITY;
     z[1] = f64::INFINITY;
-    let mut count = 0;
-    for q in 0..n {
-        if f[q].is_finite() {
-            count += 1;
-        }
-    }
-    if count == 0 {
+    if !f.iter().any(|x| x.is_finite()) {
         d.iter_mut().for_each(|x| *x = f64::INFINITY);
         return;
     }

@@ -20,21 +20,115 @@ pub(crate) struct Prism {
     hw: f64,
     z0: f64,
     z1: f64,
+    /// World-frame box `[x0, y0, z0]..[x1, y1, z1]` when the footprint is axis-aligned
+    /// (yaw a multiple of 90 degrees), which allows the faster test with a shared inverse.
+    aligned: bool,
+    /// Quarter turns (0-3) of the solid's own frame when aligned.
+    quarter: u8,
+    lo: [f64; 3],
+    hi: [f64; 3],
 }
 
 impl Prism {
     fn of(s: &Solid) -> Prism {
-        let (sn, cs) = s.footprint.yaw.sin_cos();
+        let f = &s.footprint;
+        let quarter = f.yaw / std::f64::consts::FRAC_PI_2;
+        let k = quarter.round();
+        let aligned = (quarter - k).abs() < 1e-12;
+        let (sn, cs, hl, hw) = if aligned {
+            // Keep the local frame axis-aligned with world x: swap extents on odd quarter turns.
+            if (k as i64).rem_euclid(2) == 1 {
+                (0.0, 1.0, f.half_width, f.half_length)
+            } else {
+                (0.0, 1.0, f.half_length, f.half_width)
+            }
+        } else {
+            let (sn, cs) = f.yaw.sin_cos();
+            (sn, cs, f.half_length, f.half_width)
+        };
         Prism {
-            cx: s.footprint.cx,
-            cy: s.footprint.cy,
+            cx: f.cx,
+            cy: f.cy,
             c: cs,
             s: sn,
-            hl: s.footprint.half_length,
-            hw: s.footprint.half_width,
+            hl,
+            hw,
             z0: s.z_min,
             z1: s.z_max,
+            aligned,
+            quarter: if aligned {
+                (k as i64).rem_euclid(4) as u8
+            } else {
+                0
+            },
+            lo: [f.cx - hl, f.cy - hw, s.z_min],
+            hi: [f.cx + hl, f.cy + hw, s.z_max],
         }
+    }
+}
+
+/// A ray with its per-axis inverse direction, shared by all axis-aligned tests.
+#[derive(Debug, Clone, Copy)]
+struct Ray {
+    o: [f64; 3],
+    d: [f64; 3],
+    inv: [f64; 3],
+}
+
+impl Ray {
+    fn new(o: [f64; 3], d: [f64; 3]) -> Ray {
+        Ray {
+            o,
+            d,
+            inv: [1.0 / d[0], 1.0 / d[1], 1.0 / d[2]],
+        }
+    }
+}
+
+/// [`slab`] for an axis-aligned prism, with the ray's precomputed inverse direction.
+#[inline(always)]
+fn slab_aligned(p: &Prism, r: &Ray, t_max: f64) -> Option<(f64, u8, bool)> {
+    let (mut tn, mut tf) = (f64::NEG_INFINITY, f64::INFINITY);
+    let (mut cn, mut cf) = (0u8, 0u8);
+    for a in 0..3 {
+        if r.d[a] == 0.0 {
+            if r.o[a] < p.lo[a] || r.o[a] > p.hi[a] {
+                return None;
+            }
+            continue;
+        }
+        let inv = r.inv[a];
+        let t1 = (p.lo[a] - r.o[a]) * inv;
+        let t2 = (p.hi[a] - r.o[a]) * inv;
+        let code = 2 * a as u8 + u8::from(inv > 0.0);
+        let (ta, tb) = if inv > 0.0 { (t1, t2) } else { (t2, t1) };
+        if ta > tn {
+            tn = ta;
+            cn = code;
+        }
+        if tb < tf {
+            tf = tb;
+            cf = code;
+        }
+    }
+    if tn > tf || tf <= EPS || tn > t_max {
+        return None;
+    }
+    if tn > EPS {
+        Some((tn, cn, true))
+    } else if tf <= t_max {
+        Some((tf, cf, false))
+    } else {
+        None
+    }
+}
+
+#[inline(always)]
+fn test(p: &Prism, r: &Ray, t_max: f64) -> Option<(f64, u8, bool)> {
+    if p.aligned {
+        slab_aligned(p, r, t_max)
+    } else {
+        slab(p, &r.o, &r.d, t_max)
     }
 }
 
@@ -98,7 +192,7 @@ pub fn ray_solid(
 }
 
 fn normal_of(p: &Prism, code: u8) -> Vector3<f64> {
-    let sign = if code % 2 == 0 { 1.0 } else { -1.0 };
+    let sign = if code.is_multiple_of(2) { 1.0 } else { -1.0 };
     match code / 2 {
         0 => Vector3::new(p.c * sign, p.s * sign, 0.0),
         1 => Vector3::new(-p.s * sign, p.c * sign, 0.0),
@@ -106,7 +200,15 @@ fn normal_of(p: &Prism, code: u8) -> Vector3<f64> {
     }
 }
 
-fn face_of(code: u8) -> Option<Face> {
+/// The solid's own face for a face code (codes of aligned prisms are in world axes).
+fn face_of(p: &Prism, code: u8) -> Option<Face> {
+    let code = if p.aligned && code < 4 {
+        // World direction as quarter turns (+x 0, +y 1, -x 2, -y 3), then into the solid's frame.
+        let world = [0u8, 2, 1, 3][code as usize];
+        [0u8, 2, 1, 3][((world + 4 - p.quarter) % 4) as usize]
+    } else {
+        code
+    };
     match code {
         0 => Some(Face::PlusX),
         1 => Some(Face::MinusX),
@@ -140,14 +242,23 @@ pub(crate) struct Grid {
     cells: Vec<u32>,
     items: Vec<u32>,
     pub(crate) prisms: Vec<Prism>,
+    /// Solids too long for the grid (walls spanning many cells), tested against every ray,
+    /// with their bounding boxes `(x0, y0, x1, y1)`.
+    big: Vec<u32>,
+    big_aabb: Vec<(f64, f64, f64, f64)>,
+    /// Height range of the solids in the grid: the walk covers only the part of a ray inside it.
+    small_z: (f64, f64),
     /// `solid_tags[i]..solid_tags[i + 1]` index `tags` for solid `i`.
     solid_tags: Vec<u32>,
     tags: Vec<TagFast>,
 }
 
 /// Target cell size, metres; grown for huge worlds to cap the cell count.
-const CELL_M: f64 = 0.5;
+const CELL_M: f64 = 1.0;
 const MAX_CELLS: f64 = 4.0e6;
+/// Solids longer than this many cells go to the brute-force list, at most `MAX_BIG` of them.
+const BIG_CELLS: f64 = 4.0;
+const MAX_BIG: usize = 32;
 
 impl Grid {
     pub(crate) fn build(solids: &[Solid], b: &Bounds) -> Grid {
@@ -161,7 +272,22 @@ impl Grid {
         let x0 = b.min.x - cell;
         let y0 = b.min.y - cell;
         let mut lists: Vec<Vec<u32>> = vec![Vec::new(); nx * ny];
+        let extent = |s: &Solid| {
+            let (a, b, c, d) = s.footprint.aabb();
+            (c - a).max(d - b)
+        };
+        let mut big: Vec<u32> = (0..solids.len() as u32)
+            .filter(|&i| extent(&solids[i as usize]) > BIG_CELLS * cell)
+            .collect();
+        big.sort_by(|&a, &b| extent(&solids[b as usize]).total_cmp(&extent(&solids[a as usize])));
+        big.truncate(MAX_BIG);
+        big.sort_unstable();
+        let mut small_z = (f64::INFINITY, f64::NEG_INFINITY);
         for (i, s) in solids.iter().enumerate() {
+            if big.binary_search(&(i as u32)).is_ok() {
+                continue;
+            }
+            small_z = (small_z.0.min(s.z_min), small_z.1.max(s.z_max));
             let (ax0, ay0, ax1, ay1) = s.footprint.aabb();
             let ix0 = (((ax0 - x0) / cell).floor() as isize).clamp(0, nx as isize - 1) as usize;
             let ix1 = (((ax1 - x0) / cell).floor() as isize).clamp(0, nx as isize - 1) as usize;
@@ -199,6 +325,12 @@ impl Grid {
             cells,
             items,
             prisms: solids.iter().map(Prism::of).collect(),
+            big_aabb: big
+                .iter()
+                .map(|&i| solids[i as usize].footprint.aabb())
+                .collect(),
+            big,
+            small_z,
             solid_tags: vec![0; solids.len() + 1],
             tags: Vec::new(),
         }
@@ -233,26 +365,28 @@ impl Grid {
         }
     }
 
-    #[inline(always)]
     fn cell_items(&self, k: usize) -> &[u32] {
         &self.items[self.cells[k] as usize..self.cells[k + 1] as usize]
     }
 
-    /// Visits the cells a 2-D ray `o + t d` crosses for `t` in `[0, t_max]`, in order, with the
-    /// parameter at which the ray leaves each; stops when `visit` returns true.
+    /// Visits the non-empty cells a 2-D ray `o + t d` crosses for `t` in `[t_min, t_max]`, in
+    /// order; `visit` returns the distance of the nearest hit so far (infinite if none), and
+    /// the walk stops once the ray has left every cell that could hold a nearer one.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn walk(
         &self,
         ox: f64,
         oy: f64,
         dx: f64,
         dy: f64,
+        t_min: f64,
         t_max: f64,
-        mut visit: impl FnMut(&[u32], f64) -> bool,
+        mut visit: impl FnMut(&[u32]) -> f64,
     ) {
         let gx1 = self.x0 + self.nx as f64 * self.cell;
         let gy1 = self.y0 + self.ny as f64 * self.cell;
-        let (mut t0, mut t1) = (0.0f64, t_max);
+        let (mut t0, mut t1) = (t_min.max(0.0), t_max);
         for (o, d, lo, hi) in [(ox, dx, self.x0, gx1), (oy, dy, self.y0, gy1)] {
             if d == 0.0 {
                 if o < lo || o >= hi {
@@ -309,21 +443,21 @@ impl Grid {
         loop {
             let exit = tnx.min(tny);
             let k = iy as usize * self.nx + ix as usize;
-            if visit(self.cell_items(k), exit) || exit >= t1 {
+            let (a, b) = (self.cells[k] as usize, self.cells[k + 1] as usize);
+            if a != b {
+                t1 = t1.min(visit(&self.items[a..b]));
+            }
+            if exit >= t1 {
                 return;
             }
-            if tnx < tny {
-                ix += sx;
-                tnx += tdx;
-                if ix < 0 || ix >= nx {
-                    return;
-                }
-            } else {
-                iy += sy;
-                tny += tdy;
-                if iy < 0 || iy >= ny {
-                    return;
-                }
+            // Branch-free step: which boundary comes first is unpredictable from ray to ray.
+            let cx = tnx < tny;
+            ix += if cx { sx } else { 0 };
+            iy += if cx { 0 } else { sy };
+            tnx += if cx { tdx } else { 0.0 };
+            tny += if cx { 0.0 } else { tdy };
+            if ix < 0 || ix >= nx || iy < 0 || iy >= ny {
+                return;
             }
         }
     }
@@ -344,26 +478,58 @@ impl Grid {
                 out.extend_from_slice(self.cell_items(iy * self.nx + ix));
             }
         }
+        for (&i, b) in self.big.iter().zip(&self.big_aabb) {
+            if b.0 <= x1 && b.2 >= x0 && b.1 <= y1 && b.3 >= y0 {
+                out.push(i);
+            }
+        }
         out.sort_unstable();
         out.dedup();
     }
 
     /// First prism hit along a 3-D ray within `t_max`: `(t, solid, face code, entering)`.
     #[inline]
-    fn cast(&self, o: &[f64; 3], d: &[f64; 3], t_max: f64) -> Option<(f64, u32, u8, bool)> {
+    fn cast(&self, r: &Ray, t_max: f64) -> Option<(f64, u32, u8, bool)> {
         let mut best: Option<(f64, u32, u8, bool)> = None;
         let mut t_best = t_max;
-        self.walk(o[0], o[1], d[0], d[1], t_max, |items, exit| {
+        for &i in &self.big {
+            if let Some((t, code, enter)) = test(&self.prisms[i as usize], r, t_best) {
+                if t < t_best || best.is_none() {
+                    t_best = t;
+                    best = Some((t, i, code, enter));
+                }
+            }
+        }
+        // Only the stretch of the ray inside the grid's height range can meet a grid solid.
+        let (zlo, zhi) = self.small_z;
+        let (mut ta, mut tb) = (0.0f64, t_best);
+        if r.d[2] == 0.0 {
+            if r.o[2] < zlo || r.o[2] > zhi {
+                return best;
+            }
+        } else {
+            let t1 = (zlo - r.o[2]) * r.inv[2];
+            let t2 = (zhi - r.o[2]) * r.inv[2];
+            ta = ta.max(t1.min(t2));
+            tb = tb.min(t1.max(t2));
+        }
+        if ta > tb || ta.is_nan() || tb.is_nan() {
+            return best;
+        }
+        self.walk(r.o[0], r.o[1], r.d[0], r.d[1], ta, tb, |items| {
             for &i in items {
-                let p = &self.prisms[i as usize];
-                if let Some((t, code, enter)) = slab(p, o, d, t_best) {
+                if let Some((t, code, enter)) = test(&self.prisms[i as usize], r, t_best) {
                     if t < t_best || best.is_none() {
                         t_best = t;
                         best = Some((t, i, code, enter));
                     }
                 }
             }
-            best.is_some() && t_best <= exit
+            if best.is_some() {
+                t_best
+            } else {
+                f64::INFINITY
+            }
         });
         best
     }
@@ -448,7 +614,7 @@ impl World {
             let p = &self.grid.prisms[i as usize];
             let mut tag = None;
             if enter {
-                if let Some(face) = face_of(code) {
+                if let Some(face) = face_of(p, code) {
                     let hit = origin.coords + direction * t;
                     if let Some((k, u, v)) = self.grid.tag_at(i, face, &hit) {
                         let pl = &self.tags[k as usize];
@@ -492,32 +658,44 @@ impl World {
         }
         let dir = direction_xy / n;
         let (lo, hi) = height_range;
-        let o = [origin_xy.x, origin_xy.y, 0.0];
-        let d = [dir.x, dir.y, 0.0];
+        let r = Ray::new([origin_xy.x, origin_xy.y, 0.0], [dir.x, dir.y, 0.0]);
         let mut best: Option<f64> = None;
         let mut t_best = max_distance;
-        self.grid
-            .walk(o[0], o[1], d[0], d[1], max_distance, |items, exit| {
-                for &i in items {
-                    let p = &self.grid.prisms[i as usize];
-                    if !(p.z0 < hi && p.z1 > lo) {
-                        continue;
-                    }
-                    // A copy of the prism with the ray's own z band: only the plan view matters.
-                    let flat = Prism {
-                        z0: -1.0,
-                        z1: 1.0,
-                        ..*p
-                    };
-                    if let Some((t, _, enter)) = slab(&flat, &o, &d, f64::INFINITY) {
-                        let t = if enter { t } else { 0.0 };
-                        if t <= t_best && (t < t_best || best.is_none()) {
-                            t_best = t;
-                            best = Some(t);
-                        }
-                    }
+        let consider = |i: u32, t_best: &mut f64, best: &mut Option<f64>| {
+            let p = &self.grid.prisms[i as usize];
+            if !(p.z0 < hi && p.z1 > lo) {
+                return;
+            }
+            // The prism with the ray's own height: only the plan view matters.
+            let flat = Prism {
+                z0: -1.0,
+                z1: 1.0,
+                lo: [p.lo[0], p.lo[1], -1.0],
+                hi: [p.hi[0], p.hi[1], 1.0],
+                ..*p
+            };
+            if let Some((t, _, enter)) = test(&flat, &r, f64::INFINITY) {
+                let t = if enter { t } else { 0.0 };
+                if t <= *t_best && (t < *t_best || best.is_none()) {
+                    *t_best = t;
+                    *best = Some(t);
                 }
-                best.is_some() && t_best <= exit
+            }
+        };
+        for &i in &self.grid.big {
+            consider(i, &mut t_best, &mut best);
+        }
+        let limit = t_best;
+        self.grid
+            .walk(r.o[0], r.o[1], r.d[0], r.d[1], 0.0, limit, |items| {
+                for &i in items {
+                    consider(i, &mut t_best, &mut best);
+                }
+                if best.is_some() {
+                    t_best
+                } else {
+                    f64::INFINITY
+                }
             });
         best
     }
@@ -530,10 +708,12 @@ impl Scene for World {
         direction: &Vector3<f64>,
         max_distance: f64,
     ) -> Option<SceneHit> {
-        let o = [origin.x, origin.y, origin.z];
-        let d = [direction.x, direction.y, direction.z];
-        let (t_max, plane) = self.planes(&o, &d, max_distance);
-        let solid = self.grid.cast(&o, &d, t_max);
+        let r = Ray::new(
+            [origin.x, origin.y, origin.z],
+            [direction.x, direction.y, direction.z],
+        );
+        let (t_max, plane) = self.planes(&r.o, &r.d, max_distance);
+        let solid = self.grid.cast(&r, t_max);
         self.finish_hit(origin, direction, solid, plane, t_max)
     }
 }
