@@ -5,7 +5,8 @@
 //! - `walker`, `brakes`, `floor`, `encoders`: the walker's dynamics under handle forces and brake
 //!   commands, with wheel-floor creep and skidding and quantised encoders (`docs/DYNAMICS.md`).
 //! - `user`: the simulated user; `contact`: the walker's body parts and collision events.
-//! - `scene`: the ray-casting seam between the world and the Kinect renderer.
+//! - `scene`: the ray-casting seam between the world and the Kinect renderer; `world`: rooms,
+//!   ray casting, collision queries, true occupancy.
 
 pub mod brakes;
 pub mod contact;
@@ -15,6 +16,7 @@ pub mod kinematic;
 pub mod scene;
 pub mod user;
 pub mod walker;
+pub mod world;
 
 pub use brakes::BrakeSim;
 pub use encoders::{EncoderSim, EncoderSimError};
