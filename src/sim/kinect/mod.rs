@@ -1,0 +1,597 @@
+//! A Kinect v1 renderer: depth, RGB (with the apriltag library's own tag bitmaps) and the
+//! accelerometer, rendered through [`Scene`] only.
+//!
+//! # Depth model
+//! For each pixel `(u, v)` the ray through the pixel centre, direction `((u - cx)/fx, (v - cy)/fy, 1)`
+//! in the camera frame, meets the scene at range `r`; the stored value is the z-depth
+//! `z = r / |((u - cx)/fx, (v - cy)/fy, 1)|`, valid in `[min_range, max_range]` (0 outside).
+//! The Kinect measures disparity `d = f b / z` (px; `f` the depth camera's `fx`, `b` the
+//! projector-camera baseline, 0.075 m), so noise and quantisation act on `d`:
+//! - noise: `d' = d + N(0, sigma_d)` with `sigma_d = k f b`, which gives the depth noise
+//!   `sigma_z = z^2 / (f b) * sigma_d = k z^2` (`k` = 1.4e-3 1/m by default);
+//! - quantisation: `d'' = round(d' / s) s` with `s` = 1/8 px; depth steps are
+//!   `dz = z^2 s / (f b)`: 2.8 mm at 1 m, 11 mm at 2 m, 46 mm at 4 m;
+//! - `z' = f b / d''`.
+//!
+//! Missing returns: at a depth discontinuity (a 4-neighbour nearer by more than
+//! `max(edge_jump_m, edge_jump_fraction * z_near)`) the farther pixel is dropped, as the Kinect's
+//! projector shadow does; surfaces seen at grazing incidence (`|cos| < min_incidence_cos`) give
+//! no return; and each pixel drops out at random with `dropout_probability`.
+//!
+//! # RGB model
+//! Linear radiance `L = albedo (ambient + diffuse max(0, n . l))`, optionally fogged toward the
+//! background with `exp(-fog d)`. Pixels whose centre ray, or a neighbour's, hits a tag are
+//! supersampled on an `n x n` grid over the pixel footprint, each sub-ray taking the nearest bitmap
+//! cell (area sampling of the crisp bitmap). Then a separable Gaussian blur (optics), exposure gain,
+//! per-channel Gaussian noise (linear, fraction of full scale) and gamma encoding to 8 bits.
+//!
+//! # Accelerometer
+//! Specific force `f = R_wc^T (a_walker + (0, 0, g))`, `g` = 9.80665 m/s^2, plus
+//! `N(0, accel_noise_sigma)` per axis: (0, -g, 0) for a level camera at rest.
+
+mod rgb;
+pub mod test_scenes;
+
+use crate::config::{CameraMount, DepthCamera, KinectCalibration, PinholeIntrinsics};
+use crate::geometry::{pose3_from_pose2, Pose2, Pose3};
+use crate::landmarks::{tag_bitmap, TagBitmap, TagFamily};
+use crate::sensors::{DepthImage, RgbImage};
+use crate::sim::scene::Scene;
+use nalgebra::{Point3, Vector3};
+use rand::Rng;
+use rand_distr::StandardNormal;
+use std::collections::HashMap;
+use std::sync::{Arc, RwLock};
+
+/// Standard gravity, m/s^2.
+pub const GRAVITY_M_PER_S2: f64 = 9.80665;
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum KinectError {
+    #[error("invalid {camera} intrinsics: {reason}")]
+    BadIntrinsics {
+        camera: &'static str,
+        reason: &'static str,
+    },
+    #[error("render option {name} = {value} is invalid: expected {expected}")]
+    BadOption {
+        name: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
+}
+
+/// Knobs of the depth model (see the module documentation for the formulas).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DepthOptions {
+    /// `k` in `sigma_z = k z^2`, 1/m; 0 turns the noise off.
+    pub noise_coeff_per_m: f64,
+    /// Quantise the disparity to `disparity_step_px`.
+    pub quantize: bool,
+    pub baseline_m: f64,
+    pub disparity_step_px: f64,
+    /// A pixel is dropped when a 4-neighbour is nearer by more than
+    /// `max(edge_jump_m, edge_jump_fraction * z_near)`; `edge_jump_m` = infinity turns it off.
+    pub edge_jump_m: f64,
+    pub edge_jump_fraction: f64,
+    /// No return when `|cos(incidence)|` is below this.
+    pub min_incidence_cos: f64,
+    /// Probability that a pixel drops out at random.
+    pub dropout_probability: f64,
+}
+
+impl Default for DepthOptions {
+    fn default() -> Self {
+        DepthOptions {
+            noise_coeff_per_m: 1.4e-3,
+            quantize: true,
+            baseline_m: 0.075,
+            disparity_step_px: 0.125,
+            edge_jump_m: 0.05,
+            edge_jump_fraction: 0.03,
+            min_incidence_cos: 0.05,
+            dropout_probability: 0.002,
+        }
+    }
+}
+
+impl DepthOptions {
+    /// Geometry only: no noise, no quantisation, no random dropout (edges and grazing rays still drop).
+    pub fn noiseless() -> Self {
+        DepthOptions {
+            noise_coeff_per_m: 0.0,
+            quantize: false,
+            dropout_probability: 0.0,
+            ..DepthOptions::default()
+        }
+    }
+}
+
+/// Knobs of the RGB model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RgbOptions {
+    /// Sub-samples per axis where a pixel's footprint touches a tag (1 = point sampling).
+    pub supersampling: u32,
+    /// Direction toward the (infinitely far) light, world frame; need not be unit.
+    pub light_towards_world: Vector3<f64>,
+    pub ambient: f32,
+    pub diffuse: f32,
+    /// Reflectance of a tag's black ink (the paper's is the hit's albedo).
+    pub tag_black_albedo: f32,
+    /// Linear radiance where no surface is within `max_distance_m`, and the fog's radiance.
+    pub background: f32,
+    pub max_distance_m: f64,
+    /// Fog density, 1/m; 0 turns it off.
+    pub fog_per_m: f32,
+    /// Gaussian blur sigma in pixels; 0 turns it off.
+    pub blur_sigma_px: f32,
+    /// Per-channel Gaussian noise sigma in linear units (1 = full scale); 0 turns it off.
+    pub noise_sigma: f32,
+    /// Exposure gain on linear radiance.
+    pub gain: f32,
+    /// Encoding gamma (output = linear^(1/gamma)).
+    pub gamma: f32,
+    /// Per-channel colour of the light (a grey world otherwise).
+    pub tint: [f32; 3],
+}
+
+impl Default for RgbOptions {
+    fn default() -> Self {
+        RgbOptions {
+            supersampling: 4,
+            light_towards_world: Vector3::new(-0.4, 0.3, 0.85),
+            ambient: 0.55,
+            diffuse: 0.45,
+            tag_black_albedo: 0.05,
+            background: 0.25,
+            max_distance_m: 25.0,
+            fog_per_m: 0.01,
+            blur_sigma_px: 0.8,
+            noise_sigma: 0.012,
+            gain: 1.0,
+            gamma: 2.2,
+            tint: [1.0, 0.97, 0.92],
+        }
+    }
+}
+
+impl RgbOptions {
+    /// No blur, no noise, no fog: a crisp (still anti-aliased) image.
+    pub fn noiseless() -> Self {
+        RgbOptions {
+            blur_sigma_px: 0.0,
+            noise_sigma: 0.0,
+            fog_per_m: 0.0,
+            ..RgbOptions::default()
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RenderOptions {
+    pub depth: DepthOptions,
+    pub rgb: RgbOptions,
+    /// Accelerometer noise per axis, m/s^2.
+    pub accel_noise_sigma: f64,
+    /// Where the RGB camera sits relative to the depth camera (identity: the same mount).
+    pub depth_camera_from_rgb_camera: Pose3,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions {
+            depth: DepthOptions::default(),
+            rgb: RgbOptions::default(),
+            accel_noise_sigma: 0.02,
+            depth_camera_from_rgb_camera: Pose3::identity(),
+        }
+    }
+}
+
+impl RenderOptions {
+    pub fn noiseless() -> Self {
+        RenderOptions {
+            depth: DepthOptions::noiseless(),
+            rgb: RgbOptions::noiseless(),
+            accel_noise_sigma: 0.0,
+            depth_camera_from_rgb_camera: Pose3::identity(),
+        }
+    }
+
+    fn validate(&self) -> Result<(), KinectError> {
+        let check = |ok: bool, name: &'static str, value: f64, expected: &'static str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(KinectError::BadOption {
+                    name,
+                    value,
+                    expected,
+                })
+            }
+        };
+        let fin = |v: f64| v.is_finite();
+        let d = &self.depth;
+        check(
+            fin(d.noise_coeff_per_m) && d.noise_coeff_per_m >= 0.0,
+            "depth.noise_coeff_per_m",
+            d.noise_coeff_per_m,
+            "finite, >= 0",
+        )?;
+        check(
+            fin(d.baseline_m) && d.baseline_m > 0.0,
+            "depth.baseline_m",
+            d.baseline_m,
+            "finite, > 0",
+        )?;
+        check(
+            fin(d.disparity_step_px) && d.disparity_step_px > 0.0,
+            "depth.disparity_step_px",
+            d.disparity_step_px,
+            "finite, > 0",
+        )?;
+        check(
+            d.edge_jump_m >= 0.0,
+            "depth.edge_jump_m",
+            d.edge_jump_m,
+            ">= 0 (infinity: off)",
+        )?;
+        check(
+            fin(d.edge_jump_fraction) && d.edge_jump_fraction >= 0.0,
+            "depth.edge_jump_fraction",
+            d.edge_jump_fraction,
+            "finite, >= 0",
+        )?;
+        check(
+            (0.0..=1.0).contains(&d.min_incidence_cos),
+            "depth.min_incidence_cos",
+            d.min_incidence_cos,
+            "in [0, 1]",
+        )?;
+        check(
+            (0.0..=1.0).contains(&d.dropout_probability),
+            "depth.dropout_probability",
+            d.dropout_probability,
+            "in [0, 1]",
+        )?;
+        let r = &self.rgb;
+        check(
+            (1..=16).contains(&r.supersampling),
+            "rgb.supersampling",
+            r.supersampling as f64,
+            "in [1, 16]",
+        )?;
+        check(
+            r.light_towards_world.iter().all(|v| v.is_finite())
+                && r.light_towards_world.norm() > 1e-9,
+            "rgb.light_towards_world",
+            r.light_towards_world.norm(),
+            "finite, non-zero",
+        )?;
+        for (name, v) in [
+            ("rgb.ambient", r.ambient),
+            ("rgb.diffuse", r.diffuse),
+            ("rgb.tag_black_albedo", r.tag_black_albedo),
+            ("rgb.background", r.background),
+            ("rgb.fog_per_m", r.fog_per_m),
+            ("rgb.blur_sigma_px", r.blur_sigma_px),
+            ("rgb.noise_sigma", r.noise_sigma),
+            ("rgb.gain", r.gain),
+        ] {
+            check(v.is_finite() && v >= 0.0, name, v as f64, "finite, >= 0")?;
+        }
+        check(
+            r.blur_sigma_px <= 20.0,
+            "rgb.blur_sigma_px",
+            r.blur_sigma_px as f64,
+            "at most 20 px",
+        )?;
+        check(
+            r.tint.iter().all(|t| t.is_finite() && *t >= 0.0),
+            "rgb.tint",
+            r.tint[0] as f64,
+            "finite, >= 0",
+        )?;
+        check(
+            r.gamma.is_finite() && r.gamma > 0.1,
+            "rgb.gamma",
+            r.gamma as f64,
+            "finite, > 0.1",
+        )?;
+        check(
+            fin(r.max_distance_m) && r.max_distance_m > 0.0,
+            "rgb.max_distance_m",
+            r.max_distance_m,
+            "finite, > 0",
+        )?;
+        check(
+            fin(self.accel_noise_sigma) && self.accel_noise_sigma >= 0.0,
+            "accel_noise_sigma",
+            self.accel_noise_sigma,
+            "finite, >= 0",
+        )?;
+        let p = &self.depth_camera_from_rgb_camera;
+        check(
+            p.translation
+                .vector
+                .iter()
+                .chain(p.rotation.coords.iter())
+                .all(|v| v.is_finite()),
+            "depth_camera_from_rgb_camera",
+            f64::NAN,
+            "a finite pose",
+        )?;
+        Ok(())
+    }
+}
+
+fn check_intrinsics(camera: &'static str, k: &PinholeIntrinsics) -> Result<(), KinectError> {
+    let bad = |reason| Err(KinectError::BadIntrinsics { camera, reason });
+    if !(1..=8192).contains(&k.width_px) || !(1..=8192).contains(&k.height_px) {
+        return bad("image size not in [1, 8192]");
+    }
+    if !(k.fx_px.is_finite() && k.fy_px.is_finite() && k.fx_px > 0.0 && k.fy_px > 0.0) {
+        return bad("focal lengths must be finite and positive");
+    }
+    if !(k.cx_px.is_finite() && k.cy_px.is_finite()) {
+        return bad("principal point must be finite");
+    }
+    Ok(())
+}
+
+/// Per-pixel ray generation: the world direction through pixel `(u, v)` is
+/// `c0 x + c1 y + c2` with `x = (u - cx)/fx`, `y = (v - cy)/fy` (not unit).
+#[derive(Debug, Clone, Copy)]
+struct RayGen {
+    origin: Point3<f64>,
+    c0: Vector3<f64>,
+    c1: Vector3<f64>,
+    c2: Vector3<f64>,
+    k: PinholeIntrinsics,
+}
+
+impl RayGen {
+    fn new(world_from_camera: &Pose3, k: &PinholeIntrinsics) -> Self {
+        let r = world_from_camera.rotation.to_rotation_matrix();
+        let m = r.matrix();
+        RayGen {
+            origin: Point3::from(world_from_camera.translation.vector),
+            c0: m.column(0).into_owned(),
+            c1: m.column(1).into_owned(),
+            c2: m.column(2).into_owned(),
+            k: *k,
+        }
+    }
+
+    /// Unit world direction through image point `(px, py)` (pixel centres at integers) and the
+    /// length of its un-normalised camera-frame ray `(x, y, 1)`.
+    #[inline(always)]
+    fn ray(&self, px: f64, py: f64) -> (Vector3<f64>, f64) {
+        let x = (px - self.k.cx_px) / self.k.fx_px;
+        let y = (py - self.k.cy_px) / self.k.fy_px;
+        let d = self.c0 * x + self.c1 * y + self.c2;
+        let n = (x * x + y * y + 1.0).sqrt();
+        (d / n, n)
+    }
+}
+
+/// Renders the Kinect's streams from a [`Scene`]. Cheap to share between threads.
+#[derive(Debug)]
+pub struct KinectRenderer {
+    depth: DepthCamera,
+    rgb: PinholeIntrinsics,
+    mount: CameraMount,
+    options: RenderOptions,
+    /// Tag bitmaps by (family, id); `None` for ids the library does not know (drawn as blank paper).
+    bitmaps: RwLock<HashMap<(TagFamily, u32), Option<Arc<TagBitmap>>>>,
+    /// Linear value in [0, 1] at 4096 steps to the gamma-encoded byte.
+    gamma_lut: Vec<u8>,
+    /// Half of a normalised Gaussian kernel (index 0 = centre); empty without blur.
+    blur_kernel: Vec<f32>,
+}
+
+const LUT_STEPS: usize = 4096;
+
+impl KinectRenderer {
+    pub fn new(
+        calibration: &KinectCalibration,
+        options: RenderOptions,
+    ) -> Result<Self, KinectError> {
+        check_intrinsics("depth", &calibration.depth.intrinsics)?;
+        check_intrinsics("rgb", &calibration.rgb)?;
+        let (lo, hi) = (calibration.depth.min_range_m, calibration.depth.max_range_m);
+        if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi > lo) {
+            return Err(KinectError::BadIntrinsics {
+                camera: "depth",
+                reason: "need 0 < min_range_m < max_range_m, finite",
+            });
+        }
+        options.validate()?;
+        let inv_gamma = 1.0 / options.rgb.gamma as f64;
+        let gamma_lut = (0..LUT_STEPS)
+            .map(|i| {
+                let l = i as f64 / (LUT_STEPS - 1) as f64;
+                (255.0 * l.powf(inv_gamma)).round().clamp(0.0, 255.0) as u8
+            })
+            .collect();
+        let sigma = options.rgb.blur_sigma_px;
+        let blur_kernel = if sigma > 0.0 {
+            let radius = (3.0 * sigma).ceil().max(1.0) as usize;
+            let mut k: Vec<f32> = (0..=radius)
+                .map(|i| (-(i as f32).powi(2) / (2.0 * sigma * sigma)).exp())
+                .collect();
+            let total: f32 = k[0] + 2.0 * k[1..].iter().sum::<f32>();
+            k.iter_mut().for_each(|v| *v /= total);
+            k
+        } else {
+            Vec::new()
+        };
+        Ok(KinectRenderer {
+            depth: calibration.depth,
+            rgb: calibration.rgb,
+            mount: calibration.mount,
+            options,
+            bitmaps: RwLock::new(HashMap::new()),
+            gamma_lut,
+            blur_kernel,
+        })
+    }
+
+    pub fn options(&self) -> &RenderOptions {
+        &self.options
+    }
+
+    /// The depth camera's pose for a walker at `walker` on the floor (`world_from_walker`).
+    pub fn world_from_camera(&self, world_from_walker: &Pose2) -> Pose3 {
+        world_from_camera(world_from_walker, &self.mount)
+    }
+
+    /// The RGB camera's pose given the depth camera's.
+    pub fn world_from_rgb_camera(&self, world_from_camera: &Pose3) -> Pose3 {
+        world_from_camera * self.options.depth_camera_from_rgb_camera
+    }
+
+    /// The z-depth image seen from `world_from_camera` (0 where there is no return).
+    pub fn render_depth<S: Scene, R: Rng + ?Sized>(
+        &self,
+        scene: &S,
+        world_from_camera: &Pose3,
+        rng: &mut R,
+    ) -> DepthImage {
+        let k = self.depth.intrinsics;
+        let (w, h) = (k.width_px as usize, k.height_px as usize);
+        let o = &self.options.depth;
+        let mut img = DepthImage::new(w, h);
+        let rays = RayGen::new(world_from_camera, &k);
+        // Cast a bit beyond the range so that edges against too-far surfaces are still seen.
+        let cast_z = self.depth.max_range_m * 1.25;
+        // Pass 1: true z-depth; negative marks a pixel that gives no return but still occludes.
+        for v in 0..h {
+            let row = &mut img.metres[v * w..(v + 1) * w];
+            for (u, out) in row.iter_mut().enumerate() {
+                let (dir, n) = rays.ray(u as f64, v as f64);
+                if let Some(hit) = scene.raycast(&rays.origin, &dir, cast_z * n) {
+                    if hit.distance.is_finite() && hit.distance > 0.0 {
+                        let z = (hit.distance / n) as f32;
+                        let grazing = hit.normal.dot(&dir).abs() < o.min_incidence_cos;
+                        *out = if grazing { -z } else { z };
+                    }
+                }
+            }
+        }
+        // Pass 2: drop the farther side of depth discontinuities (in place; neighbours read |z|).
+        if o.edge_jump_m.is_finite() {
+            let m = &mut img.metres;
+            for v in 0..h {
+                for u in 0..w {
+                    let i = v * w + u;
+                    let z = m[i].abs();
+                    if z == 0.0 {
+                        continue;
+                    }
+                    let mut near = f32::INFINITY;
+                    let mut consider = |j: usize| {
+                        let zj = m[j].abs();
+                        if zj > 0.0 && zj < near {
+                            near = zj;
+                        }
+                    };
+                    if u > 0 {
+                        consider(i - 1);
+                    }
+                    if u + 1 < w {
+                        consider(i + 1);
+                    }
+                    if v > 0 {
+                        consider(i - w);
+                    }
+                    if v + 1 < h {
+                        consider(i + w);
+                    }
+                    let threshold = (o.edge_jump_m as f32).max(o.edge_jump_fraction as f32 * near);
+                    if z - near > threshold {
+                        m[i] = -z;
+                    }
+                }
+            }
+        }
+        // Pass 3: range gate, noise and quantisation in disparity, random dropout.
+        let fb = k.fx_px * o.baseline_m;
+        let sigma_d = o.noise_coeff_per_m * fb;
+        let step = o.disparity_step_px;
+        let (lo, hi) = (self.depth.min_range_m as f32, self.depth.max_range_m as f32);
+        for z in img.metres.iter_mut() {
+            if *z < lo || *z > hi {
+                *z = 0.0;
+                continue;
+            }
+            let mut d = fb / *z as f64;
+            if sigma_d > 0.0 {
+                let e: f64 = rng.sample(StandardNormal);
+                d += sigma_d * e;
+            }
+            if o.quantize {
+                d = (d / step).round() * step;
+            }
+            *z = if d > 0.0 { (fb / d) as f32 } else { 0.0 };
+            if o.dropout_probability > 0.0 && rng.random::<f64>() < o.dropout_probability {
+                *z = 0.0;
+            }
+        }
+        img
+    }
+
+    /// The RGB image seen from `world_from_rgb_camera`.
+    pub fn render_rgb<S: Scene, R: Rng + ?Sized>(
+        &self,
+        scene: &S,
+        world_from_rgb_camera: &Pose3,
+        rng: &mut R,
+    ) -> RgbImage {
+        rgb::render(self, scene, world_from_rgb_camera, rng)
+    }
+
+    /// Specific force measured in the camera frame (z forward, x right, y down), m/s^2, for a
+    /// camera at `world_from_camera` on a body accelerating at `walker_accel_world` (world frame).
+    pub fn accelerometer<R: Rng + ?Sized>(
+        &self,
+        world_from_camera: &Pose3,
+        walker_accel_world: &Vector3<f64>,
+        rng: &mut R,
+    ) -> Vector3<f64> {
+        let f_world = walker_accel_world + Vector3::new(0.0, 0.0, GRAVITY_M_PER_S2);
+        let mut f = world_from_camera.rotation.inverse() * f_world;
+        let s = self.options.accel_noise_sigma;
+        if s > 0.0 {
+            for c in f.iter_mut() {
+                let e: f64 = rng.sample(StandardNormal);
+                *c += s * e;
+            }
+        }
+        f
+    }
+
+    /// The bitmap of a tag, from the cache or the library; `None` for an unknown id.
+    fn bitmap(&self, family: TagFamily, id: u32) -> Option<Arc<TagBitmap>> {
+        let key = (family, id);
+        if let Some(b) = self
+            .bitmaps
+            .read()
+            .unwrap_or_else(|e| e.into_inner())
+            .get(&key)
+        {
+            return b.clone();
+        }
+        let b = tag_bitmap(family, id).ok().map(Arc::new);
+        self.bitmaps
+            .write()
+            .unwrap_or_else(|e| e.into_inner())
+            .insert(key, b.clone());
+        b
+    }
+}
+
+/// The depth camera's pose for a walker at `world_from_walker` with the Kinect on `mount`.
+pub fn world_from_camera(world_from_walker: &Pose2, mount: &CameraMount) -> Pose3 {
+    pose3_from_pose2(world_from_walker) * mount.walker_from_camera()
+}

@@ -1,0 +1,215 @@
+//! The RGB stream: shading, tag area sampling, blur, noise, exposure and gamma.
+
+use super::{KinectRenderer, RayGen, LUT_STEPS};
+use crate::geometry::Pose3;
+use crate::landmarks::{TagBitmap, TagFamily};
+use crate::sensors::RgbImage;
+use crate::sim::scene::{Scene, SceneHit};
+use nalgebra::Vector3;
+use rand::Rng;
+use rand_distr::StandardNormal;
+use std::sync::Arc;
+
+type CachedBitmap = ((TagFamily, u32), Option<Arc<TagBitmap>>);
+
+/// The renderer's bitmap cache with the last tag looked up kept at hand (tags come in runs).
+struct Shader<'a> {
+    renderer: &'a KinectRenderer,
+    light: Vector3<f64>,
+    last: Option<CachedBitmap>,
+}
+
+impl Shader<'_> {
+    /// Linear radiance leaving `hit` toward the camera (the background where nothing is hit).
+    #[inline]
+    fn shade(&mut self, hit: Option<SceneHit>) -> f32 {
+        let o = &self.renderer.options.rgb;
+        let Some(hit) = hit else {
+            return o.background;
+        };
+        let albedo = match hit.tag {
+            Some(tag) => {
+                let key = (tag.family, tag.id);
+                if self.last.as_ref().is_none_or(|(k, _)| *k != key) {
+                    self.last = Some((key, self.renderer.bitmap(tag.family, tag.id)));
+                }
+                match self.last.as_ref().and_then(|(_, b)| b.as_deref()) {
+                    Some(b) => {
+                        let cell = cell_value(b, tag.u, tag.v) as f32 / 255.0;
+                        o.tag_black_albedo + (hit.albedo - o.tag_black_albedo) * cell
+                    }
+                    None => hit.albedo,
+                }
+            }
+            None => hit.albedo,
+        };
+        let lambert = hit.normal.dot(&self.light).max(0.0) as f32;
+        let l = albedo * (o.ambient + o.diffuse * lambert);
+        if o.fog_per_m > 0.0 {
+            let t = (-o.fog_per_m * hit.distance as f32).exp();
+            l * t + o.background * (1.0 - t)
+        } else {
+            l
+        }
+    }
+}
+
+/// The bitmap cell under tag coordinates `(u, v)` (units of the black square, quiet zone one cell
+/// beyond): nearest-cell lookup, white outside the bitmap.
+#[inline]
+fn cell_value(b: &TagBitmap, u: f64, v: f64) -> u8 {
+    let wab = b.width_at_border as f64;
+    let offset = (b.size as f64 - wab) / 2.0;
+    let (x, y) = ((u * wab + offset).floor(), (v * wab + offset).floor());
+    let size = b.size as f64;
+    if !(x >= 0.0 && y >= 0.0 && x < size && y < size) {
+        return 255;
+    }
+    b.cells
+        .get(y as usize * b.size + x as usize)
+        .copied()
+        .unwrap_or(255)
+}
+
+pub(super) fn render<S: Scene, R: Rng + ?Sized>(
+    renderer: &KinectRenderer,
+    scene: &S,
+    world_from_rgb_camera: &Pose3,
+    rng: &mut R,
+) -> RgbImage {
+    let k = renderer.rgb;
+    let o = renderer.options.rgb;
+    let (w, h) = (k.width_px as usize, k.height_px as usize);
+    let rays = RayGen::new(world_from_rgb_camera, &k);
+    let mut shader = Shader {
+        renderer,
+        light: o.light_towards_world.normalize(),
+        last: None,
+    };
+    let mut lin = vec![0f32; w * h];
+    let mut tagged = vec![false; w * h];
+    // Pass 1: one ray per pixel centre.
+    for v in 0..h {
+        for u in 0..w {
+            let (dir, _) = rays.ray(u as f64, v as f64);
+            let hit = scene.raycast(&rays.origin, &dir, o.max_distance_m);
+            let i = v * w + u;
+            tagged[i] = hit.is_some_and(|h| h.tag.is_some());
+            lin[i] = shader.shade(hit);
+        }
+    }
+    // Pass 2: area-sample the footprints of pixels on or next to a tag.
+    let n = o.supersampling as usize;
+    if n > 1 {
+        let inv = 1.0 / (n * n) as f32;
+        for v in 0..h {
+            let (v0, v1) = (v.saturating_sub(1), (v + 1).min(h - 1));
+            for u in 0..w {
+                let (u0, u1) = (u.saturating_sub(1), (u + 1).min(w - 1));
+                let near_tag =
+                    (v0..=v1).any(|vv| tagged[vv * w + u0..=vv * w + u1].iter().any(|&t| t));
+                if !near_tag {
+                    continue;
+                }
+                let mut sum = 0.0f32;
+                for j in 0..n {
+                    let py = v as f64 + (j as f64 + 0.5) / n as f64 - 0.5;
+                    for i in 0..n {
+                        let px = u as f64 + (i as f64 + 0.5) / n as f64 - 0.5;
+                        let (dir, _) = rays.ray(px, py);
+                        sum += shader.shade(scene.raycast(&rays.origin, &dir, o.max_distance_m));
+                    }
+                }
+                lin[v * w + u] = sum * inv;
+            }
+        }
+    }
+    drop(tagged);
+    // Optics: separable Gaussian blur.
+    if !renderer.blur_kernel.is_empty() {
+        blur(&mut lin, w, h, &renderer.blur_kernel);
+    }
+    // Sensor: exposure, noise per channel, gamma.
+    let mut img = RgbImage::new(w, h);
+    let lut = &renderer.gamma_lut;
+    let scale = (LUT_STEPS - 1) as f32;
+    for (px, &l) in img.data.chunks_exact_mut(3).zip(lin.iter()) {
+        for (c, out) in px.iter_mut().enumerate() {
+            let mut val = o.gain * l * o.tint[c];
+            if o.noise_sigma > 0.0 {
+                let e: f32 = rng.sample(StandardNormal);
+                val += o.noise_sigma * e;
+            }
+            let idx = (val * scale + 0.5).clamp(0.0, scale) as usize;
+            *out = lut[idx];
+        }
+    }
+    img
+}
+
+/// Separable Gaussian blur with clamped edges; `half` is the kernel from its centre outwards.
+fn blur(img: &mut [f32], w: usize, h: usize, half: &[f32]) {
+    let mut tmp = vec![0f32; w * h];
+    // Horizontal into tmp.
+    for y in 0..h {
+        let row = &img[y * w..(y + 1) * w];
+        let out = &mut tmp[y * w..(y + 1) * w];
+        for x in 0..w {
+            let mut s = half[0] * row[x];
+            for (i, &kv) in half.iter().enumerate().skip(1) {
+                let a = row[x.saturating_sub(i)];
+                let b = row[(x + i).min(w - 1)];
+                s += kv * (a + b);
+            }
+            out[x] = s;
+        }
+    }
+    // Vertical back into img, a row at a time (cache friendly).
+    for y in 0..h {
+        let out = &mut img[y * w..(y + 1) * w];
+        let centre = &tmp[y * w..(y + 1) * w];
+        for (o, &c) in out.iter_mut().zip(centre) {
+            *o = half[0] * c;
+        }
+        for (i, &kv) in half.iter().enumerate().skip(1) {
+            let up = &tmp[y.saturating_sub(i) * w..][..w];
+            let down = &tmp[(y + i).min(h - 1) * w..][..w];
+            for ((o, &a), &b) in out.iter_mut().zip(up).zip(down) {
+                *o += kv * (a + b);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blur_keeps_a_constant_image_and_spreads_a_point() {
+        let (w, h) = (9, 7);
+        let k = [0.4f32, 0.2, 0.1];
+        let mut img = vec![0.5f32; w * h];
+        blur(&mut img, w, h, &k);
+        assert!(img.iter().all(|v| (v - 0.5).abs() < 1e-6));
+        let mut img = vec![0.0f32; w * h];
+        img[3 * w + 4] = 1.0;
+        blur(&mut img, w, h, &k);
+        assert!((img.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        assert!((img[3 * w + 4] - 0.16).abs() < 1e-6);
+        assert!((img[3 * w + 5] - 0.08).abs() < 1e-6);
+    }
+
+    #[test]
+    fn cells_follow_the_documented_tag_coordinates() {
+        let b = crate::landmarks::tag_bitmap(TagFamily::Tag36h11, 0).unwrap();
+        // The black border starts at u = 0 and the quiet zone is the cell before it.
+        assert_eq!(cell_value(&b, 0.01, 0.5), 0);
+        assert_eq!(cell_value(&b, -0.01, 0.5), 255);
+        assert_eq!(cell_value(&b, 0.99, 0.99), 0);
+        assert_eq!(cell_value(&b, 1.01, 0.5), 255);
+        assert_eq!(cell_value(&b, 5.0, f64::NAN), 255);
+        // Interior cell (2, 2) of the bitmap is at u, v in [1/8, 2/8).
+        assert_eq!(cell_value(&b, 0.19, 0.19), b.cell(2, 2));
+    }
+}
