@@ -24,6 +24,10 @@
 //! supersampled on an `n x n` grid over the pixel footprint, each sub-ray taking the nearest bitmap
 //! cell (area sampling of the crisp bitmap). Then a separable Gaussian blur (optics), exposure gain,
 //! per-channel Gaussian noise (linear, fraction of full scale) and gamma encoding to 8 bits.
+//! Blurring and area sampling in linear light followed by gamma encoding make black-on-white edges
+//! look shifted toward the black side, as on a real camera: with the defaults the apriltag detector
+//! sees 0.165 m tags slightly small and over-estimates their range by about 1-2.5% at 2-3.5 m.
+//! The detector reports pixel centres at `+0.5` (apriltag's convention), the calibration at integers.
 //!
 //! # Accelerometer
 //! Specific force `f = R_wc^T (a_walker + (0, 0, g))`, `g` = 9.80665 m/s^2, plus
@@ -146,7 +150,7 @@ impl Default for RgbOptions {
             background: 0.25,
             max_distance_m: 25.0,
             fog_per_m: 0.01,
-            blur_sigma_px: 0.8,
+            blur_sigma_px: 0.6,
             noise_sigma: 0.012,
             gain: 1.0,
             gamma: 2.2,

@@ -276,3 +276,41 @@ mod tests {
         assert!(scene.raycast(&o, &Vector3::x(), 1.5).is_none());
     }
 }
+
+/// A small room for the example and the benchmark: floor, three walls, two boxes and four
+/// 0.165 m tag36h11 tags (ids 0-3), seen by a walker at the origin heading along +x.
+pub fn demo_room() -> ShapeScene {
+    let plane = |p: [f64; 3], n: [f64; 3], albedo: f32| {
+        Shape::Plane(Plane {
+            point: Point3::new(p[0], p[1], p[2]),
+            normal: Vector3::new(n[0], n[1], n[2]),
+            albedo,
+        })
+    };
+    let boxed = |min: [f64; 3], max: [f64; 3], albedo: f32| {
+        Shape::Box(AxisBox {
+            min: Point3::from(min),
+            max: Point3::from(max),
+            albedo,
+        })
+    };
+    let mut scene = ShapeScene::new()
+        .with(ShapeScene::floor())
+        .with(plane([3.9, 0.0, 0.0], [-1.0, 0.0, 0.0], 0.7))
+        .with(plane([0.0, 1.5, 0.0], [0.0, -1.0, 0.0], 0.6))
+        .with(plane([0.0, -1.5, 0.0], [0.0, 1.0, 0.0], 0.55))
+        .with(boxed([1.8, -0.9, 0.0], [2.2, -0.5, 0.7], 0.45))
+        .with(boxed([2.8, 0.4, 0.0], [3.2, 0.8, 0.45], 0.3));
+    let tags = [
+        (0, [3.8995, 0.3, 0.8], [-1.0, 0.0, 0.0]),
+        (1, [3.4, 1.4995, 0.75], [0.0, -1.0, 0.0]),
+        (2, [1.7995, -0.7, 0.4], [-1.0, 0.0, 0.0]),
+        (3, [3.3, -1.4995, 0.9], [0.0, 1.0, 0.0]),
+    ];
+    for (id, c, n) in tags {
+        if let Some(tag) = TagQuad::upright(id, Point3::from(c), Vector3::from(n), 0.165) {
+            scene.shapes.push(Shape::Tag(tag));
+        }
+    }
+    scene
+}
