@@ -416,10 +416,12 @@ fn bad_options_and_calibrations_are_refused() {
             ..
         })
     ));
-    let mut o = RenderOptions::default();
-    o.depth = DepthOptions {
-        dropout_probability: 1.5,
-        ..DepthOptions::default()
+    let o = RenderOptions {
+        depth: DepthOptions {
+            dropout_probability: 1.5,
+            ..DepthOptions::default()
+        },
+        ..RenderOptions::default()
     };
     assert!(KinectRenderer::new(&calib, o).is_err());
     let mut o = RenderOptions::default();

@@ -16,7 +16,11 @@
 //! Missing returns: at a depth discontinuity (a 4-neighbour nearer by more than
 //! `max(edge_jump_m, edge_jump_fraction * z_near)`) the farther pixel is dropped, as the Kinect's
 //! projector shadow does; surfaces seen at grazing incidence (`|cos| < min_incidence_cos`) give
-//! no return; and each pixel drops out at random with `dropout_probability`.
+//! no return; and each pixel drops out at random with `dropout_probability` (independently:
+//! the gaps between dropped pixels are geometric).
+//!
+//! Per-pixel Gaussian noise (depth and RGB) picks from a fixed table of 65536 standard normal
+//! samples with uniformly random indices, four per random `u64`.
 //!
 //! # RGB model
 //! Linear radiance `L = albedo (ambient + diffuse max(0, n . l))`, optionally fogged toward the
@@ -375,9 +379,11 @@ impl RayGen {
         let y = (py - self.k.cy_px) / self.k.fy_px;
         let d = self.c0 * x + self.c1 * y + self.c2;
         let n = (x * x + y * y + 1.0).sqrt();
-        (d / n, n)
+        (d * n.recip(), n)
     }
 }
+
+type BitmapCache = RwLock<HashMap<(TagFamily, u32), Option<Arc<TagBitmap>>>>;
 
 /// Renders the Kinect's streams from a [`Scene`]. Cheap to share between threads.
 #[derive(Debug)]
@@ -387,11 +393,70 @@ pub struct KinectRenderer {
     mount: CameraMount,
     options: RenderOptions,
     /// Tag bitmaps by (family, id); `None` for ids the library does not know (drawn as blank paper).
-    bitmaps: RwLock<HashMap<(TagFamily, u32), Option<Arc<TagBitmap>>>>,
+    bitmaps: BitmapCache,
     /// Linear value in [0, 1] at 4096 steps to the gamma-encoded byte.
     gamma_lut: Vec<u8>,
     /// Half of a normalised Gaussian kernel (index 0 = centre); empty without blur.
     blur_kernel: Vec<f32>,
+    /// Standard normal samples (exactly zero mean, unit variance) that the per-pixel noise picks
+    /// from at random, four picks per random `u64`.
+    gauss_table: Vec<f32>,
+}
+
+const GAUSS_TABLE_BITS: u32 = 16;
+
+/// A fixed set of standard normal samples, rescaled to zero mean and unit variance.
+fn gauss_table() -> Vec<f32> {
+    use rand::SeedableRng;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x4b49_4e45_4354);
+    let mut t: Vec<f64> = (0..1usize << GAUSS_TABLE_BITS)
+        .map(|_| rng.sample(StandardNormal))
+        .collect();
+    let n = t.len() as f64;
+    let mean = t.iter().sum::<f64>() / n;
+    let sd = (t.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
+    t.iter_mut().for_each(|v| *v = (*v - mean) / sd);
+    t.into_iter().map(|v| v as f32).collect()
+}
+
+/// Per-pixel Gaussian noise: each random `u64` gives four 16-bit indices into the sample table
+/// (an order of magnitude cheaper than a ziggurat draw per pixel, and as reproducible).
+pub(crate) struct Gauss<'a> {
+    table: &'a [f32],
+    bits: u64,
+    left: u32,
+}
+
+impl<'a> Gauss<'a> {
+    fn new(table: &'a [f32]) -> Self {
+        Gauss {
+            table,
+            bits: 0,
+            left: 0,
+        }
+    }
+
+    #[inline(always)]
+    pub(crate) fn sample<R: Rng + ?Sized>(&mut self, rng: &mut R) -> f32 {
+        if self.left == 0 {
+            self.bits = rng.next_u64();
+            self.left = 64 / GAUSS_TABLE_BITS;
+        }
+        let i = (self.bits & ((1 << GAUSS_TABLE_BITS) - 1)) as usize;
+        self.bits >>= GAUSS_TABLE_BITS;
+        self.left -= 1;
+        self.table[i]
+    }
+}
+
+/// Pixels skipped until the next random dropout (geometric with success probability `p`).
+#[inline]
+fn dropout_gap<R: Rng + ?Sized>(rng: &mut R, p: f64) -> usize {
+    if p <= 0.0 {
+        return usize::MAX;
+    }
+    let u: f64 = rng.random();
+    ((1.0 - u).ln() / (1.0 - p).ln()).floor() as usize
 }
 
 const LUT_STEPS: usize = 4096;
@@ -438,6 +503,7 @@ impl KinectRenderer {
             bitmaps: RwLock::new(HashMap::new()),
             gamma_lut,
             blur_kernel,
+            gauss_table: gauss_table(),
         })
     }
 
@@ -524,6 +590,7 @@ impl KinectRenderer {
         let sigma_d = o.noise_coeff_per_m * fb;
         let step = o.disparity_step_px;
         let (lo, hi) = (self.depth.min_range_m as f32, self.depth.max_range_m as f32);
+        let mut gauss = self.gauss();
         for z in img.metres.iter_mut() {
             if *z < lo || *z > hi {
                 *z = 0.0;
@@ -531,16 +598,19 @@ impl KinectRenderer {
             }
             let mut d = fb / *z as f64;
             if sigma_d > 0.0 {
-                let e: f64 = rng.sample(StandardNormal);
-                d += sigma_d * e;
+                d += sigma_d * gauss.sample(rng) as f64;
             }
             if o.quantize {
                 d = (d / step).round() * step;
             }
             *z = if d > 0.0 { (fb / d) as f32 } else { 0.0 };
-            if o.dropout_probability > 0.0 && rng.random::<f64>() < o.dropout_probability {
-                *z = 0.0;
-            }
+        }
+        let mut i = dropout_gap(rng, o.dropout_probability);
+        while i < img.metres.len() {
+            img.metres[i] = 0.0;
+            i = i
+                .saturating_add(1)
+                .saturating_add(dropout_gap(rng, o.dropout_probability));
         }
         img
     }
@@ -575,6 +645,10 @@ impl KinectRenderer {
         f
     }
 
+    pub(crate) fn gauss(&self) -> Gauss<'_> {
+        Gauss::new(&self.gauss_table)
+    }
+
     /// The bitmap of a tag, from the cache or the library; `None` for an unknown id.
     fn bitmap(&self, family: TagFamily, id: u32) -> Option<Arc<TagBitmap>> {
         let key = (family, id);
@@ -598,4 +672,39 @@ impl KinectRenderer {
 /// The depth camera's pose for a walker at `world_from_walker` with the Kinect on `mount`.
 pub fn world_from_camera(world_from_walker: &Pose2, mount: &CameraMount) -> Pose3 {
     pose3_from_pose2(world_from_walker) * mount.walker_from_camera()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn table_noise_is_standard_normal() {
+        let table = gauss_table();
+        let mut g = Gauss::new(&table);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let s: Vec<f64> = (0..200_000).map(|_| g.sample(&mut rng) as f64).collect();
+        let n = s.len() as f64;
+        let mean = s.iter().sum::<f64>() / n;
+        let var = s.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+        let beyond2 = s.iter().filter(|v| v.abs() > 2.0).count() as f64 / n;
+        assert!(
+            mean.abs() < 0.01 && (var - 1.0).abs() < 0.02,
+            "{mean} {var}"
+        );
+        assert!((beyond2 - 0.0455).abs() < 0.003, "{beyond2}");
+    }
+
+    #[test]
+    fn dropout_gaps_are_geometric() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let p = 0.01;
+        let gaps: Vec<usize> = (0..20_000).map(|_| dropout_gap(&mut rng, p)).collect();
+        let mean = gaps.iter().sum::<usize>() as f64 / gaps.len() as f64;
+        assert!((mean - (1.0 - p) / p).abs() < 3.0, "{mean}");
+        assert_eq!(dropout_gap(&mut rng, 0.0), usize::MAX);
+        assert_eq!(dropout_gap(&mut rng, 1.0), 0);
+    }
 }

@@ -7,7 +7,6 @@ use crate::sensors::RgbImage;
 use crate::sim::scene::{Scene, SceneHit};
 use nalgebra::Vector3;
 use rand::Rng;
-use rand_distr::StandardNormal;
 use std::sync::Arc;
 
 type CachedBitmap = ((TagFamily, u32), Option<Arc<TagBitmap>>);
@@ -98,30 +97,49 @@ pub(super) fn render<S: Scene, R: Rng + ?Sized>(
             lin[i] = shader.shade(hit);
         }
     }
-    // Pass 2: area-sample the footprints of pixels on or next to a tag.
+    // Pass 2: area-sample the footprints of pixels on or next to a tag, where the 3x3 centre
+    // samples differ (a footprint crossing an edge always has a neighbour centre across it, for
+    // bitmap cells of at least a pixel); uniform cell interiors keep their exact centre value.
     let n = o.supersampling as usize;
     if n > 1 {
-        let inv = 1.0 / (n * n) as f32;
+        let mut refine = vec![false; w * h];
+        let row_tagged: Vec<bool> = tagged
+            .chunks_exact(w)
+            .map(|r| r.iter().any(|&t| t))
+            .collect();
         for v in 0..h {
             let (v0, v1) = (v.saturating_sub(1), (v + 1).min(h - 1));
+            if !row_tagged[v0..=v1].iter().any(|&t| t) {
+                continue;
+            }
             for u in 0..w {
                 let (u0, u1) = (u.saturating_sub(1), (u + 1).min(w - 1));
-                let near_tag =
-                    (v0..=v1).any(|vv| tagged[vv * w + u0..=vv * w + u1].iter().any(|&t| t));
-                if !near_tag {
-                    continue;
-                }
-                let mut sum = 0.0f32;
-                for j in 0..n {
-                    let py = v as f64 + (j as f64 + 0.5) / n as f64 - 0.5;
-                    for i in 0..n {
-                        let px = u as f64 + (i as f64 + 0.5) / n as f64 - 0.5;
-                        let (dir, _) = rays.ray(px, py);
-                        sum += shader.shade(scene.raycast(&rays.origin, &dir, o.max_distance_m));
+                let mut near_tag = false;
+                let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+                for vv in v0..=v1 {
+                    let row = vv * w;
+                    near_tag |= tagged[row + u0..=row + u1].iter().any(|&t| t);
+                    for &l in &lin[row + u0..=row + u1] {
+                        lo = lo.min(l);
+                        hi = hi.max(l);
                     }
                 }
-                lin[v * w + u] = sum * inv;
+                refine[v * w + u] = near_tag && hi - lo > 1e-4;
             }
+        }
+        let inv = 1.0 / (n * n) as f32;
+        for (idx, _) in refine.iter().enumerate().filter(|(_, &r)| r) {
+            let (u, v) = (idx % w, idx / w);
+            let mut sum = 0.0f32;
+            for j in 0..n {
+                let py = v as f64 + (j as f64 + 0.5) / n as f64 - 0.5;
+                for i in 0..n {
+                    let px = u as f64 + (i as f64 + 0.5) / n as f64 - 0.5;
+                    let (dir, _) = rays.ray(px, py);
+                    sum += shader.shade(scene.raycast(&rays.origin, &dir, o.max_distance_m));
+                }
+            }
+            lin[idx] = sum * inv;
         }
     }
     drop(tagged);
@@ -133,12 +151,12 @@ pub(super) fn render<S: Scene, R: Rng + ?Sized>(
     let mut img = RgbImage::new(w, h);
     let lut = &renderer.gamma_lut;
     let scale = (LUT_STEPS - 1) as f32;
+    let mut gauss = renderer.gauss();
     for (px, &l) in img.data.chunks_exact_mut(3).zip(lin.iter()) {
         for (c, out) in px.iter_mut().enumerate() {
             let mut val = o.gain * l * o.tint[c];
             if o.noise_sigma > 0.0 {
-                let e: f32 = rng.sample(StandardNormal);
-                val += o.noise_sigma * e;
+                val += o.noise_sigma * gauss.sample(rng);
             }
             let idx = (val * scale + 0.5).clamp(0.0, scale) as usize;
             *out = lut[idx];

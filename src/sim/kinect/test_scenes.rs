@@ -90,12 +90,29 @@ fn plane_t(
     point: &Point3<f64>,
     normal: &Vector3<f64>,
 ) -> Option<f64> {
+    plane_t_within(origin, dir, point, normal, f64::INFINITY)
+}
+
+/// [`plane_t`] limited to `t <= max`, deciding before it divides (most planes are rejected).
+#[inline]
+fn plane_t_within(
+    origin: &Point3<f64>,
+    dir: &Vector3<f64>,
+    point: &Point3<f64>,
+    normal: &Vector3<f64>,
+    max: f64,
+) -> Option<f64> {
     let denom = normal.dot(dir);
-    if denom.abs() < 1e-12 {
-        return None;
-    }
-    let t = (point - origin).dot(normal) / denom;
-    (t > 1e-9).then_some(t)
+    let num = (point - origin).dot(normal);
+    // t = num / denom in (1e-9, max], tested as num against multiples of denom.
+    let ok = if denom > 1e-12 {
+        num > 1e-9 * denom && num <= max * denom
+    } else if denom < -1e-12 {
+        num < 1e-9 * denom && num >= max * denom
+    } else {
+        false
+    };
+    ok.then(|| num / denom)
 }
 
 fn facing(normal: Vector3<f64>, dir: &Vector3<f64>) -> Vector3<f64> {
@@ -215,6 +232,46 @@ fn hit_shape(
     }
 }
 
+/// Only the distance to a shape, with the ray's reciprocal direction computed once for all boxes (the cheap test
+/// run against every shape; the full hit is built for the nearest one alone).
+#[inline]
+fn shape_t(
+    shape: &Shape,
+    origin: &Point3<f64>,
+    dir: &Vector3<f64>,
+    inv: &mut Option<Vector3<f64>>,
+    max: f64,
+) -> Option<f64> {
+    match shape {
+        Shape::Plane(p) => plane_t_within(origin, dir, &p.point, &p.normal, max),
+        Shape::Box(b) => {
+            let inv = *inv.get_or_insert_with(|| dir.map(|v| 1.0 / v));
+            let (mut t0, mut t1) = (f64::NEG_INFINITY, max);
+            for k in 0..3 {
+                if dir[k].abs() < 1e-15 {
+                    if origin[k] < b.min[k] || origin[k] > b.max[k] {
+                        return None;
+                    }
+                    continue;
+                }
+                let a = (b.min[k] - origin[k]) * inv[k];
+                let c = (b.max[k] - origin[k]) * inv[k];
+                t0 = t0.max(a.min(c));
+                t1 = t1.min(a.max(c));
+            }
+            (t0 > 0.0 && t0 <= t1).then_some(t0)
+        }
+        Shape::Tag(tag) => {
+            let normal = tag.front();
+            let t = plane_t_within(origin, dir, &tag.centre, &normal, max)?;
+            let rel = origin + dir * t - tag.centre;
+            let half = 0.5 + 1.0 / tag.width_at_border.max(1) as f64;
+            let reach = half * tag.size_m;
+            (rel.dot(&tag.right).abs() <= reach && rel.dot(&tag.down).abs() <= reach).then_some(t)
+        }
+    }
+}
+
 impl Scene for ShapeScene {
     fn raycast(
         &self,
@@ -222,58 +279,24 @@ impl Scene for ShapeScene {
         direction: &Vector3<f64>,
         max_distance: f64,
     ) -> Option<SceneHit> {
-        let mut best: Option<SceneHit> = None;
-        for shape in &self.shapes {
-            let limit = best.map_or(max_distance, |b| b.distance);
+        let mut inv = None;
+        let mut best: Option<(f64, usize)> = None;
+        for (i, shape) in self.shapes.iter().enumerate() {
+            let limit = best.map_or(max_distance, |b| b.0);
+            // Tags win ties with the surface they are printed on.
             let slack = if matches!(shape, Shape::Tag(_)) {
                 1e-6
             } else {
                 0.0
             };
-            if let Some(h) = hit_shape(shape, origin, direction, limit + slack) {
-                if best.is_none_or(|b| {
-                    h.distance < b.distance || (slack > 0.0 && h.distance <= b.distance + slack)
-                }) {
-                    best = Some(h);
+            if let Some(t) = shape_t(shape, origin, direction, &mut inv, limit + slack) {
+                if best.is_none_or(|b| t < b.0 || slack > 0.0) {
+                    best = Some((t, i));
                 }
             }
         }
-        best
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn rays_find_the_nearest_shape_and_tag_coordinates() {
-        let tag = TagQuad::upright(3, Point3::new(2.0, 0.0, 1.0), -Vector3::x(), 0.16).unwrap();
-        let scene = ShapeScene::wall_at_x(2.0)
-            .with(Shape::Tag(tag))
-            .with(Shape::Box(AxisBox {
-                min: Point3::new(1.0, 0.5, 0.0),
-                max: Point3::new(1.2, 0.7, 0.5),
-                albedo: 0.5,
-            }));
-        let o = Point3::new(0.0, 0.0, 1.0);
-        // Centre of the tag.
-        let h = scene.raycast(&o, &Vector3::x(), 10.0).unwrap();
-        assert!((h.distance - 2.0).abs() < 1e-9);
-        let t = h.tag.unwrap();
-        assert!((t.u - 0.5).abs() < 1e-9 && (t.v - 0.5).abs() < 1e-9);
-        assert_eq!(h.normal, -Vector3::x());
-        // Top-left corner as seen from the front (viewer looks along +x: right is -y, up is +z).
-        let d = (Point3::new(2.0, 0.08, 1.08) - o).normalize();
-        let t = scene.raycast(&o, &d, 10.0).unwrap().tag.unwrap();
-        assert!(t.u.abs() < 1e-9 && t.v.abs() < 1e-9, "{t:?}");
-        // The box, hit on its -x face.
-        let d = (Point3::new(1.0, 0.6, 0.2) - o).normalize();
-        let h = scene.raycast(&o, &d, 10.0).unwrap();
-        assert_eq!(h.normal, -Vector3::x());
-        assert!(h.tag.is_none());
-        // Out of reach.
-        assert!(scene.raycast(&o, &Vector3::x(), 1.5).is_none());
+        let (t, i) = best?;
+        hit_shape(&self.shapes[i], origin, direction, t + 1e-6)
     }
 }
 
@@ -313,4 +336,39 @@ pub fn demo_room() -> ShapeScene {
         }
     }
     scene
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rays_find_the_nearest_shape_and_tag_coordinates() {
+        let tag = TagQuad::upright(3, Point3::new(2.0, 0.0, 1.0), -Vector3::x(), 0.16).unwrap();
+        let scene = ShapeScene::wall_at_x(2.0)
+            .with(Shape::Tag(tag))
+            .with(Shape::Box(AxisBox {
+                min: Point3::new(1.0, 0.5, 0.0),
+                max: Point3::new(1.2, 0.7, 0.5),
+                albedo: 0.5,
+            }));
+        let o = Point3::new(0.0, 0.0, 1.0);
+        // Centre of the tag.
+        let h = scene.raycast(&o, &Vector3::x(), 10.0).unwrap();
+        assert!((h.distance - 2.0).abs() < 1e-9);
+        let t = h.tag.unwrap();
+        assert!((t.u - 0.5).abs() < 1e-9 && (t.v - 0.5).abs() < 1e-9);
+        assert_eq!(h.normal, -Vector3::x());
+        // Top-left corner as seen from the front (viewer looks along +x: right is -y, up is +z).
+        let d = (Point3::new(2.0, 0.08, 1.08) - o).normalize();
+        let t = scene.raycast(&o, &d, 10.0).unwrap().tag.unwrap();
+        assert!(t.u.abs() < 1e-9 && t.v.abs() < 1e-9, "{t:?}");
+        // The box, hit on its -x face.
+        let d = (Point3::new(1.0, 0.6, 0.2) - o).normalize();
+        let h = scene.raycast(&o, &d, 10.0).unwrap();
+        assert_eq!(h.normal, -Vector3::x());
+        assert!(h.tag.is_none());
+        // Out of reach.
+        assert!(scene.raycast(&o, &Vector3::x(), 1.5).is_none());
+    }
 }
