@@ -347,6 +347,21 @@ fn check_intrinsics(camera: &'static str, k: &PinholeIntrinsics) -> Result<(), K
     Ok(())
 }
 
+/// Unit camera-frame directions through the pixel centres, row-major (`z` = 1 / |(x, y, 1)|).
+fn pixel_directions(k: &PinholeIntrinsics) -> Vec<[f32; 3]> {
+    let (w, h) = (k.width_px as usize, k.height_px as usize);
+    let mut out = Vec::with_capacity(w * h);
+    for v in 0..h {
+        let y = (v as f64 - k.cy_px) / k.fy_px;
+        for u in 0..w {
+            let x = (u as f64 - k.cx_px) / k.fx_px;
+            let inv_n = 1.0 / (x * x + y * y + 1.0).sqrt();
+            out.push([(x * inv_n) as f32, (y * inv_n) as f32, inv_n as f32]);
+        }
+    }
+    out
+}
+
 /// Per-pixel ray generation: the world direction through pixel `(u, v)` is
 /// `c0 x + c1 y + c2` with `x = (u - cx)/fx`, `y = (v - cy)/fy` (not unit).
 #[derive(Debug, Clone, Copy)]
@@ -369,6 +384,12 @@ impl RayGen {
             c2: m.column(2).into_owned(),
             k: *k,
         }
+    }
+
+    /// The world direction of a precomputed unit camera-frame direction.
+    #[inline(always)]
+    fn dir(&self, d: &[f32; 3]) -> Vector3<f64> {
+        self.c0 * d[0] as f64 + self.c1 * d[1] as f64 + self.c2 * d[2] as f64
     }
 
     /// Unit world direction through image point `(px, py)` (pixel centres at integers) and the
@@ -401,6 +422,9 @@ pub struct KinectRenderer {
     /// Standard normal samples (exactly zero mean, unit variance) that the per-pixel noise picks
     /// from at random, four picks per random `u64`.
     gauss_table: Vec<f32>,
+    /// Unit camera-frame ray directions through the depth and the RGB pixel centres.
+    depth_rays: Vec<[f32; 3]>,
+    rgb_rays: Vec<[f32; 3]>,
 }
 
 const GAUSS_TABLE_BITS: u32 = 16;
@@ -504,6 +528,8 @@ impl KinectRenderer {
             gamma_lut,
             blur_kernel,
             gauss_table: gauss_table(),
+            depth_rays: pixel_directions(&calibration.depth.intrinsics),
+            rgb_rays: pixel_directions(&calibration.rgb),
         })
     }
 
@@ -536,16 +562,14 @@ impl KinectRenderer {
         // Cast a bit beyond the range so that edges against too-far surfaces are still seen.
         let cast_z = self.depth.max_range_m * 1.25;
         // Pass 1: true z-depth; negative marks a pixel that gives no return but still occludes.
-        for v in 0..h {
-            let row = &mut img.metres[v * w..(v + 1) * w];
-            for (u, out) in row.iter_mut().enumerate() {
-                let (dir, n) = rays.ray(u as f64, v as f64);
-                if let Some(hit) = scene.raycast(&rays.origin, &dir, cast_z * n) {
-                    if hit.distance.is_finite() && hit.distance > 0.0 {
-                        let z = (hit.distance / n) as f32;
-                        let grazing = hit.normal.dot(&dir).abs() < o.min_incidence_cos;
-                        *out = if grazing { -z } else { z };
-                    }
+        for (out, d) in img.metres.iter_mut().zip(&self.depth_rays) {
+            let dir = rays.dir(d);
+            let inv_n = d[2] as f64;
+            if let Some(hit) = scene.raycast(&rays.origin, &dir, cast_z / inv_n) {
+                if hit.distance.is_finite() && hit.distance > 0.0 {
+                    let z = (hit.distance * inv_n) as f32;
+                    let grazing = hit.normal.dot(&dir).abs() < o.min_incidence_cos;
+                    *out = if grazing { -z } else { z };
                 }
             }
         }
@@ -586,9 +610,9 @@ impl KinectRenderer {
             }
         }
         // Pass 3: range gate, noise and quantisation in disparity, random dropout.
-        let fb = k.fx_px * o.baseline_m;
-        let sigma_d = o.noise_coeff_per_m * fb;
-        let step = o.disparity_step_px;
+        let fb = (k.fx_px * o.baseline_m) as f32;
+        let sigma_d = o.noise_coeff_per_m as f32 * fb;
+        let (step, inv_step) = (o.disparity_step_px as f32, 1.0 / o.disparity_step_px as f32);
         let (lo, hi) = (self.depth.min_range_m as f32, self.depth.max_range_m as f32);
         let mut gauss = self.gauss();
         for z in img.metres.iter_mut() {
@@ -596,14 +620,15 @@ impl KinectRenderer {
                 *z = 0.0;
                 continue;
             }
-            let mut d = fb / *z as f64;
+            let mut d = fb / *z;
             if sigma_d > 0.0 {
-                d += sigma_d * gauss.sample(rng) as f64;
+                d += sigma_d * gauss.sample(rng);
             }
             if o.quantize {
-                d = (d / step).round() * step;
+                // Round half up; a non-positive disparity gives no return below either way.
+                d = ((d * inv_step + 0.5) as i64) as f32 * step;
             }
-            *z = if d > 0.0 { (fb / d) as f32 } else { 0.0 };
+            *z = if d > 0.0 { fb / d } else { 0.0 };
         }
         let mut i = dropout_gap(rng, o.dropout_probability);
         while i < img.metres.len() {

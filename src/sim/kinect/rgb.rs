@@ -88,14 +88,14 @@ pub(super) fn render<S: Scene, R: Rng + ?Sized>(
     let mut lin = vec![0f32; w * h];
     let mut tagged = vec![false; w * h];
     // Pass 1: one ray per pixel centre.
-    for v in 0..h {
-        for u in 0..w {
-            let (dir, _) = rays.ray(u as f64, v as f64);
-            let hit = scene.raycast(&rays.origin, &dir, o.max_distance_m);
-            let i = v * w + u;
-            tagged[i] = hit.is_some_and(|h| h.tag.is_some());
-            lin[i] = shader.shade(hit);
-        }
+    for ((l, t), d) in lin
+        .iter_mut()
+        .zip(tagged.iter_mut())
+        .zip(&renderer.rgb_rays)
+    {
+        let hit = scene.raycast(&rays.origin, &rays.dir(d), o.max_distance_m);
+        *t = hit.is_some_and(|h| h.tag.is_some());
+        *l = shader.shade(hit);
     }
     // Pass 2: area-sample the footprints of pixels on or next to a tag, where the 3x3 centre
     // samples differ (a footprint crossing an edge always has a neighbour centre across it, for

@@ -296,7 +296,16 @@ impl Scene for ShapeScene {
             }
         }
         let (t, i) = best?;
-        hit_shape(&self.shapes[i], origin, direction, t + 1e-6)
+        match &self.shapes[i] {
+            // The distance is known: build the hit without testing the plane again.
+            Shape::Plane(p) => Some(SceneHit {
+                distance: t,
+                normal: facing(p.normal, direction),
+                albedo: p.albedo,
+                tag: None,
+            }),
+            shape => hit_shape(shape, origin, direction, t + 1e-6),
+        }
     }
 }
 
