@@ -35,5 +35,10 @@ pub struct TagHit {
 pub trait Scene: Sync {
     /// The first surface along `origin + s * direction` for `0 < s <= max_distance`, `direction`
     /// being a unit vector. `None` when nothing is hit within range.
-    fn raycast(&self, origin: &Point3<f64>, direction: &Vector3<f64>, max_distance: f64) -> Option<SceneHit>;
+    fn raycast(
+        &self,
+        origin: &Point3<f64>,
+        direction: &Vector3<f64>,
+        max_distance: f64,
+    ) -> Option<SceneHit>;
 }
