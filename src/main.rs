@@ -28,6 +28,8 @@ enum Command {
     Import(cli::import_cmd::ImportArgs),
     /// Write a synthetic recording.
     Generate(cli::generate::GenerateArgs),
+    /// Simulate a walk (walker, room, user, Kinect) and record it as a dataset.
+    Simulate(cli::simulate::SimulateArgs),
     /// Simulated worlds: check a world file, export its true occupancy grid and plan view.
     World(cli::world::WorldArgs),
 }
@@ -42,6 +44,7 @@ fn main() {
         Command::Dataset(a) => cli::dataset::run_dataset(a),
         Command::Import(a) => cli::import_cmd::run_import(a),
         Command::Generate(a) => cli::generate::run_generate(a),
+        Command::Simulate(a) => cli::simulate::run_simulate(a),
         Command::World(a) => cli::world::run_world(a),
     };
     if let Err(e) = result {

@@ -5,5 +5,6 @@ pub mod dataset;
 pub mod eval_cmd;
 pub mod generate;
 pub mod import_cmd;
+pub mod simulate;
 pub mod traj;
 pub mod world;
