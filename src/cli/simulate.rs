@@ -70,12 +70,20 @@ pub fn settings_from_dataset_toml(path: &Path) -> Result<SimSettings> {
     struct Only {
         simulation: Option<toml::Value>,
     }
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let only: Only = toml::from_str(&text).with_context(|| format!("{}: not a dataset.toml", path.display()))?;
-    let table = only.simulation.with_context(|| format!("{}: has no [simulation] table", path.display()))?;
-    let settings: SimSettings = table.try_into().with_context(|| format!("{}: key `simulation`", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    let only: Only =
+        toml::from_str(&text).with_context(|| format!("{}: not a dataset.toml", path.display()))?;
+    let table = only
+        .simulation
+        .with_context(|| format!("{}: has no [simulation] table", path.display()))?;
+    let settings: SimSettings = table
+        .try_into()
+        .with_context(|| format!("{}: key `simulation`", path.display()))?;
     let mut v = rollator::config::Validator::new();
-    v.section("simulation", |v| v.section("user", |v| settings.user.validate(v)));
+    v.section("simulation", |v| {
+        v.section("user", |v| settings.user.validate(v))
+    });
     v.finish(path, &text)?;
     Ok(settings)
 }
@@ -92,8 +100,16 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
                 FloorArg::Clean => Floor::Clean,
                 FloorArg::Dusty => Floor::Dusty,
             };
-            let mut s = SimSettings::new(&args.world, floor, user_profile(&args.user)?, args.seed, args.duration);
-            s.frame_rate_hz = args.frame_rate.unwrap_or(config.calibration.kinect.frame_rate_hz);
+            let mut s = SimSettings::new(
+                &args.world,
+                floor,
+                user_profile(&args.user)?,
+                args.seed,
+                args.duration,
+            );
+            s.frame_rate_hz = args
+                .frame_rate
+                .unwrap_or(config.calibration.kinect.frame_rate_hz);
             s.render_rgb = !args.no_rgb;
             s.render_depth = !args.no_depth;
             s
@@ -101,18 +117,30 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
     };
     let bar = indicatif::ProgressBar::new(0);
     bar.set_style(
-        indicatif::ProgressStyle::with_template("simulating [{bar:40}] {pos}/{len} x 0.1 s ({elapsed})")
-            .expect("valid template")
-            .progress_chars("=> "),
+        indicatif::ProgressStyle::with_template(
+            "simulating [{bar:40}] {pos}/{len} x 0.1 s ({elapsed})",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
     );
-    let summary = record(&settings, &config.calibration, &args.out, args.overwrite, &bar)?;
+    let summary = record(
+        &settings,
+        &config.calibration,
+        &args.out,
+        args.overwrite,
+        &bar,
+    )?;
     bar.finish_and_clear();
     println!(
         "wrote {}: {:.1} s, {:.1} m walked{}, {} depth + {} RGB frames, {} encoder readings",
         args.out.display(),
         summary.duration_s,
         summary.distance_m,
-        if summary.route_completed { ", route completed" } else { ", route not completed" },
+        if summary.route_completed {
+            ", route completed"
+        } else {
+            ", route not completed"
+        },
         summary.depth_frames,
         summary.rgb_frames,
         summary.encoder_readings

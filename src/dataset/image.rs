@@ -205,7 +205,8 @@ pub(crate) fn write_png(
         let mut enc = png::Encoder::new(BufWriter::new(f), w, h);
         enc.set_color(color);
         enc.set_depth(depth);
-        enc.set_compression(png::Compression::Fast);
+        enc.set_compression(png::Compression::Default);
+        enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
         let mut wr = enc.write_header().map_err(|e| err(&e))?;
         wr.write_image_data(data).map_err(|e| err(&e))?;
         wr.finish().map_err(|e| err(&e))?;

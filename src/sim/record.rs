@@ -4,7 +4,9 @@
 use super::contact::CollisionEvent;
 use super::simulator::{SimError, SimSample, SimSettings, Simulator};
 use crate::config::{Calibration, OdometryCalibration};
-use crate::dataset::{DatasetConfig, DatasetError, DatasetWriter, GroundTruthBody, ImageSize, WriterOptions};
+use crate::dataset::{
+    DatasetConfig, DatasetError, DatasetWriter, GroundTruthBody, ImageSize, WriterOptions,
+};
 use serde::Serialize;
 use std::io::Write;
 use std::path::Path;
@@ -39,9 +41,16 @@ pub struct RecordSummary {
 
 /// Writes `collisions.txt`: `timestamp category x y`, one line per event.
 pub fn write_collisions(path: &Path, events: &[CollisionEvent]) -> Result<(), RecordError> {
-    let err = |e: std::io::Error| RecordError::Write { file: path.display().to_string(), message: e.to_string() };
+    let err = |e: std::io::Error| RecordError::Write {
+        file: path.display().to_string(),
+        message: e.to_string(),
+    };
     let mut f = std::io::BufWriter::new(std::fs::File::create(path).map_err(err)?);
-    writeln!(f, "# collisions of the walker with the world (one line per contact event)").map_err(err)?;
+    writeln!(
+        f,
+        "# collisions of the walker with the world (one line per contact event)"
+    )
+    .map_err(err)?;
     writeln!(f, "# timestamp category x y   (category: front | side | wheel; x y of the rear-axle midpoint, m)")
         .map_err(err)?;
     for e in events {
@@ -52,7 +61,10 @@ pub fn write_collisions(path: &Path, events: &[CollisionEvent]) -> Result<(), Re
 
 /// Writes a calibration into `dir` as the four files a dataset can name.
 fn write_calibration(dir: &Path, c: &Calibration) -> Result<(), RecordError> {
-    let err = |f: &Path, e: String| RecordError::Write { file: f.display().to_string(), message: e };
+    let err = |f: &Path, e: String| RecordError::Write {
+        file: f.display().to_string(),
+        message: e,
+    };
     std::fs::create_dir_all(dir).map_err(|e| err(dir, e.to_string()))?;
     let files: [(&str, Result<String, toml::ser::Error>); 4] = [
         ("walker.toml", toml::to_string(&c.walker)),
@@ -63,8 +75,11 @@ fn write_calibration(dir: &Path, c: &Calibration) -> Result<(), RecordError> {
     for (name, text) in files {
         let f = dir.join(name);
         let text = text.map_err(|e| err(&f, e.to_string()))?;
-        std::fs::write(&f, format!("# the calibration this recording was simulated with\n{text}"))
-            .map_err(|e| err(&f, e.to_string()))?;
+        std::fs::write(
+            &f,
+            format!("# the calibration this recording was simulated with\n{text}"),
+        )
+        .map_err(|e| err(&f, e.to_string()))?;
     }
     Ok(())
 }
@@ -78,8 +93,10 @@ pub fn record(
     progress: &indicatif::ProgressBar,
 ) -> Result<RecordSummary, RecordError> {
     let mut sim = Simulator::new(settings.clone(), calibration)?;
-    let simulation = toml::Value::try_from(settings)
-        .map_err(|e| RecordError::Write { file: out.join("dataset.toml").display().to_string(), message: e.to_string() })?;
+    let simulation = toml::Value::try_from(settings).map_err(|e| RecordError::Write {
+        file: out.join("dataset.toml").display().to_string(),
+        message: e.to_string(),
+    })?;
     let k = &calibration.kinect.depth.intrinsics;
     let config = DatasetConfig {
         name: format!("simulated {} ({} user, {} floor, seed {})", settings.world, settings.user.name, floor_name(settings), settings.seed),
@@ -102,10 +119,20 @@ pub fn record(
     let truth = sim
         .world()
         .occupancy(TRUTH_CELL_M, TRUTH_BAND_M)
-        .map_err(|e| RecordError::Write { file: out.join("occupancy.txt").display().to_string(), message: e.to_string() })?;
-    let werr = |f: &str, e: String| RecordError::Write { file: out.join(f).display().to_string(), message: e };
-    truth.write_text(&out.join("occupancy.txt")).map_err(|e| werr("occupancy.txt", e.to_string()))?;
-    truth.write_png(&out.join("occupancy.png"), 4).map_err(|e| werr("occupancy.png", e.to_string()))?;
+        .map_err(|e| RecordError::Write {
+            file: out.join("occupancy.txt").display().to_string(),
+            message: e.to_string(),
+        })?;
+    let werr = |f: &str, e: String| RecordError::Write {
+        file: out.join(f).display().to_string(),
+        message: e,
+    };
+    truth
+        .write_text(&out.join("occupancy.txt"))
+        .map_err(|e| werr("occupancy.txt", e.to_string()))?;
+    truth
+        .write_png(&out.join("occupancy.png"), 4)
+        .map_err(|e| werr("occupancy.png", e.to_string()))?;
 
     progress.set_length((settings.duration_s * 10.0).ceil() as u64);
     let mut samples = Vec::new();

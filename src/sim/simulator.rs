@@ -9,7 +9,9 @@ use super::world::{self, World};
 use super::{EncoderSim, FloorCondition, HandleForces, WalkerSim, WalkerState};
 use crate::config::Calibration;
 use crate::geometry::pose3_from_pose2;
-use crate::sensors::{AccelSample, BrakeCommand, DepthFrame, EncoderReading, GroundTruthPose, RgbFrame};
+use crate::sensors::{
+    AccelSample, BrakeCommand, DepthFrame, EncoderReading, GroundTruthPose, RgbFrame,
+};
 use nalgebra::{Vector2, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -117,8 +119,14 @@ impl SimSample {
 struct Sight<'a>(&'a World);
 
 impl ObstacleSense for Sight<'_> {
-    fn free_distance(&self, origin: Vector2<f64>, direction: Vector2<f64>, max: f64) -> Option<f64> {
-        self.0.first_obstacle_along(origin, direction, (0.05, 1.0), max)
+    fn free_distance(
+        &self,
+        origin: Vector2<f64>,
+        direction: Vector2<f64>,
+        max: f64,
+    ) -> Option<f64> {
+        self.0
+            .first_obstacle_along(origin, direction, (0.05, 1.0), max)
     }
 }
 
@@ -145,7 +153,10 @@ struct Every {
 
 impl Every {
     fn new(rate_hz: f64) -> Self {
-        Every { period: 1.0 / rate_hz, next: 0 }
+        Every {
+            period: 1.0 / rate_hz,
+            next: 0,
+        }
     }
     /// True (once) when time `t` has reached the next grid point.
     fn due(&mut self, t: f64) -> bool {
@@ -196,16 +207,33 @@ impl Simulator {
             if v.is_finite() && v >= lo && v <= hi {
                 Ok(())
             } else {
-                Err(SimError::Setting { key, message: format!("expected a value in [{lo}, {hi}], found {v}") })
+                Err(SimError::Setting {
+                    key,
+                    message: format!("expected a value in [{lo}, {hi}], found {v}"),
+                })
             }
         };
         check("duration_s", settings.duration_s, 0.0, 86_400.0)?;
         check("physics_step_s", settings.physics_step_s, 1e-5, 1e-3)?;
-        check("encoder_rate_hz", settings.encoder_rate_hz, 1.0, 1.0 / settings.physics_step_s)?;
+        check(
+            "encoder_rate_hz",
+            settings.encoder_rate_hz,
+            1.0,
+            1.0 / settings.physics_step_s,
+        )?;
         check("frame_rate_hz", settings.frame_rate_hz, 0.1, 60.0)?;
-        check("ground_truth_rate_hz", settings.ground_truth_rate_hz, 1.0, 1.0 / settings.physics_step_s)?;
+        check(
+            "ground_truth_rate_hz",
+            settings.ground_truth_rate_hz,
+            1.0,
+            1.0 / settings.physics_step_s,
+        )?;
         let world = World::load(&settings.world)?;
-        let mut walker = WalkerSim::new(&calibration.walker, &calibration.brakes, settings.floor.condition())?;
+        let mut walker = WalkerSim::new(
+            &calibration.walker,
+            &calibration.brakes,
+            settings.floor.condition(),
+        )?;
         let route = world.route();
         let start = route.start;
         walker.set_pose(start);
@@ -214,7 +242,11 @@ impl Simulator {
         if waypoints.len() < 2 {
             return Err(SimError::NoRoute(world.name().to_string()));
         }
-        let user = SimUser::new(settings.user.clone(), waypoints, rng_seed(settings.seed, stream::USER));
+        let user = SimUser::new(
+            settings.user.clone(),
+            waypoints,
+            rng_seed(settings.seed, stream::USER),
+        );
         let encoders = EncoderSim::with_rate(&calibration.encoders, settings.encoder_rate_hz)?;
         let renderer = KinectRenderer::new(&calibration.kinect, render)?;
         let shapes = body_parts(&calibration.walker, &calibration.kinect);
@@ -278,15 +310,26 @@ impl Simulator {
     /// The controller's brake command; it acts through the brakes' own response time. Non-finite
     /// or out-of-range duties are clamped to [0, 1] (NaN releases).
     pub fn set_brake_command(&mut self, cmd: BrakeCommand) {
-        let clamp = |d: f64| if d.is_finite() { d.clamp(0.0, 1.0) } else { 0.0 };
-        self.brakes = BrakeCommand { t: cmd.t, left: clamp(cmd.left), right: clamp(cmd.right) };
+        let clamp = |d: f64| {
+            if d.is_finite() {
+                d.clamp(0.0, 1.0)
+            } else {
+                0.0
+            }
+        };
+        self.brakes = BrakeCommand {
+            t: cmd.t,
+            left: clamp(cmd.left),
+            right: clamp(cmd.right),
+        };
     }
 
     /// True once the user has arrived and stopped, or the duration is over.
     pub fn finished(&self) -> bool {
         let t = self.time();
         t >= self.settings.duration_s
-            || (self.user.phase() == UserPhase::Arrived && self.walker.state().v_m_per_s.abs() < 0.02)
+            || (self.user.phase() == UserPhase::Arrived
+                && self.walker.state().v_m_per_s.abs() < 0.02)
     }
 
     /// Runs the physics until time `until` (or the end), appending every sensor sample due on
@@ -314,19 +357,30 @@ impl Simulator {
             in_contact: self.tracker.in_contact(),
         };
         let push = self.user.push(&feel, &Sight(&self.world));
-        self.walker.step(dt, HandleForces::new(push.left_n, push.right_n), &self.brakes)?;
+        self.walker.step(
+            dt,
+            HandleForces::new(push.left_n, push.right_n),
+            &self.brakes,
+        )?;
         // Contact impedes motion: a step that would push a part into a solid is taken back and
         // the walker stops there (the user feels the bump and backs off).
         let after = self.walker.state().pose();
-        self.world.contacts_into(&after, &self.parts, &mut self.contacts);
+        self.world
+            .contacts_into(&after, &self.parts, &mut self.contacts);
         self.touches.clear();
         for c in &self.contacts {
             let local = after.inverse_transform_point(c.point);
-            self.touches.push(Touch { part: self.part_kinds[c.part], point: local });
+            self.touches.push(Touch {
+                part: self.part_kinds[c.part],
+                point: local,
+            });
         }
         if !self.touches.is_empty() {
             let keep_t = self.walker.state().t;
-            *self.walker.state_mut() = WalkerState { t: keep_t, ..before };
+            *self.walker.state_mut() = WalkerState {
+                t: keep_t,
+                ..before
+            };
             self.walker.stop();
         }
         let now = t + dt;
@@ -340,11 +394,19 @@ impl Simulator {
     fn emit_sensors(&mut self, t: f64, dt: f64, out: &mut Vec<SimSample>) -> Result<(), SimError> {
         let s = *self.walker.state();
         self.encoder_buf.clear();
-        self.encoders.update(t, s.left.angle_rad, s.right.angle_rad, &mut self.encoder_buf)?;
+        self.encoders.update(
+            t,
+            s.left.angle_rad,
+            s.right.angle_rad,
+            &mut self.encoder_buf,
+        )?;
         out.extend(self.encoder_buf.drain(..).map(SimSample::Encoder));
         let pose = s.pose();
         if self.ground_truth.due(t) {
-            out.push(SimSample::GroundTruth(GroundTruthPose { t, pose: pose3_from_pose2(&pose) }));
+            out.push(SimSample::GroundTruth(GroundTruthPose {
+                t,
+                pose: pose3_from_pose2(&pose),
+            }));
         }
         let (vx, vy) = s.world_velocity();
         let velocity = Vector2::new(vx, vy);
@@ -353,17 +415,28 @@ impl Simulator {
         if self.frames.due(t) {
             let world_from_camera = self.renderer.world_from_camera(&pose);
             if self.settings.render_depth {
-                let image = self.renderer.render_depth(&self.world, &world_from_camera, &mut self.rng_depth);
+                let image = self.renderer.render_depth(
+                    &self.world,
+                    &world_from_camera,
+                    &mut self.rng_depth,
+                );
                 out.push(SimSample::Depth(DepthFrame { t, image }));
             }
             if self.settings.render_rgb {
                 let world_from_rgb = self.renderer.world_from_rgb_camera(&world_from_camera);
-                let image = self.renderer.render_rgb(&self.world, &world_from_rgb, &mut self.rng_rgb);
+                let image =
+                    self.renderer
+                        .render_rgb(&self.world, &world_from_rgb, &mut self.rng_rgb);
                 out.push(SimSample::Rgb(RgbFrame { t, image }));
             }
             let a = Vector3::new(accel.x, accel.y, 0.0);
-            let f = self.renderer.accelerometer(&world_from_camera, &a, &mut self.rng_accel);
-            out.push(SimSample::Accel(AccelSample { t, specific_force: f }));
+            let f = self
+                .renderer
+                .accelerometer(&world_from_camera, &a, &mut self.rng_accel);
+            out.push(SimSample::Accel(AccelSample {
+                t,
+                specific_force: f,
+            }));
         }
         Ok(())
     }
