@@ -138,6 +138,124 @@ pub fn plot_top_view(file: &Path, title: &str, series: &[Series<'_>]) -> Result<
     Ok(())
 }
 
+/// A labelled marker (a collision, a landmark) drawn over a map.
+pub struct Marker {
+    pub x: f64,
+    pub y: f64,
+    pub color: RGBColor,
+}
+
+/// Draws occupied cells (squares of side `cell_m` centred on the given points), trajectories and
+/// markers seen from above, at equal scale.
+pub fn plot_map(
+    file: &Path,
+    title: &str,
+    occupied: &[(f64, f64)],
+    cell_m: f64,
+    series: &[Series<'_>],
+    markers: &[Marker],
+) -> Result<(), PlotError> {
+    register_fonts();
+    let err = |e: String| PlotError {
+        file: file.display().to_string(),
+        message: e,
+    };
+    let all = occupied
+        .iter()
+        .chain(series.iter().flat_map(|s| s.points.iter()));
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for &(x, y) in all.filter(|p| p.0.is_finite() && p.1.is_finite()) {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    if x0 > x1 {
+        return Err(err("nothing to plot".into()));
+    }
+    let (w_px, h_px) = (1100u32, 800u32);
+    let (plot_w, plot_h) = (w_px as f64 - 110.0, h_px as f64 - 110.0);
+    let span = ((x1 - x0 + cell_m) / plot_w)
+        .max((y1 - y0 + cell_m) / plot_h)
+        .max(1e-3)
+        * 1.05;
+    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+    let (hx, hy) = (span * plot_w / 2.0, span * plot_h / 2.0);
+    let root = BitMapBackend::new(file, (w_px, h_px)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d((cx - hx)..(cx + hx), (cy - hy)..(cy + hy))
+        .map_err(|e| err(e.to_string()))?;
+    chart
+        .configure_mesh()
+        .x_desc("x [m]")
+        .y_desc("y [m]")
+        .label_style(("sans-serif", 15))
+        .light_line_style(WHITE)
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    let h = 0.5 * cell_m;
+    chart
+        .draw_series(occupied.iter().map(|&(x, y)| {
+            Rectangle::new(
+                [(x - h, y - h), (x + h, y + h)],
+                RGBColor(90, 90, 90).filled(),
+            )
+        }))
+        .map_err(|e| err(e.to_string()))?;
+    for s in series {
+        let color = s.color;
+        let line = thin_out(s.points, span);
+        let half = 0.5 * span * s.width.max(1) as f64;
+        let quads = line.windows(2).filter_map(move |w| {
+            let (dx, dy) = (w[1].0 - w[0].0, w[1].1 - w[0].1);
+            let n = dx.hypot(dy);
+            (n > 0.0).then(|| {
+                let (ox, oy) = (-dy / n * half, dx / n * half);
+                Polygon::new(
+                    vec![
+                        (w[0].0 + ox, w[0].1 + oy),
+                        (w[1].0 + ox, w[1].1 + oy),
+                        (w[1].0 - ox, w[1].1 - oy),
+                        (w[0].0 - ox, w[0].1 - oy),
+                    ],
+                    color.filled(),
+                )
+            })
+        });
+        chart
+            .draw_series(quads)
+            .map_err(|e| err(e.to_string()))?
+            .label(s.name)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
+            });
+    }
+    chart
+        .draw_series(
+            markers
+                .iter()
+                .map(|m| Cross::new((m.x, m.y), 7, m.color.stroke_width(3))),
+        )
+        .map_err(|e| err(e.to_string()))?;
+    if !series.is_empty() {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 16))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|e| err(e.to_string()))?;
+    }
+    root.present().map_err(|e| err(e.to_string()))?;
+    Ok(())
+}
+
 /// Drops points closer than half a pixel to the last kept one, and non-finite points.
 fn thin_out(points: &[(f64, f64)], metres_per_px: f64) -> Vec<(f64, f64)> {
     let mut out: Vec<(f64, f64)> = Vec::new();

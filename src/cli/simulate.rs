@@ -32,6 +32,9 @@ pub struct SimulateArgs {
     /// Depth / RGB frames per second (the Kinect's 30 by default).
     #[arg(long)]
     pub frame_rate: Option<f64>,
+    /// RGB frames per second (at most the frame rate; the frame rate by default).
+    #[arg(long)]
+    pub rgb_rate: Option<f64>,
     /// Record no RGB images.
     #[arg(long)]
     pub no_rgb: bool,
@@ -39,7 +42,7 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub no_depth: bool,
     /// Reproduce a recording: take every setting from this dataset.toml's [simulation] table.
-    #[arg(long, conflicts_with_all = ["world", "user", "seed", "duration", "frame_rate"])]
+    #[arg(long, conflicts_with_all = ["world", "user", "seed", "duration", "frame_rate", "rgb_rate"])]
     pub settings: Option<PathBuf>,
     /// Run configuration naming the calibration; the shipped one when not given.
     #[arg(long)]

@@ -148,6 +148,7 @@ pub fn record(
         collisions_wheel: 0,
     };
     let mut last_xy: Option<(f64, f64)> = None;
+    let mut path = Vec::new();
     // Advance in 0.1 s slices so that memory stays small and the progress bar moves.
     let mut slice_end = 0.0;
     while !sim.finished() {
@@ -174,6 +175,7 @@ pub fn record(
                         summary.distance_m += (p.x - x).hypot(p.y - y);
                     }
                     last_xy = Some((p.x, p.y));
+                    path.push((p.x, p.y));
                     writer.write_ground_truth(g)?;
                 }
                 SimSample::Collision(_) => {}
@@ -191,8 +193,70 @@ pub fn record(
         }
     }
     summary.duration_s = sim.time();
+    plot_run(
+        &out.join("path.png"),
+        settings,
+        &truth,
+        &path,
+        sim.collisions(),
+    )?;
     summary.route_completed = sim.user().phase() == super::user::UserPhase::Arrived;
     Ok(summary)
+}
+
+/// The walked path over the true occupancy, with a cross at every collision (red: wheel,
+/// orange: side, purple: front).
+pub fn plot_run(
+    file: &Path,
+    settings: &SimSettings,
+    truth: &super::world::OccupancyTruth,
+    path: &[(f64, f64)],
+    collisions: &[CollisionEvent],
+) -> Result<(), RecordError> {
+    use super::contact::CollisionCategory;
+    use crate::plot::{plot_map, Marker, Series};
+    use plotters::style::RGBColor;
+    let mut occupied = Vec::new();
+    for iy in 0..truth.height {
+        for ix in 0..truth.width {
+            if truth.cells[iy * truth.width + ix] {
+                let c = truth.cell_centre(ix, iy);
+                occupied.push((c.x, c.y));
+            }
+        }
+    }
+    let markers: Vec<Marker> = collisions
+        .iter()
+        .map(|e| Marker {
+            x: e.x,
+            y: e.y,
+            color: match e.category {
+                CollisionCategory::Wheel => RGBColor(214, 39, 40),
+                CollisionCategory::Side => RGBColor(255, 127, 14),
+                CollisionCategory::Front => RGBColor(148, 103, 189),
+            },
+        })
+        .collect();
+    let title = format!(
+        "{}: {} user, {} floor, seed {} ({} collisions)",
+        settings.world,
+        settings.user.name,
+        floor_name(settings),
+        settings.seed,
+        collisions.len()
+    );
+    let series = [Series {
+        name: "walked (rear axle)",
+        points: path,
+        color: RGBColor(31, 119, 180),
+        width: 2,
+    }];
+    plot_map(file, &title, &occupied, truth.cell_m, &series, &markers).map_err(|e| {
+        RecordError::Write {
+            file: file.display().to_string(),
+            message: e.to_string(),
+        }
+    })
 }
 
 fn floor_name(s: &SimSettings) -> &'static str {

@@ -50,8 +50,11 @@ pub struct SimSettings {
     pub duration_s: f64,
     pub physics_step_s: f64,
     pub encoder_rate_hz: f64,
-    /// Depth, RGB and accelerometer frames per second.
+    /// Depth and accelerometer frames per second.
     pub frame_rate_hz: f64,
+    /// RGB frames per second; at most the frame rate, each RGB frame taken with a depth frame.
+    /// Lower than the depth rate when storage matters (tag detection runs at its own, lower rate).
+    pub rgb_rate_hz: f64,
     pub ground_truth_rate_hz: f64,
     pub render_depth: bool,
     pub render_rgb: bool,
@@ -68,6 +71,7 @@ impl SimSettings {
             physics_step_s: 0.001,
             encoder_rate_hz: 100.0,
             frame_rate_hz: 30.0,
+            rgb_rate_hz: 30.0,
             ground_truth_rate_hz: 100.0,
             render_depth: true,
             render_rgb: true,
@@ -114,6 +118,10 @@ impl SimSample {
         }
     }
 }
+
+/// The corner radius of the route the user follows: tighter than the world's own rounding,
+/// because following a path with a look-ahead cuts its corners by about as much again.
+const USER_TURN_RADIUS_M: f64 = 0.25;
 
 /// The user's view of the room: obstacles in the band a walker can hit.
 struct Sight<'a>(&'a World);
@@ -183,6 +191,7 @@ pub struct Simulator {
     brakes: BrakeCommand,
     step: u64,
     frames: Every,
+    rgb_frames: Every,
     ground_truth: Every,
     last_velocity: Vector2<f64>,
     rng_depth: ChaCha8Rng,
@@ -223,6 +232,12 @@ impl Simulator {
         )?;
         check("frame_rate_hz", settings.frame_rate_hz, 0.1, 60.0)?;
         check(
+            "rgb_rate_hz",
+            settings.rgb_rate_hz,
+            0.01,
+            settings.frame_rate_hz,
+        )?;
+        check(
             "ground_truth_rate_hz",
             settings.ground_truth_rate_hz,
             1.0,
@@ -237,8 +252,14 @@ impl Simulator {
         let route = world.route();
         let start = route.start;
         walker.set_pose(start);
-        let mut waypoints = vec![start.translation()];
-        waypoints.extend(route.waypoints.iter().copied());
+        // The user walks the route as the world rounds it (the path checked to be walkable).
+        let mut waypoints: Vec<Vector2<f64>> = Vec::new();
+        for p in route.sample_poses(0.05, USER_TURN_RADIUS_M) {
+            let q = p.translation();
+            if waypoints.last().is_none_or(|l| (q - l).norm() > 1e-6) {
+                waypoints.push(q);
+            }
+        }
         if waypoints.len() < 2 {
             return Err(SimError::NoRoute(world.name().to_string()));
         }
@@ -263,6 +284,7 @@ impl Simulator {
         let front_x = calibration.walker.frame.length_m - calibration.walker.frame.rear_overhang_m;
         Ok(Simulator {
             frames: Every::new(settings.frame_rate_hz),
+            rgb_frames: Every::new(settings.rgb_rate_hz),
             ground_truth: Every::new(settings.ground_truth_rate_hz),
             rng_depth: rng_for(settings.seed, stream::DEPTH),
             rng_rgb: rng_for(settings.seed, stream::RGB),
@@ -422,7 +444,7 @@ impl Simulator {
                 );
                 out.push(SimSample::Depth(DepthFrame { t, image }));
             }
-            if self.settings.render_rgb {
+            if self.settings.render_rgb && self.rgb_frames.due(t) {
                 let world_from_rgb = self.renderer.world_from_rgb_camera(&world_from_camera);
                 let image =
                     self.renderer

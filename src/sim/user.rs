@@ -44,6 +44,9 @@ pub struct UserProfile {
     pub steer_damping_n_s_per_rad: f64,
     /// How far ahead along the route the user aims.
     pub lookahead_m: f64,
+    /// How far, sideways, the route the user remembers strays from the real one (amplitude of a
+    /// smooth random offset along the path). Sight corrects it; without sight it stays.
+    pub route_memory_error_m: f64,
 }
 
 impl UserProfile {
@@ -57,13 +60,14 @@ impl UserProfile {
             reaction_delay_s: 0.3,
             perception_noise: 0.03,
             vision_fov_deg: 120.0,
-            avoidance_gain: 1.2,
+            avoidance_gain: 0.3,
             brake_compliance: 0.8,
             push_gain_n_per_m_per_s: 60.0,
             max_push_n: 60.0,
-            steer_gain_n_per_rad: 40.0,
-            steer_damping_n_s_per_rad: 12.0,
-            lookahead_m: 0.8,
+            steer_gain_n_per_rad: 80.0,
+            steer_damping_n_s_per_rad: 30.0,
+            lookahead_m: 0.7,
+            route_memory_error_m: 0.0,
         }
     }
 
@@ -75,7 +79,7 @@ impl UserProfile {
             reaction_delay_s: 0.8,
             perception_noise: 0.25,
             vision_fov_deg: 60.0,
-            avoidance_gain: 0.8,
+            route_memory_error_m: 0.2,
             ..Self::sighted()
         }
     }
@@ -90,6 +94,7 @@ impl UserProfile {
             perception_noise: 0.0,
             vision_fov_deg: 0.0,
             avoidance_gain: 0.0,
+            route_memory_error_m: 0.2,
             ..Self::sighted()
         }
     }
@@ -138,6 +143,7 @@ impl Validate for UserProfile {
         v.non_negative("steer_gain_n_per_rad", self.steer_gain_n_per_rad);
         v.non_negative("steer_damping_n_s_per_rad", self.steer_damping_n_s_per_rad);
         v.within("lookahead_m", self.lookahead_m, 0.1, 5.0);
+        v.within("route_memory_error_m", self.route_memory_error_m, 0.0, 1.0);
     }
 }
 
@@ -198,20 +204,78 @@ pub struct SimUser {
     /// The user's learned push for holding their speed (integral of the speed error), N.
     learned_push: f64,
     last_t: f64,
+    /// The avoidance heading offset acted on, smoothed.
+    avoid: f64,
 }
 
 /// Distance of the user's eyes' reference point ahead of the rear axle (between the handles' front).
 const EYES_AHEAD_M: f64 = 0.6;
+/// Within this distance of the last waypoint the user has arrived.
+const ARRIVAL_M: f64 = 0.3;
+/// Turns of the route within this distance ahead make the user slow down.
+const SLOW_FOR_TURNS_WITHIN_M: f64 = 1.2;
+/// Time constant of turning away from something seen.
+const AVOID_SMOOTHING_S: f64 = 0.3;
 /// Time between two looks at the room.
 const LOOK_PERIOD_S: f64 = 0.05;
-/// Rays per look across the field of view.
-const LOOK_RAYS: usize = 11;
+/// Candidate directions per look, spread over +-`MAX_OFFSET_RAD` about the route's direction.
+const CANDIDATES: usize = 13;
+const MAX_OFFSET_RAD: f64 = 1.0;
+/// Half the corridor the user checks for things in the way (inside the walker's outline: keeping
+/// clear of what is beside the path is the route following's job).
+const CORRIDOR_HALF_WIDTH_M: f64 = 0.15;
+/// How far ahead a direction must look clear.
+const NEEDED_CLEARANCE_M: f64 = 0.8;
+
+/// The route as a user remembers it: each point moved sideways by a smooth random offset along
+/// the path (two sinusoids of random phase, wavelengths 4 m and 1.7 m).
+fn remembered_route(
+    route: &[Vector2<f64>],
+    amplitude: f64,
+    rng: &mut ChaCha8Rng,
+) -> Vec<Vector2<f64>> {
+    let phases: [f64; 2] = [
+        rng.random_range(0.0..2.0 * PI),
+        rng.random_range(0.0..2.0 * PI),
+    ];
+    if amplitude <= 0.0 || route.len() < 3 {
+        return route.to_vec();
+    }
+    let mut s = 0.0;
+    let mut out = Vec::with_capacity(route.len());
+    for i in 0..route.len() {
+        if i > 0 {
+            s += (route[i] - route[i - 1]).norm();
+        }
+        // The first and last points are where the user starts and ends: they know those.
+        if i == 0 || i + 1 == route.len() {
+            out.push(route[i]);
+            continue;
+        }
+        let t = route[i + 1] - route[i - 1];
+        let n = t.norm();
+        if n < 1e-9 {
+            out.push(route[i]);
+            continue;
+        }
+        let normal = Vector2::new(-t.y, t.x) / n;
+        // Fade in over the first metre so the start pose is on the remembered route.
+        let fade = s.min(1.0);
+        let offset = amplitude
+            * fade
+            * (0.6 * (2.0 * PI * s / 4.0 + phases[0]).sin()
+                + 0.4 * (2.0 * PI * s / 1.7 + phases[1]).sin());
+        out.push(route[i] + offset * normal);
+    }
+    out
+}
 
 impl SimUser {
     /// A user walking `route` (waypoints, world frame), the first point being where they start.
     pub fn new(profile: UserProfile, route: Vec<Vector2<f64>>, seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let profile = profile.individual(&mut rng);
+        let route = remembered_route(&route, profile.route_memory_error_m, &mut rng);
         SimUser {
             profile,
             route,
@@ -225,6 +289,7 @@ impl SimUser {
             last_look: f64::NEG_INFINITY,
             learned_push: 0.0,
             last_t: f64::NAN,
+            avoid: 0.0,
         }
     }
 
@@ -244,46 +309,39 @@ impl SimUser {
         self.segment as f64 / (self.route.len() - 1) as f64
     }
 
-    /// The point `lookahead` metres along the route past the walker's projection onto it.
-    fn aim_point(&mut self, p: Vector2<f64>) -> Option<Vector2<f64>> {
-        if self.route.len() < 2 {
-            return None;
-        }
-        // Advance past segments whose end is behind the walker or close.
+    /// Moves the walked segment on past the walker's projection; false once the route is done.
+    fn advance_route(&mut self, p: Vector2<f64>) -> bool {
         while self.segment + 1 < self.route.len() {
             let (a, b) = (self.route[self.segment], self.route[self.segment + 1]);
             let ab = b - a;
-            let s = ((p - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
+            let s = (p - a).dot(&ab) / ab.norm_squared().max(1e-12);
             let last = self.segment + 2 == self.route.len();
-            let reach = if last {
-                0.3
-            } else {
-                0.5 * self.profile.lookahead_m
-            };
-            if s >= 1.0 || (p - b).norm() < reach {
+            if s >= 1.0 || (last && (p - b).norm() < ARRIVAL_M) {
                 self.segment += 1;
             } else {
                 break;
             }
         }
-        if self.segment + 1 >= self.route.len() {
-            return None;
-        }
+        self.segment + 1 < self.route.len()
+    }
+
+    /// The point `distance` metres along the route past the walker's projection onto it.
+    fn point_along(&self, p: Vector2<f64>, distance: f64) -> Vector2<f64> {
         let (a, b) = (self.route[self.segment], self.route[self.segment + 1]);
         let ab = b - a;
         let s = ((p - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
-        let mut remaining = self.profile.lookahead_m;
+        let mut remaining = distance;
         let mut here = a + s * ab;
         let mut k = self.segment;
         loop {
             let end = self.route[k + 1];
             let d = (end - here).norm();
             if d >= remaining || k + 2 >= self.route.len() {
-                return Some(if d > 1e-9 {
+                return if d > 1e-9 {
                     here + (end - here) * (remaining.min(d) / d)
                 } else {
                     end
-                });
+                };
             }
             remaining -= d;
             here = end;
@@ -291,41 +349,98 @@ impl SimUser {
         }
     }
 
-    /// Looks at the room: the heading change that would steer clear of what is seen.
-    fn look(&mut self, pose: &Pose2, world: &dyn ObstacleSense) -> f64 {
+    /// How far the route runs on (within `limit`) before turning by more than 0.3 rad, measured
+    /// from the walker's front.
+    fn straight_ahead(&self, p: Vector2<f64>, limit: f64) -> f64 {
+        let step = 0.1;
+        let start = self.point_along(p, EYES_AHEAD_M);
+        let first = self.point_along(p, EYES_AHEAD_M + step) - start;
+        if first.norm() < 1e-6 {
+            return 0.0;
+        }
+        let h0 = first.y.atan2(first.x);
+        let mut d = step;
+        while d < limit {
+            let a = self.point_along(p, EYES_AHEAD_M + d);
+            let b = self.point_along(p, EYES_AHEAD_M + d + step);
+            let v = b - a;
+            if v.norm() < 1e-6 {
+                return d;
+            }
+            if angle_diff(v.y.atan2(v.x), h0).abs() > 0.3 {
+                return d;
+            }
+            d += step;
+        }
+        limit
+    }
+
+    /// How much the route turns over the next `distance` metres (rad, absolute).
+    fn turn_ahead(&self, p: Vector2<f64>, distance: f64) -> f64 {
+        let steps = 6;
+        let pts: Vec<Vector2<f64>> = (0..=steps)
+            .map(|i| self.point_along(p, 0.05 + distance * i as f64 / steps as f64))
+            .collect();
+        let mut total = 0.0;
+        let mut last: Option<f64> = None;
+        for w in pts.windows(2) {
+            let d = w[1] - w[0];
+            if d.norm() < 1e-6 {
+                continue;
+            }
+            let h = d.y.atan2(d.x);
+            if let Some(l) = last {
+                total += angle_diff(h, l).abs();
+            }
+            last = Some(h);
+        }
+        total
+    }
+
+    /// Looks at the room along candidate directions around `wanted` (the way the route goes) and
+    /// returns the heading offset the user would take: the smallest turn whose corridor, as wide
+    /// as the walker, looks clear for the distance that matters. Offsets are limited to what the
+    /// user can see (their field of view about the walker's heading).
+    fn look(
+        &mut self,
+        pose: &Pose2,
+        wanted: f64,
+        straight_m: f64,
+        world: &dyn ObstacleSense,
+    ) -> f64 {
         let range = self.profile.vision_range_m;
         if range <= 0.0 || self.profile.vision_fov_deg <= 0.0 {
             return 0.0;
         }
         let eyes = pose.transform_point(Vector2::new(EYES_AHEAD_M, 0.0));
-        let half = 0.5 * self.profile.vision_fov_deg.to_radians();
-        let mut push = 0.0;
-        for k in 0..LOOK_RAYS {
-            let rel = -half + 2.0 * half * k as f64 / (LOOK_RAYS - 1) as f64;
-            let a = pose.heading + rel;
-            let dir = Vector2::new(a.cos(), a.sin());
-            let Some(d) = world.free_distance(eyes, dir, range) else {
-                continue;
-            };
-            let d = (d * (1.0 + self.profile.perception_noise * self.noise.sample(&mut self.rng)))
-                .max(0.0);
-            if d >= range {
+        let half_fov = 0.5 * self.profile.vision_fov_deg.to_radians();
+        // What lies beyond the route's next turn is not in the way.
+        let need = range.min(NEEDED_CLEARANCE_M).min(straight_m.max(0.3));
+        let mut best = (f64::INFINITY, 0.0);
+        for k in 0..CANDIDATES {
+            let offset =
+                -MAX_OFFSET_RAD + 2.0 * MAX_OFFSET_RAD * k as f64 / (CANDIDATES - 1) as f64;
+            let heading = wanted + offset;
+            if angle_diff(heading, pose.heading).abs() > half_fov {
                 continue;
             }
-            // Closer and more central obstacles push harder, away from their side.
-            let threat = (1.0 - d / range) * rel.cos().max(0.0);
-            let away = if rel.abs() < 1e-6 {
-                if self.rng.random_bool(0.5) {
-                    1.0
-                } else {
-                    -1.0
+            let dir = Vector2::new(heading.cos(), heading.sin());
+            let side = Vector2::new(-dir.y, dir.x);
+            let mut free = range;
+            for lateral in [-CORRIDOR_HALF_WIDTH_M, 0.0, CORRIDOR_HALF_WIDTH_M] {
+                if let Some(d) = world.free_distance(eyes + lateral * side, dir, range) {
+                    let seen = d
+                        * (1.0 + self.profile.perception_noise * self.noise.sample(&mut self.rng));
+                    free = free.min(seen.max(0.0));
                 }
-            } else {
-                -rel.signum()
-            };
-            push += away * threat;
+            }
+            let blocked = ((need - free) / need).max(0.0);
+            let cost = offset.abs() / MAX_OFFSET_RAD + 4.0 * blocked;
+            if cost < best.0 {
+                best = (cost, offset);
+            }
         }
-        (self.profile.avoidance_gain * push / LOOK_RAYS as f64 * 3.0).clamp(-PI / 2.0, PI / 2.0)
+        (self.profile.avoidance_gain * best.1).clamp(-MAX_OFFSET_RAD, MAX_OFFSET_RAD)
     }
 
     /// What was seen one reaction time ago (the newest look at least that old).
@@ -362,7 +477,7 @@ impl SimUser {
             }
         }
         let here = feel.pose.translation();
-        let Some(aim) = self.aim_point(here) else {
+        if !self.advance_route(here) {
             self.phase = UserPhase::Arrived;
             // Hold the walker back to a stop.
             let p = &self.profile;
@@ -371,24 +486,40 @@ impl SimUser {
                 left_n: 0.5 * f,
                 right_n: 0.5 * f,
             };
-        };
+        }
+        let aim = self.point_along(here, self.profile.lookahead_m);
+        let to_aim = aim - here;
+        let route_heading = to_aim.y.atan2(to_aim.x);
         if feel.t - self.last_look >= LOOK_PERIOD_S {
             self.last_look = feel.t;
-            let avoid = self.look(&feel.pose, world);
+            let straight = self.straight_ahead(here, NEEDED_CLEARANCE_M);
+            let avoid = self.look(&feel.pose, route_heading, straight, world);
             self.seen.push_back((feel.t, avoid));
         }
-        let avoid = self.delayed_avoidance(feel.t);
+        // People turn away smoothly, not in jumps from one look to the next.
+        let seen_avoid = self.delayed_avoidance(feel.t);
+        let dt_avoid = if self.last_t.is_finite() {
+            (feel.t - self.last_t).clamp(0.0, 0.1)
+        } else {
+            0.0
+        };
+        self.avoid += (seen_avoid - self.avoid) * (dt_avoid / AVOID_SMOOTHING_S).min(1.0);
+        let avoid = self.avoid;
+        let turn_ahead = self.turn_ahead(here, SLOW_FOR_TURNS_WITHIN_M);
         let p = &self.profile;
-        let to_aim = aim - here;
-        let wanted = to_aim.y.atan2(to_aim.x) + avoid;
+        let wanted = route_heading + avoid;
         let error = angle_diff(wanted, feel.pose.heading);
+        // Pure pursuit: the yaw rate that arcs onto the aim point, and a heading loop around it.
+        let yaw_rate_wanted = 2.0 * feel.speed.max(0.0) * error.sin() / p.lookahead_m;
         // Asymmetric braking is felt as the walker turning; a compliant user lets it.
         let asym = (feel.brake_left - feel.brake_right).abs();
         let follow = 1.0 - p.brake_compliance * (asym / 0.3).min(1.0);
-        let steer =
-            follow * p.steer_gain_n_per_rad * error - p.steer_damping_n_s_per_rad * feel.yaw_rate;
-        // Slow down for sharp turns and for what is seen close ahead.
+        let steer = follow
+            * (p.steer_gain_n_per_rad * error + p.steer_damping_n_s_per_rad * yaw_rate_wanted)
+            - p.steer_damping_n_s_per_rad * feel.yaw_rate;
+        // Slow down for turns ahead and for what is seen in the way.
         let target = p.preferred_speed_m_per_s
+            * (1.0 - 0.6 * (turn_ahead / (PI / 2.0)).min(1.0))
             * (1.0 - 0.5 * (error.abs() / (PI / 2.0)).min(1.0))
             * (1.0 - 0.5 * avoid.abs().min(1.0));
         // Proportional push plus what the user has learned it takes to keep going (integral action,
@@ -433,6 +564,15 @@ mod tests {
         }
     }
 
+    /// A post (a table leg, a chair) of half-width `1` straight ahead at x = `0`, on the centre line.
+    struct PostAhead(f64, f64);
+    impl ObstacleSense for PostAhead {
+        fn free_distance(&self, o: Vector2<f64>, d: Vector2<f64>, max: f64) -> Option<f64> {
+            let s = (self.0 - o.x) / d.x;
+            (d.x > 1e-9 && s >= 0.0 && s <= max && (o.y + s * d.y).abs() <= self.1).then_some(s)
+        }
+    }
+
     fn feel(t: f64, pose: Pose2) -> UserFeel {
         UserFeel {
             t,
@@ -466,15 +606,21 @@ mod tests {
 
     #[test]
     fn profiles_differ_in_what_they_see() {
-        let wall = WallAhead(3.0);
-        let pose = Pose2::new(1.0, 0.1, 0.05);
+        let pose = Pose2::new(1.0, 0.1, 0.0);
         let mut sighted = SimUser::new(UserProfile::sighted(), straight_route(), 3);
         let mut blind = SimUser::new(UserProfile::blind(), straight_route(), 3);
-        assert!(sighted.look(&pose, &wall).abs() > 0.0);
-        assert_eq!(blind.look(&pose, &wall), 0.0);
         let mut impaired = SimUser::new(UserProfile::impaired(), straight_route(), 3);
-        // 1.4 m to the wall: beyond the goggles' 0.9 m.
-        assert_eq!(impaired.look(&pose, &wall), 0.0);
+        // A post 0.6 m ahead of the walker's front: the sighted user turns away, the blind one does not.
+        let near = PostAhead(2.2, 0.1);
+        let turn = sighted.look(&pose, 0.0, 5.0, &near);
+        assert!(turn.abs() > 0.05, "{turn}");
+        assert_eq!(blind.look(&pose, 0.0, 5.0, &near), 0.0);
+        // 2 m ahead: clear enough for anyone; and beyond the goggles' 0.9 m in any case.
+        let far = WallAhead(3.6);
+        assert_eq!(sighted.look(&pose, 0.0, 5.0, &far), 0.0);
+        assert_eq!(impaired.look(&pose, 0.0, 5.0, &far), 0.0);
+        // Nothing at all: straight on.
+        assert_eq!(sighted.look(&pose, 0.0, 5.0, &Empty), 0.0);
     }
 
     #[test]
