@@ -1,0 +1,95 @@
+//! Whole simulated runs: users on the obstacle course, reproducibility, and the recording.
+
+use rollator::config::Calibration;
+use rollator::dataset::Dataset;
+use rollator::sim::simulator::{Floor, SimSample, SimSettings, Simulator};
+use rollator::sim::user::{UserPhase, UserProfile};
+use std::path::Path;
+
+/// Runs without images (the users' behaviour does not depend on them) and returns the collisions.
+fn walk(user: UserProfile, seed: u64) -> (usize, bool) {
+    let mut s = SimSettings::new("obstacle-course", Floor::Clean, user, seed, 240.0);
+    s.render_depth = false;
+    s.render_rgb = false;
+    let mut sim = Simulator::new(s, &Calibration::builtin()).unwrap();
+    let mut out = Vec::new();
+    sim.advance(f64::INFINITY, &mut out).unwrap();
+    let collisions = out.iter().filter(|s| matches!(s, SimSample::Collision(_))).count();
+    assert_eq!(collisions, sim.collisions().len());
+    (collisions, sim.user().phase() == UserPhase::Arrived)
+}
+
+#[test]
+fn a_sighted_user_walks_the_obstacle_course_without_collisions() {
+    for seed in 1..=4 {
+        let (n, done) = walk(UserProfile::sighted(), seed);
+        assert!(done, "seed {seed}: the route was not completed");
+        assert_eq!(n, 0, "seed {seed}: a sighted user collided {n} times");
+    }
+}
+
+#[test]
+fn an_impaired_user_without_brakes_collides_sometimes() {
+    let runs: Vec<(usize, bool)> = (1..=6).map(|seed| walk(UserProfile::impaired(), seed)).collect();
+    let total: usize = runs.iter().map(|r| r.0).sum();
+    println!("impaired collisions per run: {:?}", runs.iter().map(|r| r.0).collect::<Vec<_>>());
+    assert!(runs.iter().all(|r| r.1), "every run completes the route: {runs:?}");
+    assert!(total > 0, "six impaired runs without a single collision");
+    // "Sometimes": not in every run, and not a pile-up.
+    assert!(total <= 6 * 10, "{runs:?}");
+}
+
+fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push((p.strip_prefix(dir).unwrap().display().to_string(), std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn same_seed_same_recording_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let cal = Calibration::builtin();
+    let mut s = SimSettings::new("corner", Floor::Dusty, UserProfile::impaired(), 7, 1.2);
+    s.frame_rate_hz = 5.0;
+    s.rgb_rate_hz = 5.0;
+    let bar = indicatif::ProgressBar::hidden();
+    let a = dir.path().join("a");
+    let b = dir.path().join("b");
+    rollator::sim::record::record(&s, &cal, &a, false, &bar).unwrap();
+    rollator::sim::record::record(&s, &cal, &b, false, &bar).unwrap();
+    let (fa, fb) = (files(&a), files(&b));
+    assert_eq!(fa.len(), fb.len());
+    for ((na, da), (nb, db)) in fa.iter().zip(&fb) {
+        assert_eq!(na, nb);
+        assert!(da == db, "{na} differs between two runs with the same seed");
+    }
+    // Another seed changes the noise (and the user).
+    s.seed = 8;
+    let c = dir.path().join("c");
+    rollator::sim::record::record(&s, &cal, &c, false, &bar).unwrap();
+    let fc = files(&c);
+    let depth = |f: &[(String, Vec<u8>)]| f.iter().find(|(n, _)| n.starts_with("depth/")).unwrap().1.clone();
+    assert_ne!(depth(&fa), depth(&fc));
+    // The recording is a valid dataset with everything the issue lists.
+    let ds = Dataset::open(&a).unwrap();
+    assert_eq!(ds.depth_index().len(), 6);
+    assert_eq!(ds.rgb_index().len(), 6);
+    assert!(ds.encoder_readings().len() >= 100);
+    assert!(ds.ground_truth().unwrap().len() >= 100);
+    assert_eq!(ds.accelerometer().len(), 6);
+    for f in ["collisions.txt", "occupancy.txt", "occupancy.png", "path.png", "calibration/walker.toml"] {
+        assert!(a.join(f).is_file(), "{f} missing");
+    }
+    rollator::dataset::validate(&a).unwrap();
+}
