@@ -14,6 +14,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// The main job: re-simulate the shipped corner recording and evaluate dead reckoning on it.
+    Demo(cli::demo::DemoArgs),
     /// Run localizers over a recorded dataset and report their drift (ATE, RPE, drift %), with a plot.
     Eval(cli::eval_cmd::EvalArgs),
     /// Absolute trajectory error between two TUM trajectory files (evo_ape compatible).
@@ -37,6 +39,7 @@ enum Command {
 fn main() {
     let cli = Cli::parse();
     let result = match &cli.command {
+        Command::Demo(a) => cli::demo::run_demo(a),
         Command::Eval(a) => cli::eval_cmd::run_eval(a),
         Command::Ate(a) => cli::traj::run_ate(a),
         Command::Rpe(a) => cli::traj::run_rpe(a),

@@ -2,6 +2,7 @@
 
 pub mod config_cmd;
 pub mod dataset;
+pub mod demo;
 pub mod eval_cmd;
 pub mod generate;
 pub mod import_cmd;

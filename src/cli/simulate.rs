@@ -113,6 +113,7 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
             s.frame_rate_hz = args
                 .frame_rate
                 .unwrap_or(config.calibration.kinect.frame_rate_hz);
+            s.rgb_rate_hz = args.rgb_rate.unwrap_or(s.frame_rate_hz);
             s.render_rgb = !args.no_rgb;
             s.render_depth = !args.no_depth;
             s
