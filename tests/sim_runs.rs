@@ -14,7 +14,10 @@ fn walk(user: UserProfile, seed: u64) -> (usize, bool) {
     let mut sim = Simulator::new(s, &Calibration::builtin()).unwrap();
     let mut out = Vec::new();
     sim.advance(f64::INFINITY, &mut out).unwrap();
-    let collisions = out.iter().filter(|s| matches!(s, SimSample::Collision(_))).count();
+    let collisions = out
+        .iter()
+        .filter(|s| matches!(s, SimSample::Collision(_)))
+        .count();
     assert_eq!(collisions, sim.collisions().len());
     (collisions, sim.user().phase() == UserPhase::Arrived)
 }
@@ -30,10 +33,18 @@ fn a_sighted_user_walks_the_obstacle_course_without_collisions() {
 
 #[test]
 fn an_impaired_user_without_brakes_collides_sometimes() {
-    let runs: Vec<(usize, bool)> = (1..=6).map(|seed| walk(UserProfile::impaired(), seed)).collect();
+    let runs: Vec<(usize, bool)> = (1..=6)
+        .map(|seed| walk(UserProfile::impaired(), seed))
+        .collect();
     let total: usize = runs.iter().map(|r| r.0).sum();
-    println!("impaired collisions per run: {:?}", runs.iter().map(|r| r.0).collect::<Vec<_>>());
-    assert!(runs.iter().all(|r| r.1), "every run completes the route: {runs:?}");
+    println!(
+        "impaired collisions per run: {:?}",
+        runs.iter().map(|r| r.0).collect::<Vec<_>>()
+    );
+    assert!(
+        runs.iter().all(|r| r.1),
+        "every run completes the route: {runs:?}"
+    );
     assert!(total > 0, "six impaired runs without a single collision");
     // "Sometimes": not in every run, and not a pile-up.
     assert!(total <= 6 * 10, "{runs:?}");
@@ -48,7 +59,10 @@ fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
             if p.is_dir() {
                 stack.push(p);
             } else {
-                out.push((p.strip_prefix(dir).unwrap().display().to_string(), std::fs::read(&p).unwrap()));
+                out.push((
+                    p.strip_prefix(dir).unwrap().display().to_string(),
+                    std::fs::read(&p).unwrap(),
+                ));
             }
         }
     }
@@ -79,7 +93,13 @@ fn same_seed_same_recording_bit_for_bit() {
     let c = dir.path().join("c");
     rollator::sim::record::record(&s, &cal, &c, false, &bar).unwrap();
     let fc = files(&c);
-    let depth = |f: &[(String, Vec<u8>)]| f.iter().find(|(n, _)| n.starts_with("depth/")).unwrap().1.clone();
+    let depth = |f: &[(String, Vec<u8>)]| {
+        f.iter()
+            .find(|(n, _)| n.starts_with("depth/"))
+            .unwrap()
+            .1
+            .clone()
+    };
     assert_ne!(depth(&fa), depth(&fc));
     // The recording is a valid dataset with everything the issue lists.
     let ds = Dataset::open(&a).unwrap();
@@ -88,7 +108,13 @@ fn same_seed_same_recording_bit_for_bit() {
     assert!(ds.encoder_readings().len() >= 100);
     assert!(ds.ground_truth().unwrap().len() >= 100);
     assert_eq!(ds.accelerometer().len(), 6);
-    for f in ["collisions.txt", "occupancy.txt", "occupancy.png", "path.png", "calibration/walker.toml"] {
+    for f in [
+        "collisions.txt",
+        "occupancy.txt",
+        "occupancy.png",
+        "path.png",
+        "calibration/walker.toml",
+    ] {
         assert!(a.join(f).is_file(), "{f} missing");
     }
     rollator::dataset::validate(&a).unwrap();

@@ -40,9 +40,11 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
     );
     let bar = indicatif::ProgressBar::new(0);
     bar.set_style(
-        indicatif::ProgressStyle::with_template("simulating [{bar:40}] {pos}/{len} x 0.1 s ({elapsed})")
-            .expect("valid template")
-            .progress_chars("=> "),
+        indicatif::ProgressStyle::with_template(
+            "simulating [{bar:40}] {pos}/{len} x 0.1 s ({elapsed})",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
     );
     let recording = args.out.join("recording");
     let summary = record(&settings, &config.calibration, &recording, true, &bar)?;
@@ -59,7 +61,15 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
         summary.collisions_wheel
     );
     // The shipped recording is what this simulator makes from those settings.
-    let same = ["encoders.txt", "groundtruth.txt", "depth.txt", "rgb.txt", "collisions.txt"].iter().all(|f| {
+    let same = [
+        "encoders.txt",
+        "groundtruth.txt",
+        "depth.txt",
+        "rgb.txt",
+        "collisions.txt",
+    ]
+    .iter()
+    .all(|f| {
         let a = std::fs::read(args.dataset.join(f));
         let b = std::fs::read(recording.join(f));
         matches!((a, b), (Ok(a), Ok(b)) if a == b)
@@ -67,7 +77,11 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
     println!(
         "compared  with {}: {}",
         args.dataset.display(),
-        if same { "identical streams" } else { "DIFFERENT (the simulator or the calibration changed since it was recorded)" }
+        if same {
+            "identical streams"
+        } else {
+            "DIFFERENT (the simulator or the calibration changed since it was recorded)"
+        }
     );
     run_eval(&EvalArgs {
         dataset: recording.clone(),
@@ -78,6 +92,10 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
         json: false,
     })
     .context("evaluating the recording")?;
-    println!("pictures  {}, {}", recording.join("path.png").display(), args.out.join("eval/trajectory.png").display());
+    println!(
+        "pictures  {}, {}",
+        recording.join("path.png").display(),
+        args.out.join("eval/trajectory.png").display()
+    );
     Ok(())
 }

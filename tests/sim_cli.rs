@@ -1,0 +1,177 @@
+//! `rollator demo`, `simulate` and `world` through the binary.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn rollator(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rollator"))
+        .current_dir(root())
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn ok(out: &Output) -> String {
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout.clone()).unwrap()
+}
+
+/// The README's main command reproduces the shipped recording exactly and evaluates it.
+#[test]
+fn demo_reproduces_the_shipped_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = ok(&rollator(&["demo", "--out", dir.path().to_str().unwrap()]));
+    assert!(out.contains("identical streams"), "{out}");
+    assert!(out.contains("dead-reckoning"), "{out}");
+    for f in [
+        "recording/path.png",
+        "eval/trajectory.png",
+        "eval/metrics.json",
+        "recording/depth.txt",
+    ] {
+        assert!(dir.path().join(f).is_file(), "{f} missing");
+    }
+    // The shipped recording stays within its size budget.
+    let mut total = 0;
+    let mut stack = vec![root().join("datasets")];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(d).unwrap() {
+            let e = e.unwrap();
+            if e.path().is_dir() {
+                if e.file_name() != "eval" {
+                    stack.push(e.path());
+                }
+            } else {
+                total += e.metadata().unwrap().len();
+            }
+        }
+    }
+    assert!(total < 25_000_000, "datasets/ holds {total} bytes");
+}
+
+#[test]
+fn simulate_reproduces_a_run_from_its_settings_and_reports_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    let b = dir.path().join("b");
+    let a_s = a.to_str().unwrap();
+    let out = ok(&rollator(&[
+        "simulate",
+        "--world",
+        "hallway",
+        "--user",
+        "blind",
+        "--floor",
+        "dusty",
+        "--seed",
+        "3",
+        "--duration",
+        "1.0",
+        "--frame-rate",
+        "2",
+        "--out",
+        a_s,
+    ]));
+    assert!(out.contains("collisions:"), "{out}");
+    let settings = a.join("dataset.toml");
+    ok(&rollator(&[
+        "simulate",
+        "--settings",
+        settings.to_str().unwrap(),
+        "--out",
+        b.to_str().unwrap(),
+    ]));
+    for f in [
+        "encoders.txt",
+        "groundtruth.txt",
+        "depth.txt",
+        "accelerometer.txt",
+    ] {
+        assert_eq!(
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    // Unknown user, unknown world, a bad user file: clear errors.
+    let e = rollator(&[
+        "simulate",
+        "--user",
+        "drunk",
+        "--out",
+        dir.path().join("c").to_str().unwrap(),
+    ]);
+    assert!(!e.status.success());
+    assert!(String::from_utf8_lossy(&e.stderr).contains("unknown user `drunk`"));
+    let e = rollator(&[
+        "simulate",
+        "--world",
+        "moon",
+        "--out",
+        dir.path().join("c").to_str().unwrap(),
+    ]);
+    assert!(!e.status.success());
+    assert!(
+        String::from_utf8_lossy(&e.stderr).contains("moon"),
+        "{}",
+        String::from_utf8_lossy(&e.stderr)
+    );
+    let user = dir.path().join("user.toml");
+    std::fs::write(&user, "name = \"x\"\npreferred_speed_m_per_s = 9.0\n").unwrap();
+    let e = rollator(&[
+        "simulate",
+        "--user",
+        user.to_str().unwrap(),
+        "--out",
+        dir.path().join("c").to_str().unwrap(),
+    ]);
+    assert!(!e.status.success());
+    let msg = String::from_utf8_lossy(&e.stderr);
+    assert!(
+        msg.contains("user.toml") && msg.contains("missing field"),
+        "{msg}"
+    );
+    // Recording into an existing dataset needs --overwrite and leaves it intact otherwise.
+    let before = std::fs::read(a.join("encoders.txt")).unwrap();
+    let e = rollator(&[
+        "simulate",
+        "--world",
+        "corner",
+        "--duration",
+        "0.5",
+        "--out",
+        a_s,
+    ]);
+    assert!(!e.status.success());
+    assert_eq!(std::fs::read(a.join("encoders.txt")).unwrap(), before);
+}
+
+#[test]
+fn world_export_writes_the_true_occupancy() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = ok(&rollator(&[
+        "world",
+        "export",
+        "obstacle-course",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]));
+    assert!(out.contains("occupied"), "{out}");
+    for f in ["occupancy.png", "occupancy.occ", "plan.png"] {
+        assert!(dir.path().join(f).is_file(), "{f}");
+    }
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "name = \"b\"\n[floor]\n[[wall]]\nfrom = [0.0, 0.0]\nto = [0.0, 0.0]\nthickness = 0.1\nheight = 2.0\n[route]\nstart = [1.0, 1.0, 0.0]\nwaypoints = [[2.0, 1.0]]\n").unwrap();
+    let e = rollator(&["world", "check", bad.to_str().unwrap()]);
+    assert!(!e.status.success());
+    let msg = String::from_utf8_lossy(&e.stderr);
+    assert!(msg.contains("bad.toml:") && msg.contains("wall"), "{msg}");
+}
