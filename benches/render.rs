@@ -1,11 +1,14 @@
-//! Depth + RGB of the demo room (floor, three walls, two boxes, four tags) at 640x480, one core.
+//! Depth + RGB of the demo room (floor, three walls, two boxes, four tags) at 640x480, one core,
+//! and of the built-in obstacle course from its route start (the 33 ms frame budget).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rollator::config::{load_toml, KinectCalibration};
 use rollator::geometry::Pose2;
+use rollator::config::Calibration;
 use rollator::sim::kinect::{test_scenes, KinectRenderer, RenderOptions};
+use rollator::sim::world::World;
 use std::hint::black_box;
 use std::path::Path;
 
@@ -45,5 +48,38 @@ fn render(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, render);
+/// The real workload: the obstacle course through the built-in calibration's level Kinect,
+/// from the route's start (looking up the lane along the wall, long rays) and from a pose a few
+/// metres along the route.
+fn obstacle_course(c: &mut Criterion) {
+    let world = World::builtin("obstacle-course").expect("built-in world");
+    let renderer = KinectRenderer::new(&Calibration::builtin().kinect, RenderOptions::default())
+        .expect("default options");
+    let start = world.route().start;
+    let along = {
+        let w = world.route().waypoints[0];
+        let d = (w - start.translation()).normalize() * 3.0;
+        Pose2::new(start.x + d.x, start.y + d.y, d.y.atan2(d.x))
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut group = c.benchmark_group("obstacle_course_640x480");
+    group.sample_size(20);
+    for (name, pose) in [("start", start), ("along", along)] {
+        let cam = renderer.world_from_camera(&pose);
+        let rgb_cam = renderer.world_from_rgb_camera(&cam);
+        group.bench_function(format!("obstacle-course depth {name}"), |b| {
+            b.iter(|| black_box(renderer.render_depth(&world, &cam, &mut rng)))
+        });
+        group.bench_function(format!("obstacle-course depth+rgb {name}"), |b| {
+            b.iter(|| {
+                let d = renderer.render_depth(&world, &cam, &mut rng);
+                let c = renderer.render_rgb(&world, &rgb_cam, &mut rng);
+                black_box((d, c))
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, render, obstacle_course);
 criterion_main!(benches);

@@ -41,4 +41,25 @@ pub trait Scene: Sync {
         direction: &Vector3<f64>,
         max_distance: f64,
     ) -> Option<SceneHit>;
+
+    /// [`Scene::raycast`] for many rays from one origin: `out[i]` is the first surface along
+    /// `directions[i]` within `max_distance` (`directions` and `out` have the same length).
+    ///
+    /// Renderers cast a whole image column per call. Scenes that can share work between the
+    /// rays of a batch override this (the [`World`](super::world::World) does when the rays all
+    /// lie in one vertical half-plane through the origin, which is what a level camera's image
+    /// columns are); the results must be those of `raycast` ray by ray, up to rounding and to
+    /// ties between coincident surfaces. The default simply casts each ray on its own.
+    fn raycast_batch(
+        &self,
+        origin: &Point3<f64>,
+        directions: &[Vector3<f64>],
+        max_distance: f64,
+        out: &mut [Option<SceneHit>],
+    ) {
+        assert_eq!(directions.len(), out.len(), "one output per direction");
+        for (d, o) in directions.iter().zip(out.iter_mut()) {
+            *o = self.raycast(origin, d, max_distance);
+        }
+    }
 }

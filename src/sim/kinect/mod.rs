@@ -347,21 +347,6 @@ fn check_intrinsics(camera: &'static str, k: &PinholeIntrinsics) -> Result<(), K
     Ok(())
 }
 
-/// Unit camera-frame directions through the pixel centres, row-major (`z` = 1 / |(x, y, 1)|).
-fn pixel_directions(k: &PinholeIntrinsics) -> Vec<[f32; 3]> {
-    let (w, h) = (k.width_px as usize, k.height_px as usize);
-    let mut out = Vec::with_capacity(w * h);
-    for v in 0..h {
-        let y = (v as f64 - k.cy_px) / k.fy_px;
-        for u in 0..w {
-            let x = (u as f64 - k.cx_px) / k.fx_px;
-            let inv_n = 1.0 / (x * x + y * y + 1.0).sqrt();
-            out.push([(x * inv_n) as f32, (y * inv_n) as f32, inv_n as f32]);
-        }
-    }
-    out
-}
-
 /// Per-pixel ray generation: the world direction through pixel `(u, v)` is
 /// `c0 x + c1 y + c2` with `x = (u - cx)/fx`, `y = (v - cy)/fy` (not unit).
 #[derive(Debug, Clone, Copy)]
@@ -386,10 +371,22 @@ impl RayGen {
         }
     }
 
-    /// The world direction of a precomputed unit camera-frame direction.
-    #[inline(always)]
-    fn dir(&self, d: &[f32; 3]) -> Vector3<f64> {
-        self.c0 * d[0] as f64 + self.c1 * d[1] as f64 + self.c2 * d[2] as f64
+    /// Unit world directions through the pixel centres of image column `u`, top to bottom, and
+    /// the lengths `n` of their camera-frame rays `(x, y, 1)` (z-depth = range / n). All in f64
+    /// from the same column base `c0 x + c2`, so that a level camera's column stays exactly in
+    /// one vertical plane up to rounding, which lets [`Scene::raycast_batch`] share its work.
+    fn column(&self, u: usize, dirs: &mut Vec<Vector3<f64>>, norms: &mut Vec<f64>) {
+        let x = (u as f64 - self.k.cx_px) / self.k.fx_px;
+        let base = self.c0 * x + self.c2;
+        let inv_fy = 1.0 / self.k.fy_px;
+        dirs.clear();
+        norms.clear();
+        for v in 0..self.k.height_px as usize {
+            let y = (v as f64 - self.k.cy_px) * inv_fy;
+            let n = (x * x + y * y + 1.0).sqrt();
+            dirs.push((base + self.c1 * y) * n.recip());
+            norms.push(n);
+        }
     }
 
     /// Unit world direction through image point `(px, py)` (pixel centres at integers) and the
@@ -422,9 +419,6 @@ pub struct KinectRenderer {
     /// Standard normal samples (exactly zero mean, unit variance) that the per-pixel noise picks
     /// from at random, four picks per random `u64`.
     gauss_table: Vec<f32>,
-    /// Unit camera-frame ray directions through the depth and the RGB pixel centres.
-    depth_rays: Vec<[f32; 3]>,
-    rgb_rays: Vec<[f32; 3]>,
 }
 
 const GAUSS_TABLE_BITS: u32 = 16;
@@ -528,8 +522,6 @@ impl KinectRenderer {
             gamma_lut,
             blur_kernel,
             gauss_table: gauss_table(),
-            depth_rays: pixel_directions(&calibration.depth.intrinsics),
-            rgb_rays: pixel_directions(&calibration.rgb),
         })
     }
 
@@ -562,14 +554,21 @@ impl KinectRenderer {
         // Cast a bit beyond the range so that edges against too-far surfaces are still seen.
         let cast_z = self.depth.max_range_m * 1.25;
         // Pass 1: true z-depth; negative marks a pixel that gives no return but still occludes.
-        for (out, d) in img.metres.iter_mut().zip(&self.depth_rays) {
-            let dir = rays.dir(d);
-            let inv_n = d[2] as f64;
-            if let Some(hit) = scene.raycast(&rays.origin, &dir, cast_z / inv_n) {
-                if hit.distance.is_finite() && hit.distance > 0.0 {
-                    let z = (hit.distance * inv_n) as f32;
-                    let grazing = hit.normal.dot(&dir).abs() < o.min_incidence_cos;
-                    *out = if grazing { -z } else { z };
+        // A column at a time (see `RayGen::column`), cast as far as its farthest pixel needs;
+        // a hit beyond a pixel's own limit is no hit within it.
+        let (mut dirs, mut norms) = (Vec::with_capacity(h), Vec::with_capacity(h));
+        let mut hits = vec![None; h];
+        for u in 0..w {
+            rays.column(u, &mut dirs, &mut norms);
+            let n_max = norms.iter().fold(1.0f64, |a, &b| a.max(b));
+            scene.raycast_batch(&rays.origin, &dirs, cast_z * n_max, &mut hits);
+            for (v, hit) in hits.iter().enumerate() {
+                let Some(hit) = hit else { continue };
+                let n = norms[v];
+                if hit.distance.is_finite() && hit.distance > 0.0 && hit.distance <= cast_z * n {
+                    let z = (hit.distance / n) as f32;
+                    let grazing = hit.normal.dot(&dirs[v]).abs() < o.min_incidence_cos;
+                    img.metres[v * w + u] = if grazing { -z } else { z };
                 }
             }
         }

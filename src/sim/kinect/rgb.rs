@@ -87,15 +87,16 @@ pub(super) fn render<S: Scene, R: Rng + ?Sized>(
     };
     let mut lin = vec![0f32; w * h];
     let mut tagged = vec![false; w * h];
-    // Pass 1: one ray per pixel centre.
-    for ((l, t), d) in lin
-        .iter_mut()
-        .zip(tagged.iter_mut())
-        .zip(&renderer.rgb_rays)
-    {
-        let hit = scene.raycast(&rays.origin, &rays.dir(d), o.max_distance_m);
-        *t = hit.is_some_and(|h| h.tag.is_some());
-        *l = shader.shade(hit);
+    // Pass 1: one ray per pixel centre, a column at a time (see `RayGen::column`).
+    let (mut dirs, mut norms) = (Vec::with_capacity(h), Vec::with_capacity(h));
+    let mut hits = vec![None; h];
+    for u in 0..w {
+        rays.column(u, &mut dirs, &mut norms);
+        scene.raycast_batch(&rays.origin, &dirs, o.max_distance_m, &mut hits);
+        for (v, &hit) in hits.iter().enumerate() {
+            tagged[v * w + u] = hit.is_some_and(|h| h.tag.is_some());
+            lin[v * w + u] = shader.shade(hit);
+        }
     }
     // Pass 2: area-sample the footprints of pixels on or next to a tag, where the 3x3 centre
     // samples differ (a footprint crossing an edge always has a neighbour centre across it, for

@@ -177,6 +177,67 @@ fn slab(p: &Prism, o: &[f64; 3], d: &[f64; 3], t_max: f64) -> Option<(f64, u8, b
     }
 }
 
+/// Rays of a batch count as lying in one vertical plane when the sine of the angle between their
+/// horizontal part and the batch's reference direction is below this. Image columns of a level
+/// camera deviate by rounding only (about 1e-16); the lateral error this allows is 4e-11 m at
+/// 40 m, far below the 1e-9 m the coherent path promises.
+const COPLANAR_SIN: f64 = 1e-12;
+/// Rays whose horizontal part is shorter than this (nearly vertical) are cast one by one: their
+/// horizontal distance `s = t |d_xy|` would amplify rounding in `t = s / |d_xy|`.
+const MIN_HORIZONTAL: f64 = 1e-3;
+
+/// One prism crossed by a batch's vertical plane: the horizontal distances along the plane's
+/// direction where its line enters and leaves the footprint, with the face codes of [`slab`]
+/// (which a 3-D ray in the plane shares, its horizontal part being parallel to the line).
+#[derive(Debug, Clone, Copy)]
+struct Span {
+    s_in: f64,
+    s_out: f64,
+    z0: f64,
+    z1: f64,
+    solid: u32,
+    code_in: u8,
+    code_out: u8,
+}
+
+/// The 2-D (plan view) part of [`slab`] for the line `o + s h`: `(s_in, code_in, s_out,
+/// code_out)` when the line crosses the footprint at some `s > 0`, axes tested in the same order
+/// and with the same tie rules as the 3-D test so that the face codes agree with it.
+#[inline(always)]
+fn span_2d(p: &Prism, o: [f64; 2], h: [f64; 2], inv_h: [f64; 2]) -> Option<(f64, u8, f64, u8)> {
+    let (lo, ld, inv, lb, hb) = if p.aligned {
+        (o, h, inv_h, [p.lo[0], p.lo[1]], [p.hi[0], p.hi[1]])
+    } else {
+        let (rx, ry) = (o[0] - p.cx, o[1] - p.cy);
+        let lo = [p.c * rx + p.s * ry, -p.s * rx + p.c * ry];
+        let ld = [p.c * h[0] + p.s * h[1], -p.s * h[0] + p.c * h[1]];
+        (lo, ld, [1.0 / ld[0], 1.0 / ld[1]], [-p.hl, -p.hw], [p.hl, p.hw])
+    };
+    let (mut sn, mut sf) = (f64::NEG_INFINITY, f64::INFINITY);
+    let (mut cn, mut cf) = (0u8, 0u8);
+    for a in 0..2 {
+        if ld[a] == 0.0 {
+            if lo[a] < lb[a] || lo[a] > hb[a] {
+                return None;
+            }
+            continue;
+        }
+        let t1 = (lb[a] - lo[a]) * inv[a];
+        let t2 = (hb[a] - lo[a]) * inv[a];
+        let code = 2 * a as u8 + u8::from(inv[a] > 0.0);
+        let (ta, tb) = if inv[a] > 0.0 { (t1, t2) } else { (t2, t1) };
+        if ta > sn {
+            sn = ta;
+            cn = code;
+        }
+        if tb < sf {
+            sf = tb;
+            cf = code;
+        }
+    }
+    (sn <= sf && sf > 0.0).then_some((sn, cn, sf, cf))
+}
+
 /// The ray-prism test of one solid (for tests and brute force): distance, unit normal facing the
 /// origin (world frame) and whether the ray enters from outside.
 pub fn ray_solid(
@@ -534,6 +595,52 @@ impl Grid {
         best
     }
 
+    /// Every prism the horizontal line `o + s h` (unit `h`) crosses for `0 < s <= s_max`, as
+    /// spans sorted by entry distance, each solid once. `blocks(span)` tells whether a span
+    /// stops every ray of the batch by its entry; the walk ends at the nearest such entry.
+    fn column_spans(
+        &self,
+        o: [f64; 2],
+        h: [f64; 2],
+        s_max: f64,
+        blocks: impl Fn(&Span) -> bool,
+        out: &mut Vec<Span>,
+    ) {
+        out.clear();
+        let inv_h = [1.0 / h[0], 1.0 / h[1]];
+        let mut s_block = f64::INFINITY;
+        let add = |i: u32, s_block: &mut f64, out: &mut Vec<Span>| {
+            let p = &self.prisms[i as usize];
+            if let Some((s_in, code_in, s_out, code_out)) = span_2d(p, o, h, inv_h) {
+                let span = Span {
+                    s_in,
+                    s_out,
+                    z0: p.z0,
+                    z1: p.z1,
+                    solid: i,
+                    code_in,
+                    code_out,
+                };
+                if s_in > EPS && s_in < *s_block && blocks(&span) {
+                    *s_block = s_in;
+                }
+                out.push(span);
+            }
+        };
+        for &i in &self.big {
+            add(i, &mut s_block, out);
+        }
+        self.walk(o[0], o[1], h[0], h[1], 0.0, s_max, |items| {
+            for &i in items {
+                add(i, &mut s_block, out);
+            }
+            s_block
+        });
+        // A solid in several cells is found once per cell, with bit-identical spans.
+        out.sort_unstable_by(|a, b| a.s_in.total_cmp(&b.s_in).then(a.solid.cmp(&b.solid)));
+        out.dedup_by_key(|sp| sp.solid);
+    }
+
     fn tag_at(&self, solid: u32, face: Face, p: &Vector3<f64>) -> Option<(u32, f64, f64)> {
         let (a, b) = (
             self.solid_tags[solid as usize] as usize,
@@ -701,6 +808,137 @@ impl World {
     }
 }
 
+impl World {
+    /// The coherent path of [`Scene::raycast_batch`]: rays whose horizontal parts all point along
+    /// one unit direction `h` share the plan-view traversal (which prisms the vertical plane
+    /// crosses and where), and each ray then only compares its slope with the spans' height
+    /// ranges. Rays not in the plane (or nearly vertical) are cast one by one. Returns how many
+    /// rays took the shared path (so that tests can tell the paths apart).
+    pub(crate) fn raycast_coherent(
+        &self,
+        origin: &Point3<f64>,
+        directions: &[Vector3<f64>],
+        max_distance: f64,
+        out: &mut [Option<SceneHit>],
+    ) -> usize {
+        let horizontal = |d: &Vector3<f64>| d.x.hypot(d.y);
+        let Some(reference) = directions
+            .iter()
+            .max_by(|a, b| horizontal(a).total_cmp(&horizontal(b)))
+        else {
+            return 0;
+        };
+        let a_ref = horizontal(reference);
+        if !(a_ref >= MIN_HORIZONTAL && a_ref.is_finite()) || directions.len() < 2 {
+            for (d, o) in directions.iter().zip(out.iter_mut()) {
+                *o = self.raycast(origin, d, max_distance);
+            }
+            return 0;
+        }
+        let h = [reference.x / a_ref, reference.y / a_ref];
+        let o3 = [origin.x, origin.y, origin.z];
+        let in_plane = |d: &Vector3<f64>| {
+            let a = horizontal(d);
+            a >= MIN_HORIZONTAL
+                && (d.x * h[1] - d.y * h[0]).abs() <= COPLANAR_SIN * a
+                && d.x * h[0] + d.y * h[1] > 0.0
+                && d.z.is_finite()
+        };
+        // Pass 1: cast the stray rays, find how far (horizontally) and how steeply up the
+        // others reach.
+        let (mut s_max, mut m_max) = (0.0f64, f64::NEG_INFINITY);
+        let mut coherent = 0;
+        for (d, o) in directions.iter().zip(out.iter_mut()) {
+            if in_plane(d) {
+                coherent += 1;
+                let a = horizontal(d);
+                let (t_max, _) = self.planes(&o3, &[d.x, d.y, d.z], max_distance);
+                s_max = s_max.max(t_max * a);
+                m_max = m_max.max(d.z / a);
+                *o = None;
+            } else {
+                *o = self.raycast(origin, d, max_distance);
+            }
+        }
+        if coherent == 0 {
+            return 0;
+        }
+        // A span from the floor up to everything the rays can reach at its entry stops them
+        // all there: below it they met the floor, above it the ceiling.
+        let oz = origin.z;
+        let ceiling = self.ceiling.map(|c| c.height);
+        let inside_room = oz > 1e-6 && ceiling.is_none_or(|c| oz < c - 1e-6);
+        let blocks = |sp: &Span| {
+            let top = oz + m_max * sp.s_in;
+            let top = ceiling.map_or(top, |c| top.min(c));
+            inside_room && sp.z0 <= 0.0 && sp.z1 >= top
+        };
+        let mut spans = Vec::with_capacity(32);
+        self.grid
+            .column_spans([o3[0], o3[1]], h, s_max, blocks, &mut spans);
+        // Pass 2: each ray in the plane against the spans, nearest entry first.
+        for (d, o) in directions.iter().zip(out.iter_mut()) {
+            if !in_plane(d) {
+                continue;
+            }
+            let dv = [d.x, d.y, d.z];
+            let (mut t_best, plane) = self.planes(&o3, &dv, max_distance);
+            let inv_a = 1.0 / horizontal(d);
+            let inv_dz = 1.0 / d.z;
+            let z_code = 4 + u8::from(inv_dz > 0.0);
+            let mut best: Option<(f64, u32, u8, bool)> = None;
+            for sp in &spans {
+                let ts_in = sp.s_in * inv_a;
+                if ts_in > t_best {
+                    break;
+                }
+                let ts_out = sp.s_out * inv_a;
+                let (tz_in, tz_out) = if d.z == 0.0 {
+                    if oz < sp.z0 || oz > sp.z1 {
+                        continue;
+                    }
+                    (f64::NEG_INFINITY, f64::INFINITY)
+                } else {
+                    let t1 = (sp.z0 - oz) * inv_dz;
+                    let t2 = (sp.z1 - oz) * inv_dz;
+                    if inv_dz > 0.0 {
+                        (t1, t2)
+                    } else {
+                        (t2, t1)
+                    }
+                };
+                // Same tie rules as `slab`: the z axis comes last and wins only strictly.
+                let (tn, cn) = if tz_in > ts_in {
+                    (tz_in, z_code)
+                } else {
+                    (ts_in, sp.code_in)
+                };
+                let (tf, cf) = if tz_out < ts_out {
+                    (tz_out, z_code)
+                } else {
+                    (ts_out, sp.code_out)
+                };
+                if tn > tf || tf <= EPS || tn > t_best {
+                    continue;
+                }
+                let hit = if tn > EPS {
+                    (tn, cn, true)
+                } else if tf <= t_best {
+                    (tf, cf, false)
+                } else {
+                    continue;
+                };
+                if hit.0 < t_best || best.is_none() {
+                    t_best = hit.0;
+                    best = Some((hit.0, sp.solid, hit.1, hit.2));
+                }
+            }
+            *o = self.finish_hit(origin, d, best, plane, t_best);
+        }
+        coherent
+    }
+}
+
 impl Scene for World {
     fn raycast(
         &self,
@@ -715,5 +953,16 @@ impl Scene for World {
         let (t_max, plane) = self.planes(&r.o, &r.d, max_distance);
         let solid = self.grid.cast(&r, t_max);
         self.finish_hit(origin, direction, solid, plane, t_max)
+    }
+
+    fn raycast_batch(
+        &self,
+        origin: &Point3<f64>,
+        directions: &[Vector3<f64>],
+        max_distance: f64,
+        out: &mut [Option<SceneHit>],
+    ) {
+        assert_eq!(directions.len(), out.len(), "one output per direction");
+        self.raycast_coherent(origin, directions, max_distance, out);
     }
 }

@@ -218,6 +218,95 @@ fn the_grid_agrees_with_brute_force_in_every_builtin_world() {
     }
 }
 
+/// One image column of a 640x480 camera (fx = fy = 585) at `world_from_camera`, built the way
+/// the renderer builds it: unit directions from the column base `c0 x + c2`.
+fn column_of(world_from_camera: &Pose3, u: f64) -> Vec<Vector3<f64>> {
+    let m = world_from_camera.rotation.to_rotation_matrix().into_inner();
+    let (c0, c1, c2) = (m.column(0), m.column(1), m.column(2));
+    let x = (u - 319.5) / 585.0;
+    let base = c0 * x + c2;
+    (0..480)
+        .map(|v| {
+            let y = (v as f64 - 239.5) / 585.0;
+            (base + c1 * y) * (x * x + y * y + 1.0).sqrt().recip()
+        })
+        .collect()
+}
+
+#[test]
+fn batched_columns_agree_with_single_rays_in_every_builtin_world() {
+    use crate::config::CameraMount;
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    for name in BUILTIN_NAMES {
+        let w = World::builtin(name).unwrap();
+        let b = *w.bounds();
+        let route = w.route().sample_poses(0.5, 0.5);
+        let (mut hits, mut tags, mut coherent, mut fallback) = (0, 0, 0, 0);
+        for k in 0..300 {
+            // Half the columns from poses along the route (tags in view), half from anywhere
+            // (some inside solids); every third camera pitched and/or rolled (the fallback).
+            let walker = if k % 2 == 0 {
+                route[rng.random_range(0..route.len())]
+            } else {
+                Pose2::new(
+                    rng.random_range(b.min.x - 0.5..b.max.x + 0.5),
+                    rng.random_range(b.min.y - 0.5..b.max.y + 0.5),
+                    rng.random_range(-PI..PI),
+                )
+            };
+            let level = k % 3 != 0;
+            let mount = CameraMount {
+                height_m: rng.random_range(0.2..1.6),
+                ahead_of_rear_axle_m: 0.3,
+                left_of_centre_m: rng.random_range(-0.2..0.2),
+                pitch_down_rad: if level { 0.0 } else { rng.random_range(-0.5..0.5) },
+                yaw_left_rad: rng.random_range(-0.3..0.3),
+                roll_rad: if level || k % 2 == 0 { 0.0 } else { rng.random_range(-0.3..0.3) },
+            };
+            let cam = crate::geometry::pose3_from_pose2(&walker) * mount.walker_from_camera();
+            let origin = Point3::from(cam.translation.vector);
+            let dirs = column_of(&cam, rng.random_range(0..640) as f64);
+            let max = rng.random_range(2.0..30.0);
+            let mut batch = vec![None; dirs.len()];
+            let n = w.raycast_coherent(&origin, &dirs, max, &mut batch);
+            if level {
+                assert_eq!(n, dirs.len(), "{name} column {k}: a level column is one plane");
+            }
+            coherent += n;
+            fallback += dirs.len() - n;
+            // The public entry point is the same computation.
+            let mut public = vec![None; dirs.len()];
+            w.raycast_batch(&origin, &dirs, max, &mut public);
+            assert_eq!(batch, public);
+            for (v, (d, got)) in dirs.iter().zip(&batch).enumerate() {
+                let want = w.raycast(&origin, d, max);
+                let (got, want) = match (got, want) {
+                    (None, None) => continue,
+                    (Some(g), Some(e)) => (g, e),
+                    other => panic!("{name} column {k} row {v} from {origin} along {d}: {other:?}"),
+                };
+                hits += 1;
+                let ctx = format!("{name} column {k} row {v}: {got:?} vs {want:?}");
+                assert!(close(got.distance, want.distance, 1e-9), "{ctx}");
+                assert!((got.normal - want.normal).norm() < 1e-12, "{ctx}");
+                match (got.tag, want.tag) {
+                    (None, None) => {}
+                    (Some(g), Some(e)) => {
+                        tags += 1;
+                        assert_eq!((g.family, g.id), (e.family, e.id), "{ctx}");
+                        assert!(close(g.u, e.u, 1e-9) && close(g.v, e.v, 1e-9), "{ctx}");
+                    }
+                    _ => panic!("{ctx}"),
+                }
+            }
+        }
+        assert!(hits > 50_000 && coherent > 50_000 && fallback > 10_000, "{name}: {hits} {coherent} {fallback}");
+        if name != "corner" {
+            assert!(tags > 100, "{name}: {tags} tag hits");
+        }
+    }
+}
+
 #[test]
 fn rays_in_the_walkers_fan_see_the_wall_ahead() {
     let w = World::builtin("corner").unwrap();
