@@ -821,42 +821,43 @@ impl World {
         max_distance: f64,
         out: &mut [Option<SceneHit>],
     ) -> usize {
-        let horizontal = |d: &Vector3<f64>| d.x.hypot(d.y);
-        let Some(reference) = directions
+        // Horizontal length of each ray (no overflow to fear in a unit vector: plain sqrt, not
+        // the much slower hypot); 0 marks a ray cast on its own.
+        let mut horizontal: Vec<f64> = directions
             .iter()
-            .max_by(|a, b| horizontal(a).total_cmp(&horizontal(b)))
-        else {
-            return 0;
-        };
-        let a_ref = horizontal(reference);
+            .map(|d| (d.x * d.x + d.y * d.y).sqrt())
+            .collect();
+        let (i_ref, a_ref) = horizontal
+            .iter()
+            .copied()
+            .enumerate()
+            .fold((0, f64::NEG_INFINITY), |b, (i, a)| if a > b.1 { (i, a) } else { b });
         if !(a_ref >= MIN_HORIZONTAL && a_ref.is_finite()) || directions.len() < 2 {
             for (d, o) in directions.iter().zip(out.iter_mut()) {
                 *o = self.raycast(origin, d, max_distance);
             }
             return 0;
         }
+        let reference = directions[i_ref];
         let h = [reference.x / a_ref, reference.y / a_ref];
         let o3 = [origin.x, origin.y, origin.z];
-        let in_plane = |d: &Vector3<f64>| {
-            let a = horizontal(d);
-            a >= MIN_HORIZONTAL
-                && (d.x * h[1] - d.y * h[0]).abs() <= COPLANAR_SIN * a
-                && d.x * h[0] + d.y * h[1] > 0.0
-                && d.z.is_finite()
-        };
         // Pass 1: cast the stray rays, find how far (horizontally) and how steeply up the
         // others reach.
         let (mut s_max, mut m_max) = (0.0f64, f64::NEG_INFINITY);
         let mut coherent = 0;
-        for (d, o) in directions.iter().zip(out.iter_mut()) {
-            if in_plane(d) {
+        for ((d, o), a) in directions.iter().zip(out.iter_mut()).zip(&mut horizontal) {
+            let in_plane = *a >= MIN_HORIZONTAL
+                && (d.x * h[1] - d.y * h[0]).abs() <= COPLANAR_SIN * *a
+                && d.x * h[0] + d.y * h[1] > 0.0
+                && d.z.is_finite();
+            if in_plane {
                 coherent += 1;
-                let a = horizontal(d);
                 let (t_max, _) = self.planes(&o3, &[d.x, d.y, d.z], max_distance);
-                s_max = s_max.max(t_max * a);
-                m_max = m_max.max(d.z / a);
+                s_max = s_max.max(t_max * *a);
+                m_max = m_max.max(d.z / *a);
                 *o = None;
             } else {
+                *a = 0.0;
                 *o = self.raycast(origin, d, max_distance);
             }
         }
@@ -877,13 +878,13 @@ impl World {
         self.grid
             .column_spans([o3[0], o3[1]], h, s_max, blocks, &mut spans);
         // Pass 2: each ray in the plane against the spans, nearest entry first.
-        for (d, o) in directions.iter().zip(out.iter_mut()) {
-            if !in_plane(d) {
+        for ((d, o), &a) in directions.iter().zip(out.iter_mut()).zip(&horizontal) {
+            if a == 0.0 {
                 continue;
             }
             let dv = [d.x, d.y, d.z];
             let (mut t_best, plane) = self.planes(&o3, &dv, max_distance);
-            let inv_a = 1.0 / horizontal(d);
+            let inv_a = 1.0 / a;
             let inv_dz = 1.0 / d.z;
             let z_code = 4 + u8::from(inv_dz > 0.0);
             let mut best: Option<(f64, u32, u8, bool)> = None;
