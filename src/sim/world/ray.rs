@@ -27,6 +27,8 @@ pub(crate) struct Prism {
     quarter: u8,
     lo: [f64; 3],
     hi: [f64; 3],
+    /// The solid's albedo, kept here so that a hit never touches the (large) `Solid`.
+    albedo: f32,
 }
 
 impl Prism {
@@ -63,6 +65,7 @@ impl Prism {
             },
             lo: [f.cx - hl, f.cy - hw, s.z_min],
             hi: [f.cx + hl, f.cy + hw, s.z_max],
+            albedo: s.albedo,
         }
     }
 }
@@ -312,6 +315,10 @@ pub(crate) struct Grid {
     /// `solid_tags[i]..solid_tags[i + 1]` index `tags` for solid `i`.
     solid_tags: Vec<u32>,
     tags: Vec<TagFast>,
+    /// Per solid, the height band `(z_lo, z_hi)` its tags (with quiet zones) cover, empty for
+    /// a solid without tags: most hits on a tagged wall are above or below its tags, and this
+    /// one comparison spares them the search.
+    tag_band: Vec<(f64, f64)>,
 }
 
 /// Target cell size, metres; grown for huge worlds to cap the cell count.
@@ -394,6 +401,7 @@ impl Grid {
             small_z,
             solid_tags: vec![0; solids.len() + 1],
             tags: Vec::new(),
+            tag_band: vec![(f64::INFINITY, f64::NEG_INFINITY); solids.len()],
         }
     }
 
@@ -408,9 +416,16 @@ impl Grid {
         order.sort_by_key(|&t| faces[t].0);
         self.tags.clear();
         self.solid_tags = vec![0; n + 1];
+        self.tag_band = vec![(f64::INFINITY, f64::NEG_INFINITY); n];
         for &t in &order {
             let tag = &world_tags[t];
             let pose = &tag.world_from_tag;
+            // v in [-q, 1 + q] with v = -(z - centre z) / size + 1/2, widened by a margin far
+            // beyond rounding (the exact test follows in `tag_at`).
+            let half = (0.5 + super::file::quiet_zone(tag.family)) * tag.size_m + 1e-6;
+            let band = &mut self.tag_band[faces[t].0];
+            let cz = pose.translation.vector.z;
+            *band = (band.0.min(cz - half), band.1.max(cz + half));
             self.tags.push(TagFast {
                 tag: t as u32,
                 face: faces[t].1,
@@ -720,7 +735,9 @@ impl World {
         if let Some((t, i, code, enter)) = solid {
             let p = &self.grid.prisms[i as usize];
             let mut tag = None;
-            if enter {
+            let (z_lo, z_hi) = self.grid.tag_band[i as usize];
+            let z = origin.z + direction.z * t;
+            if enter && z >= z_lo && z <= z_hi {
                 if let Some(face) = face_of(p, code) {
                     let hit = origin.coords + direction * t;
                     if let Some((k, u, v)) = self.grid.tag_at(i, face, &hit) {
@@ -737,7 +754,7 @@ impl World {
             return Some(SceneHit {
                 distance: t,
                 normal: normal_of(p, code),
-                albedo: self.solids[i as usize].albedo,
+                albedo: p.albedo,
                 tag,
             });
         }
