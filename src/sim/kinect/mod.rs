@@ -371,33 +371,35 @@ impl RayGen {
         }
     }
 
-    /// Unit world directions through the pixel centres of image column `u`, top to bottom, and
-    /// the lengths `n` of their camera-frame rays `(x, y, 1)` (z-depth = range / n). All in f64
-    /// from the same column base `c0 x + c2`, so that a level camera's column stays exactly in
-    /// one vertical plane up to rounding, which lets [`Scene::raycast_batch`] share its work.
-    fn column(&self, u: usize, dirs: &mut Vec<Vector3<f64>>, norms: &mut Vec<f64>) {
-        let x = (u as f64 - self.k.cx_px) / self.k.fx_px;
+    /// Unit world directions through the image points `(px, py)` for each `py` of `pys`
+    /// (pixel centres at integers), and the lengths `n` of their camera-frame rays `(x, y, 1)`
+    /// (z-depth = range / n). All in f64 from one base `c0 x + c2`, so that for a level camera
+    /// the rays of one `px` stay in one vertical plane up to rounding, which lets
+    /// [`Scene::raycast_batch`] share its work between them.
+    fn column(
+        &self,
+        px: f64,
+        pys: impl IntoIterator<Item = f64>,
+        dirs: &mut Vec<Vector3<f64>>,
+        norms: &mut Vec<f64>,
+    ) {
+        let x = (px - self.k.cx_px) / self.k.fx_px;
         let base = self.c0 * x + self.c2;
         let inv_fy = 1.0 / self.k.fy_px;
         dirs.clear();
         norms.clear();
-        for v in 0..self.k.height_px as usize {
-            let y = (v as f64 - self.k.cy_px) * inv_fy;
+        for py in pys {
+            let y = (py - self.k.cy_px) * inv_fy;
             let n = (x * x + y * y + 1.0).sqrt();
             dirs.push((base + self.c1 * y) * n.recip());
             norms.push(n);
         }
     }
 
-    /// Unit world direction through image point `(px, py)` (pixel centres at integers) and the
-    /// length of its un-normalised camera-frame ray `(x, y, 1)`.
-    #[inline(always)]
-    fn ray(&self, px: f64, py: f64) -> (Vector3<f64>, f64) {
-        let x = (px - self.k.cx_px) / self.k.fx_px;
-        let y = (py - self.k.cy_px) / self.k.fy_px;
-        let d = self.c0 * x + self.c1 * y + self.c2;
-        let n = (x * x + y * y + 1.0).sqrt();
-        (d * n.recip(), n)
+    /// [`RayGen::column`] through the pixel centres of image column `u`.
+    fn pixel_column(&self, u: usize, dirs: &mut Vec<Vector3<f64>>, norms: &mut Vec<f64>) {
+        let h = self.k.height_px as usize;
+        self.column(u as f64, (0..h).map(|v| v as f64), dirs, norms);
     }
 }
 
@@ -559,7 +561,7 @@ impl KinectRenderer {
         let (mut dirs, mut norms) = (Vec::with_capacity(h), Vec::with_capacity(h));
         let mut hits = vec![None; h];
         for u in 0..w {
-            rays.column(u, &mut dirs, &mut norms);
+            rays.pixel_column(u, &mut dirs, &mut norms);
             let n_max = norms.iter().fold(1.0f64, |a, &b| a.max(b));
             scene.raycast_batch(&rays.origin, &dirs, cast_z * n_max, &mut hits);
             for (v, hit) in hits.iter().enumerate() {

@@ -91,7 +91,7 @@ pub(super) fn render<S: Scene, R: Rng + ?Sized>(
     let (mut dirs, mut norms) = (Vec::with_capacity(h), Vec::with_capacity(h));
     let mut hits = vec![None; h];
     for u in 0..w {
-        rays.column(u, &mut dirs, &mut norms);
+        rays.pixel_column(u, &mut dirs, &mut norms);
         scene.raycast_batch(&rays.origin, &dirs, o.max_distance_m, &mut hits);
         for (v, &hit) in hits.iter().enumerate() {
             tagged[v * w + u] = hit.is_some_and(|h| h.tag.is_some());
@@ -128,19 +128,38 @@ pub(super) fn render<S: Scene, R: Rng + ?Sized>(
                 refine[v * w + u] = near_tag && hi - lo > 1e-4;
             }
         }
+        // Sub-rays of one sub-sample column (one `px`) of one image column share a vertical
+        // plane: cast them as one batch. Shades are summed per pixel in row-major sub-sample
+        // order, as a pixel-by-pixel loop would.
         let inv = 1.0 / (n * n) as f32;
-        for (idx, _) in refine.iter().enumerate().filter(|(_, &r)| r) {
-            let (u, v) = (idx % w, idx / w);
-            let mut sum = 0.0f32;
-            for j in 0..n {
-                let py = v as f64 + (j as f64 + 0.5) / n as f64 - 0.5;
-                for i in 0..n {
-                    let px = u as f64 + (i as f64 + 0.5) / n as f64 - 0.5;
-                    let (dir, _) = rays.ray(px, py);
-                    sum += shader.shade(scene.raycast(&rays.origin, &dir, o.max_distance_m));
+        let mut rows = Vec::new();
+        let mut shades = Vec::new();
+        for u in 0..w {
+            rows.clear();
+            rows.extend((0..h).filter(|&v| refine[v * w + u]));
+            if rows.is_empty() {
+                continue;
+            }
+            shades.clear();
+            shades.resize(rows.len() * n * n, 0.0f32);
+            for i in 0..n {
+                let px = u as f64 + (i as f64 + 0.5) / n as f64 - 0.5;
+                let pys = rows.iter().flat_map(|&v| {
+                    (0..n).map(move |j| v as f64 + (j as f64 + 0.5) / n as f64 - 0.5)
+                });
+                rays.column(px, pys, &mut dirs, &mut norms);
+                hits.clear();
+                hits.resize(dirs.len(), None);
+                scene.raycast_batch(&rays.origin, &dirs, o.max_distance_m, &mut hits);
+                for (k, &hit) in hits.iter().enumerate() {
+                    let (r, j) = (k / n, k % n);
+                    shades[(r * n + j) * n + i] = shader.shade(hit);
                 }
             }
-            lin[idx] = sum * inv;
+            for (r, &v) in rows.iter().enumerate() {
+                let sum: f32 = shades[r * n * n..(r + 1) * n * n].iter().sum();
+                lin[v * w + u] = sum * inv;
+            }
         }
     }
     drop(tagged);
