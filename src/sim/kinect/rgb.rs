@@ -172,14 +172,19 @@ pub(super) fn render<S: Scene, R: Rng + ?Sized>(
     let lut = &renderer.gamma_lut;
     let scale = (LUT_STEPS - 1) as f32;
     let mut gauss = renderer.gauss();
+    // Scale factors folded into LUT units once; the index is clamped in f32 and then
+    // truncated (exact: it is a non-negative integer-valued float below the LUT size).
+    let gains = o.tint.map(|t| o.gain * t * scale);
+    let noise = o.noise_sigma * scale;
+    let lut: &[u8; LUT_STEPS] = lut.as_slice().try_into().expect("gamma LUT size");
     for (px, &l) in img.data.chunks_exact_mut(3).zip(lin.iter()) {
-        for (c, out) in px.iter_mut().enumerate() {
-            let mut val = o.gain * l * o.tint[c];
-            if o.noise_sigma > 0.0 {
-                val += o.noise_sigma * gauss.sample(rng);
+        for (out, g) in px.iter_mut().zip(gains) {
+            let mut val = g * l + 0.5;
+            if noise > 0.0 {
+                val += noise * gauss.sample(rng);
             }
-            let idx = (val * scale + 0.5).clamp(0.0, scale) as usize;
-            *out = lut[idx];
+            let idx = val.clamp(0.0, scale) as usize;
+            *out = lut[idx.min(LUT_STEPS - 1)];
         }
     }
     img

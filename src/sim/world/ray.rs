@@ -665,10 +665,15 @@ impl Grid {
             if t.face != face {
                 continue;
             }
+            // Height first: it rejects most tags of a face with one subtraction.
+            let dz = p.z - t.centre.z;
+            let v = -dz * t.inv_size + 0.5;
+            if !(v >= -t.q && v <= 1.0 + t.q) {
+                continue;
+            }
             let d = p - t.centre;
             let u = d.dot(&t.right) * t.inv_size + 0.5;
-            let v = -d.z * t.inv_size + 0.5;
-            if u >= -t.q && u <= 1.0 + t.q && v >= -t.q && v <= 1.0 + t.q {
+            if u >= -t.q && u <= 1.0 + t.q {
                 return Some((t.tag, u, v));
             }
         }
@@ -717,6 +722,29 @@ impl World {
                 if t > EPS && t <= t_max {
                     t_max = t;
                     plane = Some(((o[2] - c.height).signum(), c.albedo));
+                }
+            }
+        }
+        (t_max, plane)
+    }
+
+    /// [`World::planes`] with the ray's `1 / d_z` at hand (one multiplication per plane instead
+    /// of a division; the distances agree to an ulp).
+    #[inline(always)]
+    fn planes_inv(&self, oz: f64, dz: f64, inv_dz: f64, max: f64) -> (f64, Option<(f64, f32)>) {
+        let mut t_max = max;
+        let mut plane = None;
+        if dz != 0.0 {
+            let t = -oz * inv_dz;
+            if t > EPS && t <= t_max {
+                t_max = t;
+                plane = Some((oz.signum(), self.floor_albedo));
+            }
+            if let Some(c) = self.ceiling {
+                let t = (c.height - oz) * inv_dz;
+                if t > EPS && t <= t_max {
+                    t_max = t;
+                    plane = Some(((oz - c.height).signum(), c.albedo));
                 }
             }
         }
@@ -858,10 +886,14 @@ impl World {
         let reference = directions[i_ref];
         let h = [reference.x / a_ref, reference.y / a_ref];
         let o3 = [origin.x, origin.y, origin.z];
-        // Pass 1: cast the stray rays, find how far (horizontally) and how steeply up the
-        // others reach.
-        let (mut s_max, mut m_max) = (0.0f64, f64::NEG_INFINITY);
-        let mut coherent = 0;
+        // Pass 1: cast the stray rays; find how steeply up the others go and how far
+        // (horizontally) any of them can reach, comparing slopes `d_z / a` as fractions (no
+        // division per ray).
+        let (mut a_max, mut coherent) = (0.0f64, 0);
+        let mut steepest_up = (f64::NEG_INFINITY, 1.0);
+        let (mut flattest_up, mut flattest_down) = (None::<(f64, f64)>, None::<(f64, f64)>);
+        let mut level = false;
+        let steeper = |x: (f64, f64), y: (f64, f64)| x.0 * y.1 > y.0 * x.1;
         for ((d, o), a) in directions.iter().zip(out.iter_mut()).zip(&mut horizontal) {
             let in_plane = *a >= MIN_HORIZONTAL
                 && (d.x * h[1] - d.y * h[0]).abs() <= COPLANAR_SIN * *a
@@ -869,10 +901,23 @@ impl World {
                 && d.z.is_finite();
             if in_plane {
                 coherent += 1;
-                let (t_max, _) = self.planes(&o3, &[d.x, d.y, d.z], max_distance);
-                s_max = s_max.max(t_max * *a);
-                m_max = m_max.max(d.z / *a);
                 *o = None;
+                a_max = a_max.max(*a);
+                let m = (d.z, *a);
+                if steeper(m, steepest_up) {
+                    steepest_up = m;
+                }
+                if d.z > 0.0 {
+                    if flattest_up.is_none_or(|f| steeper(f, m)) {
+                        flattest_up = Some(m);
+                    }
+                } else if d.z < 0.0 {
+                    if flattest_down.is_none_or(|f| steeper(m, f)) {
+                        flattest_down = Some(m);
+                    }
+                } else {
+                    level = true;
+                }
             } else {
                 *a = 0.0;
                 *o = self.raycast(origin, d, max_distance);
@@ -881,11 +926,26 @@ impl World {
         if coherent == 0 {
             return 0;
         }
+        let m_max = steepest_up.0 / steepest_up.1;
         // A span from the floor up to everything the rays can reach at its entry stops them
         // all there: below it they met the floor, above it the ceiling.
         let oz = origin.z;
         let ceiling = self.ceiling.map(|c| c.height);
         let inside_room = oz > 1e-6 && ceiling.is_none_or(|c| oz < c - 1e-6);
+        // How far the flattest rays get before floor or ceiling (an upper bound, with a margin
+        // for rounding: the walk may only go too far, never stop short).
+        let reach = if level || !inside_room {
+            f64::INFINITY
+        } else {
+            let down = flattest_down.map_or(0.0, |(dz, a)| oz * a / -dz);
+            let up = match (flattest_up, ceiling) {
+                (None, _) => 0.0,
+                (Some((dz, a)), Some(c)) => (c - oz) * a / dz,
+                (Some(_), None) => f64::INFINITY,
+            };
+            down.max(up) * (1.0 + 1e-9) + 1e-9
+        };
+        let s_max = (max_distance * a_max).min(reach);
         let blocks = |sp: &Span| {
             let top = oz + m_max * sp.s_in;
             let top = ceiling.map_or(top, |c| top.min(c));
@@ -899,10 +959,9 @@ impl World {
             if a == 0.0 {
                 continue;
             }
-            let dv = [d.x, d.y, d.z];
-            let (mut t_best, plane) = self.planes(&o3, &dv, max_distance);
             let inv_a = 1.0 / a;
             let inv_dz = 1.0 / d.z;
+            let (mut t_best, plane) = self.planes_inv(oz, d.z, inv_dz, max_distance);
             let z_code = 4 + u8::from(inv_dz > 0.0);
             let mut best: Option<(f64, u32, u8, bool)> = None;
             for sp in &spans {
