@@ -51,6 +51,23 @@ fn bench(c: &mut Criterion) {
                 black_box(sum)
             })
         });
+        // The same rays an image column at a time through `Scene::raycast_batch` (a level
+        // camera's column is one vertical plane: the coherent path).
+        let (w, h) = (640, dirs.len() / 640);
+        let columns: Vec<Vec<Vector3<f64>>> = (0..w)
+            .map(|u| (0..h).map(|v| dirs[v * w + u]).collect())
+            .collect();
+        let mut out = vec![None; h];
+        g.bench_function(format!("640x480-{name}-columns"), |b| {
+            b.iter(|| {
+                let mut sum = 0.0;
+                for col in &columns {
+                    world.raycast_batch(&origin, col, 10.0, &mut out);
+                    sum += out.iter().flatten().map(|h| h.distance).sum::<f64>();
+                }
+                black_box(sum)
+            })
+        });
     }
     g.finish();
 }

@@ -4,9 +4,9 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rollator::config::Calibration;
 use rollator::config::{load_toml, KinectCalibration};
 use rollator::geometry::Pose2;
-use rollator::config::Calibration;
 use rollator::sim::kinect::{test_scenes, KinectRenderer, RenderOptions};
 use rollator::sim::world::World;
 use std::hint::black_box;

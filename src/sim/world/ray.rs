@@ -214,7 +214,13 @@ fn span_2d(p: &Prism, o: [f64; 2], h: [f64; 2], inv_h: [f64; 2]) -> Option<(f64,
         let (rx, ry) = (o[0] - p.cx, o[1] - p.cy);
         let lo = [p.c * rx + p.s * ry, -p.s * rx + p.c * ry];
         let ld = [p.c * h[0] + p.s * h[1], -p.s * h[0] + p.c * h[1]];
-        (lo, ld, [1.0 / ld[0], 1.0 / ld[1]], [-p.hl, -p.hw], [p.hl, p.hw])
+        (
+            lo,
+            ld,
+            [1.0 / ld[0], 1.0 / ld[1]],
+            [-p.hl, -p.hw],
+            [p.hl, p.hw],
+        )
     };
     let (mut sn, mut sf) = (f64::NEG_INFINITY, f64::INFINITY);
     let (mut cn, mut cf) = (0u8, 0u8);
@@ -872,11 +878,15 @@ impl World {
             .iter()
             .map(|d| (d.x * d.x + d.y * d.y).sqrt())
             .collect();
-        let (i_ref, a_ref) = horizontal
-            .iter()
-            .copied()
-            .enumerate()
-            .fold((0, f64::NEG_INFINITY), |b, (i, a)| if a > b.1 { (i, a) } else { b });
+        let (i_ref, a_ref) =
+            horizontal
+                .iter()
+                .copied()
+                .enumerate()
+                .fold(
+                    (0, f64::NEG_INFINITY),
+                    |b, (i, a)| if a > b.1 { (i, a) } else { b },
+                );
         if !(a_ref >= MIN_HORIZONTAL && a_ref.is_finite()) || directions.len() < 2 {
             for (d, o) in directions.iter().zip(out.iter_mut()) {
                 *o = self.raycast(origin, d, max_distance);

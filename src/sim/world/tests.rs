@@ -259,9 +259,17 @@ fn batched_columns_agree_with_single_rays_in_every_builtin_world() {
                 height_m: rng.random_range(0.2..1.6),
                 ahead_of_rear_axle_m: 0.3,
                 left_of_centre_m: rng.random_range(-0.2..0.2),
-                pitch_down_rad: if level { 0.0 } else { rng.random_range(-0.5..0.5) },
+                pitch_down_rad: if level {
+                    0.0
+                } else {
+                    rng.random_range(-0.5..0.5)
+                },
                 yaw_left_rad: rng.random_range(-0.3..0.3),
-                roll_rad: if level || k % 2 == 0 { 0.0 } else { rng.random_range(-0.3..0.3) },
+                roll_rad: if level || k % 2 == 0 {
+                    0.0
+                } else {
+                    rng.random_range(-0.3..0.3)
+                },
             };
             let cam = crate::geometry::pose3_from_pose2(&walker) * mount.walker_from_camera();
             let origin = Point3::from(cam.translation.vector);
@@ -270,7 +278,11 @@ fn batched_columns_agree_with_single_rays_in_every_builtin_world() {
             let mut batch = vec![None; dirs.len()];
             let n = w.raycast_coherent(&origin, &dirs, max, &mut batch);
             if level {
-                assert_eq!(n, dirs.len(), "{name} column {k}: a level column is one plane");
+                assert_eq!(
+                    n,
+                    dirs.len(),
+                    "{name} column {k}: a level column is one plane"
+                );
             }
             coherent += n;
             fallback += dirs.len() - n;
@@ -300,7 +312,10 @@ fn batched_columns_agree_with_single_rays_in_every_builtin_world() {
                 }
             }
         }
-        assert!(hits > 50_000 && coherent > 50_000 && fallback > 10_000, "{name}: {hits} {coherent} {fallback}");
+        assert!(
+            hits > 50_000 && coherent > 50_000 && fallback > 10_000,
+            "{name}: {hits} {coherent} {fallback}"
+        );
         if name != "corner" {
             assert!(tags > 100, "{name}: {tags} tag hits");
         }
