@@ -87,15 +87,16 @@ pub(super) fn render<S: Scene, R: Rng + ?Sized>(
     };
     let mut lin = vec![0f32; w * h];
     let mut tagged = vec![false; w * h];
-    // Pass 1: one ray per pixel centre.
-    for ((l, t), d) in lin
-        .iter_mut()
-        .zip(tagged.iter_mut())
-        .zip(&renderer.rgb_rays)
-    {
-        let hit = scene.raycast(&rays.origin, &rays.dir(d), o.max_distance_m);
-        *t = hit.is_some_and(|h| h.tag.is_some());
-        *l = shader.shade(hit);
+    // Pass 1: one ray per pixel centre, a column at a time (see `RayGen::column`).
+    let (mut dirs, mut norms) = (Vec::with_capacity(h), Vec::with_capacity(h));
+    let mut hits = vec![None; h];
+    for u in 0..w {
+        rays.pixel_column(u, &mut dirs, &mut norms);
+        scene.raycast_batch(&rays.origin, &dirs, o.max_distance_m, &mut hits);
+        for (v, &hit) in hits.iter().enumerate() {
+            tagged[v * w + u] = hit.is_some_and(|h| h.tag.is_some());
+            lin[v * w + u] = shader.shade(hit);
+        }
     }
     // Pass 2: area-sample the footprints of pixels on or next to a tag, where the 3x3 centre
     // samples differ (a footprint crossing an edge always has a neighbour centre across it, for
@@ -127,19 +128,38 @@ pub(super) fn render<S: Scene, R: Rng + ?Sized>(
                 refine[v * w + u] = near_tag && hi - lo > 1e-4;
             }
         }
+        // Sub-rays of one sub-sample column (one `px`) of one image column share a vertical
+        // plane: cast them as one batch. Shades are summed per pixel in row-major sub-sample
+        // order, as a pixel-by-pixel loop would.
         let inv = 1.0 / (n * n) as f32;
-        for (idx, _) in refine.iter().enumerate().filter(|(_, &r)| r) {
-            let (u, v) = (idx % w, idx / w);
-            let mut sum = 0.0f32;
-            for j in 0..n {
-                let py = v as f64 + (j as f64 + 0.5) / n as f64 - 0.5;
-                for i in 0..n {
-                    let px = u as f64 + (i as f64 + 0.5) / n as f64 - 0.5;
-                    let (dir, _) = rays.ray(px, py);
-                    sum += shader.shade(scene.raycast(&rays.origin, &dir, o.max_distance_m));
+        let mut rows = Vec::new();
+        let mut shades = Vec::new();
+        for u in 0..w {
+            rows.clear();
+            rows.extend((0..h).filter(|&v| refine[v * w + u]));
+            if rows.is_empty() {
+                continue;
+            }
+            shades.clear();
+            shades.resize(rows.len() * n * n, 0.0f32);
+            for i in 0..n {
+                let px = u as f64 + (i as f64 + 0.5) / n as f64 - 0.5;
+                let pys = rows.iter().flat_map(|&v| {
+                    (0..n).map(move |j| v as f64 + (j as f64 + 0.5) / n as f64 - 0.5)
+                });
+                rays.column(px, pys, &mut dirs, &mut norms);
+                hits.clear();
+                hits.resize(dirs.len(), None);
+                scene.raycast_batch(&rays.origin, &dirs, o.max_distance_m, &mut hits);
+                for (k, &hit) in hits.iter().enumerate() {
+                    let (r, j) = (k / n, k % n);
+                    shades[(r * n + j) * n + i] = shader.shade(hit);
                 }
             }
-            lin[idx] = sum * inv;
+            for (r, &v) in rows.iter().enumerate() {
+                let sum: f32 = shades[r * n * n..(r + 1) * n * n].iter().sum();
+                lin[v * w + u] = sum * inv;
+            }
         }
     }
     drop(tagged);
@@ -152,14 +172,19 @@ pub(super) fn render<S: Scene, R: Rng + ?Sized>(
     let lut = &renderer.gamma_lut;
     let scale = (LUT_STEPS - 1) as f32;
     let mut gauss = renderer.gauss();
+    // Scale factors folded into LUT units once; the index is clamped in f32 and then
+    // truncated (exact: it is a non-negative integer-valued float below the LUT size).
+    let gains = o.tint.map(|t| o.gain * t * scale);
+    let noise = o.noise_sigma * scale;
+    let lut: &[u8; LUT_STEPS] = lut.as_slice().try_into().expect("gamma LUT size");
     for (px, &l) in img.data.chunks_exact_mut(3).zip(lin.iter()) {
-        for (c, out) in px.iter_mut().enumerate() {
-            let mut val = o.gain * l * o.tint[c];
-            if o.noise_sigma > 0.0 {
-                val += o.noise_sigma * gauss.sample(rng);
+        for (out, g) in px.iter_mut().zip(gains) {
+            let mut val = g * l + 0.5;
+            if noise > 0.0 {
+                val += noise * gauss.sample(rng);
             }
-            let idx = (val * scale + 0.5).clamp(0.0, scale) as usize;
-            *out = lut[idx];
+            let idx = val.clamp(0.0, scale) as usize;
+            *out = lut[idx.min(LUT_STEPS - 1)];
         }
     }
     img
