@@ -21,20 +21,33 @@ fn bench(c: &mut Criterion) {
     let cal = Calibration::builtin();
     let mut g = c.benchmark_group("simulate");
     g.sample_size(10);
-    let mut blind = SimSettings::new("obstacle-course", Floor::Clean, UserProfile::impaired(), 1, 60.0);
+    let mut blind = SimSettings::new(
+        "obstacle-course",
+        Floor::Clean,
+        UserProfile::impaired(),
+        1,
+        60.0,
+    );
     blind.render_depth = false;
     blind.render_rgb = false;
     g.throughput(Throughput::Elements(10));
-    g.bench_function("obstacle course, no Kinect (per 10 simulated s)", |b| b.iter(|| run(&blind, &cal, 10.0)));
+    g.bench_function("obstacle course, no Kinect (per 10 simulated s)", |b| {
+        b.iter(|| run(&blind, &cal, 10.0))
+    });
     let mut depth = blind.clone();
     depth.render_depth = true;
     depth.frame_rate_hz = 30.0;
     g.throughput(Throughput::Elements(1));
-    g.bench_function("obstacle course, depth at 30 Hz (per simulated s)", |b| b.iter(|| run(&depth, &cal, 1.0)));
+    g.bench_function("obstacle course, depth at 30 Hz (per simulated s)", |b| {
+        b.iter(|| run(&depth, &cal, 1.0))
+    });
     let mut both = depth.clone();
     both.render_rgb = true;
     both.rgb_rate_hz = 30.0;
-    g.bench_function("obstacle course, depth + RGB at 30 Hz (per simulated s)", |b| b.iter(|| run(&both, &cal, 1.0)));
+    g.bench_function(
+        "obstacle course, depth + RGB at 30 Hz (per simulated s)",
+        |b| b.iter(|| run(&both, &cal, 1.0)),
+    );
     g.finish();
 }
 
