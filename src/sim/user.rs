@@ -79,7 +79,7 @@ impl UserProfile {
             reaction_delay_s: 0.8,
             perception_noise: 0.25,
             vision_fov_deg: 60.0,
-            route_memory_error_m: 0.2,
+            route_memory_error_m: 0.12,
             ..Self::sighted()
         }
     }
