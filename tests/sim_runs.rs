@@ -119,3 +119,65 @@ fn same_seed_same_recording_bit_for_bit() {
     }
     rollator::dataset::validate(&a).unwrap();
 }
+
+/// A table's lip (0.72-0.76 m, above the wheels) is met by the frame; its leg is met by a wheel.
+#[test]
+fn table_lips_hit_the_frame_and_legs_hit_the_wheels() {
+    use rollator::geometry::Pose2;
+    use rollator::sim::contact::{body_parts, classify, CollisionCategory, Touch};
+    use rollator::sim::world::{BodyPart, Rect2, SolidKind, World};
+    let toml = r#"
+name = "one table"
+[floor]
+[[table]]
+name = "t"
+center = [3.0, 0.0]
+size = [1.0, 0.8]
+top_height = 0.74
+top_thickness = 0.03
+leg_size = 0.05
+leg_inset = 0.05
+[route]
+start = [0.0, 0.0, 0.0]
+waypoints = [[1.0, 0.0]]
+"#;
+    let world = World::parse(Path::new("t.toml"), toml).unwrap();
+    let cal = Calibration::builtin();
+    let shapes = body_parts(&cal.walker, &cal.kinect);
+    let parts: Vec<BodyPart> = shapes
+        .iter()
+        .map(|s| BodyPart {
+            name: format!("{:?}", s.part),
+            rect: Rect2::new(s.centre.x, s.centre.y, s.half_length, s.half_width, 0.0),
+            z_min: s.z_min,
+            z_max: s.z_max,
+        })
+        .collect();
+    let touches = |pose: Pose2| -> Vec<(Touch, SolidKind)> {
+        world
+            .contacts(&pose, &parts)
+            .iter()
+            .map(|c| {
+                (
+                    Touch {
+                        part: shapes[c.part].part,
+                        point: pose.inverse_transform_point(c.point),
+                    },
+                    c.kind,
+                )
+            })
+            .collect()
+    };
+    let front_x = cal.walker.frame.length_m - cal.walker.frame.rear_overhang_m;
+    // Nose 3 cm under the table top, short of the legs (inset 5 cm): only the frame meets the lip.
+    let t = touches(Pose2::new(2.5 - front_x + 0.03, 0.0, 0.0));
+    assert!(!t.is_empty());
+    assert!(t.iter().all(|(_, k)| *k == SolidKind::TableTop), "{t:?}");
+    let only: Vec<Touch> = t.iter().map(|(x, _)| *x).collect();
+    assert_eq!(classify(&only, front_x), Some(CollisionCategory::Front));
+    // Alongside the table, the right rear wheel against a leg (legs at x 2.55..2.6, y 0.3..0.35).
+    let t = touches(Pose2::new(2.575, 0.325 + 0.385 + 0.02, 0.0));
+    assert!(t.iter().any(|(_, k)| *k == SolidKind::TableLeg), "{t:?}");
+    let only: Vec<Touch> = t.iter().map(|(x, _)| *x).collect();
+    assert_eq!(classify(&only, front_x), Some(CollisionCategory::Wheel));
+}
