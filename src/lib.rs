@@ -16,6 +16,7 @@ pub mod geometry;
 pub mod import;
 pub mod landmarks;
 pub mod localize;
+pub mod map;
 pub mod plot;
 pub mod sensors;
 pub mod sim;
