@@ -112,7 +112,7 @@ impl OccupancyGrid {
         let f = (p - self.origin) / self.cell_m;
         let (ix, iy) = ((f.x + 0.5).floor(), (f.y + 0.5).floor());
         (ix >= 0.0 && iy >= 0.0 && (ix as usize) < self.side && (iy as usize) < self.side)
-            .then(|| (ix as usize, iy as usize))
+            .then_some((ix as usize, iy as usize))
     }
 
     /// World coordinates of a cell's centre.
@@ -187,7 +187,10 @@ impl OccupancyGrid {
         if !pose.is_finite() {
             return;
         }
-        if self.reset_every > 0 && self.inserts > 0 && self.inserts % self.reset_every as u64 == 0 {
+        if self.reset_every > 0
+            && self.inserts > 0
+            && self.inserts.is_multiple_of(self.reset_every as u64)
+        {
             self.clear();
         }
         self.inserts += 1;
