@@ -35,6 +35,9 @@ pub struct SimulateArgs {
     /// RGB frames per second (at most the frame rate; the frame rate by default).
     #[arg(long)]
     pub rgb_rate: Option<f64>,
+    /// RGB sensor noise (standard deviation per channel, linear light; the renderer's 0.012 by default).
+    #[arg(long)]
+    pub rgb_noise: Option<f64>,
     /// Record no RGB images.
     #[arg(long)]
     pub no_rgb: bool,
@@ -42,7 +45,7 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub no_depth: bool,
     /// Reproduce a recording: take every setting from this dataset.toml's [simulation] table.
-    #[arg(long, conflicts_with_all = ["world", "user", "seed", "duration", "frame_rate", "rgb_rate"])]
+    #[arg(long, conflicts_with_all = ["world", "user", "seed", "duration", "frame_rate", "rgb_rate", "rgb_noise"])]
     pub settings: Option<PathBuf>,
     /// Run configuration naming the calibration; the shipped one when not given.
     #[arg(long)]
@@ -114,6 +117,9 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
                 .frame_rate
                 .unwrap_or(config.calibration.kinect.frame_rate_hz);
             s.rgb_rate_hz = args.rgb_rate.unwrap_or(s.frame_rate_hz);
+            if let Some(n) = args.rgb_noise {
+                s.rgb_noise_sigma = n;
+            }
             s.render_rgb = !args.no_rgb;
             s.render_depth = !args.no_depth;
             s

@@ -58,6 +58,14 @@ pub struct SimSettings {
     pub ground_truth_rate_hz: f64,
     pub render_depth: bool,
     pub render_rgb: bool,
+    /// Per-channel sensor noise of the RGB camera (linear light, standard deviation); the
+    /// renderer's default when absent. Noise is what makes RGB PNGs large.
+    #[serde(default = "default_rgb_noise")]
+    pub rgb_noise_sigma: f64,
+}
+
+fn default_rgb_noise() -> f64 {
+    super::kinect::RgbOptions::default().noise_sigma as f64
 }
 
 impl SimSettings {
@@ -75,6 +83,7 @@ impl SimSettings {
             ground_truth_rate_hz: 100.0,
             render_depth: true,
             render_rgb: true,
+            rgb_noise_sigma: default_rgb_noise(),
         }
     }
 }
@@ -204,7 +213,9 @@ pub struct Simulator {
 
 impl Simulator {
     pub fn new(settings: SimSettings, calibration: &Calibration) -> Result<Self, SimError> {
-        Self::with_render_options(settings, calibration, RenderOptions::default())
+        let mut render = RenderOptions::default();
+        render.rgb.noise_sigma = settings.rgb_noise_sigma as f32;
+        Self::with_render_options(settings, calibration, render)
     }
 
     pub fn with_render_options(
