@@ -90,24 +90,7 @@ pub fn plot_top_view(file: &Path, title: &str, series: &[Series<'_>]) -> Result<
     for s in series {
         let color = s.color;
         let line = thin_out(s.points, span);
-        // plotters' wide strokes thin out on steep segments; draw each segment as a quad instead.
-        let half = 0.5 * span * s.width.max(1) as f64;
-        let quads = line.windows(2).filter_map(move |w| {
-            let (dx, dy) = (w[1].0 - w[0].0, w[1].1 - w[0].1);
-            let n = dx.hypot(dy);
-            (n > 0.0).then(|| {
-                let (ox, oy) = (-dy / n * half, dx / n * half);
-                Polygon::new(
-                    vec![
-                        (w[0].0 + ox, w[0].1 + oy),
-                        (w[1].0 + ox, w[1].1 + oy),
-                        (w[1].0 - ox, w[1].1 - oy),
-                        (w[0].0 - ox, w[0].1 - oy),
-                    ],
-                    color.filled(),
-                )
-            })
-        });
+        let quads = thick_segments(&line, 0.5 * span * s.width.max(1) as f64, color);
         chart
             .draw_series(quads)
             .map_err(|e| err(e.to_string()))?
@@ -210,23 +193,7 @@ pub fn plot_map(
     for s in series {
         let color = s.color;
         let line = thin_out(s.points, span);
-        let half = 0.5 * span * s.width.max(1) as f64;
-        let quads = line.windows(2).filter_map(move |w| {
-            let (dx, dy) = (w[1].0 - w[0].0, w[1].1 - w[0].1);
-            let n = dx.hypot(dy);
-            (n > 0.0).then(|| {
-                let (ox, oy) = (-dy / n * half, dx / n * half);
-                Polygon::new(
-                    vec![
-                        (w[0].0 + ox, w[0].1 + oy),
-                        (w[1].0 + ox, w[1].1 + oy),
-                        (w[1].0 - ox, w[1].1 - oy),
-                        (w[0].0 - ox, w[0].1 - oy),
-                    ],
-                    color.filled(),
-                )
-            })
-        });
+        let quads = thick_segments(&line, 0.5 * span * s.width.max(1) as f64, color);
         chart
             .draw_series(quads)
             .map_err(|e| err(e.to_string()))?
@@ -254,6 +221,31 @@ pub fn plot_map(
     }
     root.present().map_err(|e| err(e.to_string()))?;
     Ok(())
+}
+
+/// A polyline as filled quads `half` wide on each side: plotters' wide strokes thin out on steep
+/// segments, quads do not.
+fn thick_segments(
+    line: &[(f64, f64)],
+    half: f64,
+    color: RGBColor,
+) -> impl Iterator<Item = Polygon<(f64, f64)>> + '_ {
+    line.windows(2).filter_map(move |w| {
+        let (dx, dy) = (w[1].0 - w[0].0, w[1].1 - w[0].1);
+        let n = dx.hypot(dy);
+        (n > 0.0).then(|| {
+            let (ox, oy) = (-dy / n * half, dx / n * half);
+            Polygon::new(
+                vec![
+                    (w[0].0 + ox, w[0].1 + oy),
+                    (w[1].0 + ox, w[1].1 + oy),
+                    (w[1].0 - ox, w[1].1 - oy),
+                    (w[0].0 - ox, w[0].1 - oy),
+                ],
+                color.filled(),
+            )
+        })
+    })
 }
 
 /// Drops points closer than half a pixel to the last kept one, and non-finite points.

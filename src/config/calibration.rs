@@ -163,27 +163,32 @@ pub struct EncoderCalibration {
     pub max_wheel_speed_m_per_s: f64,
 }
 
+/// The checks encoders.toml and an [odometry] table share: wheel signs and counter width.
+fn check_counter(v: &mut Validator, sign_left: i8, sign_right: i8, counter_bits: u32) {
+    v.check(
+        sign_left == 1 || sign_left == -1,
+        "sign_left",
+        "1 or -1",
+        sign_left,
+    );
+    v.check(
+        sign_right == 1 || sign_right == -1,
+        "sign_right",
+        "1 or -1",
+        sign_right,
+    );
+    v.check(
+        (2..=64).contains(&counter_bits),
+        "counter_bits",
+        "an integer in [2, 64]",
+        counter_bits,
+    );
+}
+
 impl Validate for EncoderCalibration {
     fn validate(&self, v: &mut Validator) {
         v.positive("counts_per_revolution", self.counts_per_revolution);
-        v.check(
-            self.sign_left == 1 || self.sign_left == -1,
-            "sign_left",
-            "1 or -1",
-            self.sign_left,
-        );
-        v.check(
-            self.sign_right == 1 || self.sign_right == -1,
-            "sign_right",
-            "1 or -1",
-            self.sign_right,
-        );
-        v.check(
-            (2..=64).contains(&self.counter_bits),
-            "counter_bits",
-            "an integer in [2, 64]",
-            self.counter_bits,
-        );
+        check_counter(v, self.sign_left, self.sign_right, self.counter_bits);
         v.positive("sample_rate_hz", self.sample_rate_hz);
         v.positive("max_wheel_speed_m_per_s", self.max_wheel_speed_m_per_s);
     }
@@ -553,24 +558,7 @@ impl Validate for OdometryCalibration {
             2.0,
         );
         v.within("track_m", self.track_m, 0.02, 5.0);
-        v.check(
-            self.sign_left == 1 || self.sign_left == -1,
-            "sign_left",
-            "1 or -1",
-            self.sign_left,
-        );
-        v.check(
-            self.sign_right == 1 || self.sign_right == -1,
-            "sign_right",
-            "1 or -1",
-            self.sign_right,
-        );
-        v.check(
-            (2..=64).contains(&self.counter_bits),
-            "counter_bits",
-            "an integer in [2, 64]",
-            self.counter_bits,
-        );
+        check_counter(v, self.sign_left, self.sign_right, self.counter_bits);
         v.positive("max_wheel_speed_m_per_s", self.max_wheel_speed_m_per_s);
     }
 }
