@@ -1,28 +1,9 @@
 //! `rollator eval`, `generate kinematic` and `import optiodom` end to end, through the binary.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn rollator(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rollator"))
-        .current_dir(root())
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn ok(out: &Output) -> String {
-    assert!(
-        out.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout.clone()).unwrap()
-}
+mod common;
+use common::{ok, rollator, root};
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()

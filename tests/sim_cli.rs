@@ -1,28 +1,7 @@
 //! `rollator demo`, `simulate` and `world` through the binary.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn rollator(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rollator"))
-        .current_dir(root())
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn ok(out: &Output) -> String {
-    assert!(
-        out.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout.clone()).unwrap()
-}
+mod common;
+use common::{ok, rollator, root};
 
 /// The README's main command reproduces the shipped recording exactly and evaluates it.
 #[test]
