@@ -3,7 +3,8 @@
 //! A forward Kinect maps the room, rear-wheel encoders track motion, and two magnetic particle
 //! brakes steer the user around obstacles. This crate holds every part: the calibration and
 //! configuration ([`config`]), the data that flows ([`sensors`]), recorded datasets ([`dataset`]),
-//! localization ([`localize`]) and drift evaluation ([`eval`]).
+//! obstacle extraction from depth ([`perception`]), localization ([`localize`]) and drift
+//! evaluation ([`eval`]).
 //!
 //! Units are SI throughout. World frame: x forward at start, y left, z up, heading
 //! counter-clockwise. Camera frames: z forward, x right, y down. A transform `a_from_b` maps
@@ -16,6 +17,7 @@ pub mod geometry;
 pub mod import;
 pub mod landmarks;
 pub mod localize;
+pub mod perception;
 pub mod plot;
 pub mod sensors;
 pub mod sim;

@@ -1,0 +1,222 @@
+//! Perception: depth image -> 3-D points (camera frame) -> walker frame -> height band above the
+//! floor -> 2-D obstacle points (thesis ch. 4.1).
+//!
+//! The pipeline has three parts, usable on their own:
+//! - [`DepthProjector`] back-projects a depth image through the pinhole model with rays
+//!   precomputed once per pixel, so a frame costs one multiply per coordinate;
+//! - [`FloorEstimate`] corrects the camera's roll and pitch from the accelerometer's gravity
+//!   direction, because a camera tilted by a few degrees makes a distant floor look like an
+//!   obstacle (at 3 m, 7 degrees of pitch lift the floor by 0.37 m);
+//! - [`ObstacleExtractor`] fuses both into one pass over the pixels that keeps the walker-frame
+//!   (x, y) of every point whose height above the floor lies in the configured band.
+//!
+//! Bad input never panics: NaN, infinite and negative depths are skipped and counted, an image
+//! of the wrong size is a [`PerceptionError`].
+
+mod floor;
+mod projector;
+
+pub use floor::{FloorEstimate, FloorSource, GRAVITY_M_PER_S2, MAX_ACCEL_NORM, MIN_ACCEL_NORM};
+pub use projector::{DepthProjector, ProjectionCounts};
+
+use crate::config::{DepthCamera, KinectCalibration, PerceptionConfig};
+use crate::geometry::Pose3;
+use crate::sensors::{AccelSample, DepthImage};
+use nalgebra::Vector2;
+
+/// Why a frame or a configuration cannot be processed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PerceptionError {
+    #[error("depth image is {found_width}x{found_height}, the projector expects {width}x{height}")]
+    ImageSize {
+        width: usize,
+        height: usize,
+        found_width: usize,
+        found_height: usize,
+    },
+    #[error("depth image claims {width}x{height} but holds {len} values")]
+    BufferLength {
+        width: usize,
+        height: usize,
+        len: usize,
+    },
+    #[error("invalid perception setting `{name}`: {message}")]
+    Config { name: &'static str, message: String },
+}
+
+/// What happened to the sampled pixels of one frame. Every sampled pixel lands in exactly one of
+/// `no_return`, `invalid`, `out_of_range`, `out_of_band_low`, `obstacle`, `out_of_band_high`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ScanCounts {
+    /// Pixels visited (after decimation).
+    pub sampled: usize,
+    /// Depth exactly 0: the Kinect's "no return".
+    pub no_return: usize,
+    /// NaN, infinite or negative depth: corrupt input, skipped.
+    pub invalid: usize,
+    /// Finite positive depth outside the camera's `[min_range_m, max_range_m]`.
+    pub out_of_range: usize,
+    /// Points that reached the walker frame: `out_of_band_low + obstacle + out_of_band_high`.
+    pub valid: usize,
+    /// Below `min_height_m`: the floor (and anything under it, e.g. noise or a step down).
+    pub out_of_band_low: usize,
+    /// Above `max_height_m`: ceiling, lamps, anything the walker passes under.
+    pub out_of_band_high: usize,
+    /// Kept as obstacle points.
+    pub obstacle: usize,
+}
+
+/// The obstacles of one frame, in the walker frame.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ObstacleScan {
+    /// Walker-frame (x, y) of every point in the height band, metres.
+    pub points: Vec<Vector2<f64>>,
+    pub counts: ScanCounts,
+    /// Where the camera orientation of this frame came from.
+    pub floor_source: FloorSource,
+    /// The camera's height above the floor used for this frame.
+    pub camera_height_m: f64,
+}
+
+/// Depth frames to 2-D obstacle points. Holds its buffers between frames, so once the first
+/// frame is processed no further allocation happens.
+#[derive(Debug, Clone)]
+pub struct ObstacleExtractor {
+    projector: DepthProjector,
+    walker_from_camera_nominal: Pose3,
+    min_height_m: f64,
+    max_height_m: f64,
+    scan: ObstacleScan,
+    accel_rejected: u64,
+    accel_used: u64,
+}
+
+impl ObstacleExtractor {
+    /// From the walker's Kinect calibration (intrinsics, range limits, mount) and the perception
+    /// settings (decimation, height band).
+    pub fn from_calibration(
+        kinect: &KinectCalibration,
+        config: &PerceptionConfig,
+    ) -> Result<Self, PerceptionError> {
+        Self::new(&kinect.depth, kinect.mount.walker_from_camera(), config)
+    }
+
+    /// From a depth camera and an explicit nominal `walker_from_camera` pose: for cameras that
+    /// are not the walker's mount, e.g. a recorded sequence with a ground-truth pose.
+    pub fn new(
+        camera: &DepthCamera,
+        walker_from_camera_nominal: Pose3,
+        config: &PerceptionConfig,
+    ) -> Result<Self, PerceptionError> {
+        let (lo, hi) = (config.min_height_m, config.max_height_m);
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            return Err(PerceptionError::Config {
+                name: "min_height_m/max_height_m",
+                message: format!("need finite min < max, got [{lo}, {hi}]"),
+            });
+        }
+        let projector = DepthProjector::new(camera, config.decimation)?;
+        let scan = ObstacleScan {
+            points: Vec::with_capacity(projector.sampled_pixels()),
+            ..ObstacleScan::default()
+        };
+        Ok(ObstacleExtractor {
+            projector,
+            walker_from_camera_nominal,
+            min_height_m: lo,
+            max_height_m: hi,
+            scan,
+            accel_rejected: 0,
+            accel_used: 0,
+        })
+    }
+
+    pub fn projector(&self) -> &DepthProjector {
+        &self.projector
+    }
+
+    /// The mount pose used when there is no usable accelerometer reading.
+    pub fn walker_from_camera_nominal(&self) -> &Pose3 {
+        &self.walker_from_camera_nominal
+    }
+
+    /// Accelerometer readings rejected so far (norm far from g: the walker was bumping).
+    pub fn accel_rejected(&self) -> u64 {
+        self.accel_rejected
+    }
+
+    /// Accelerometer readings used to correct roll and pitch so far.
+    pub fn accel_used(&self) -> u64 {
+        self.accel_used
+    }
+
+    /// Processes one frame. The result borrows the extractor's buffer (reused every frame, hence
+    /// no allocation); copy it out if it must outlive the next call.
+    pub fn extract(
+        &mut self,
+        image: &DepthImage,
+        accel: Option<&AccelSample>,
+    ) -> Result<&ObstacleScan, PerceptionError> {
+        self.projector.check(image)?;
+        let floor = FloorEstimate::from_gravity(
+            &self.walker_from_camera_nominal,
+            accel.map(|a| &a.specific_force),
+        );
+        match floor.source {
+            FloorSource::Gravity => self.accel_used += 1,
+            FloorSource::RejectedAccel => self.accel_rejected += 1,
+            FloorSource::Nominal => {}
+        }
+        self.extract_with_floor(image, &floor)
+    }
+
+    /// Processes one frame with a given camera pose (e.g. from ground truth).
+    pub fn extract_with_floor(
+        &mut self,
+        image: &DepthImage,
+        floor: &FloorEstimate,
+    ) -> Result<&ObstacleScan, PerceptionError> {
+        self.projector.check(image)?;
+        let r = floor.walker_from_camera.rotation.to_rotation_matrix();
+        let m = r.matrix();
+        let t = floor.walker_from_camera.translation.vector;
+        // The inner loop runs in f32 on the precomputed rays: p_walker = d * (R ray) + t. The
+        // height row is evaluated first, and x, y only for points inside the band.
+        let row = |i: usize| [m[(i, 0)] as f32, m[(i, 1)] as f32, m[(i, 2)] as f32];
+        let (rx, ry, rz) = (row(0), row(1), row(2));
+        let (tx, ty, tz) = (t.x as f32, t.y as f32, t.z as f32);
+        let (lo, hi) = (self.min_height_m as f32, self.max_height_m as f32);
+        let scan = &mut self.scan;
+        scan.points.clear();
+        scan.floor_source = floor.source;
+        scan.camera_height_m = floor.height_m;
+        let mut c = ScanCounts::default();
+        self.projector.for_each_point(image, &mut c, |p| {
+            let z = rz[0] * p[0] + rz[1] * p[1] + rz[2] * p[2] + tz;
+            if z < lo {
+                return Band::Low;
+            }
+            if z > hi {
+                return Band::High;
+            }
+            let x = rx[0] * p[0] + rx[1] * p[1] + rx[2] * p[2] + tx;
+            let y = ry[0] * p[0] + ry[1] * p[1] + ry[2] * p[2] + ty;
+            scan.points.push(Vector2::new(x as f64, y as f64));
+            Band::In
+        });
+        c.obstacle = scan.points.len();
+        scan.counts = c;
+        Ok(&self.scan)
+    }
+}
+
+/// Where a camera-frame point falls relative to the height band.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Band {
+    Low,
+    In,
+    High,
+}
+
+#[cfg(test)]
+mod tests;

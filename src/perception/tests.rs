@@ -1,0 +1,172 @@
+use super::*;
+use crate::config::{CameraMount, PinholeIntrinsics};
+use nalgebra::{Point3, Vector3};
+
+fn camera() -> DepthCamera {
+    DepthCamera {
+        intrinsics: PinholeIntrinsics {
+            width_px: 640,
+            height_px: 480,
+            fx_px: 585.0,
+            fy_px: 585.0,
+            cx_px: 319.5,
+            cy_px: 239.5,
+        },
+        min_range_m: 0.8,
+        max_range_m: 4.0,
+    }
+}
+
+fn mount(pitch_down_rad: f64, yaw_left_rad: f64, roll_rad: f64) -> CameraMount {
+    CameraMount {
+        height_m: 0.495,
+        ahead_of_rear_axle_m: 0.41,
+        left_of_centre_m: 0.0,
+        pitch_down_rad,
+        yaw_left_rad,
+        roll_rad,
+    }
+}
+
+/// What the accelerometer of a camera at rest with pose `walker_from_camera` reads.
+fn accel_at_rest(walker_from_camera: &Pose3) -> Vector3<f64> {
+    walker_from_camera.rotation.inverse() * Vector3::new(0.0, 0.0, GRAVITY_M_PER_S2)
+}
+
+#[test]
+fn level_camera_reads_minus_g_along_y() {
+    let f = accel_at_rest(&mount(0.0, 0.0, 0.0).walker_from_camera());
+    assert!(
+        (f - Vector3::new(0.0, -GRAVITY_M_PER_S2, 0.0)).norm() < 1e-12,
+        "{f}"
+    );
+}
+
+#[test]
+fn gravity_recovers_pitch_and_roll_and_keeps_the_mount_yaw() {
+    for (pitch, yaw, roll) in [(0.12, 0.0, 0.0), (0.15, 0.3, 0.0), (-0.05, -0.2, 0.04)] {
+        let nominal = mount(0.0, yaw, 0.0).walker_from_camera();
+        let truth = mount(pitch, yaw, roll).walker_from_camera();
+        let f = accel_at_rest(&truth);
+        let est = FloorEstimate::from_gravity(&nominal, Some(&f));
+        assert_eq!(est.source, FloorSource::Gravity);
+        assert!((est.height_m - 0.495).abs() < 1e-12);
+        // The corrected pose's up direction is exactly the truth's.
+        let up_est = est.walker_from_camera.rotation.inverse() * Vector3::z();
+        let up_true = truth.rotation.inverse() * Vector3::z();
+        assert!((up_est - up_true).norm() < 1e-9);
+        if roll == 0.0 {
+            // Pure pitch relative to the mount: the whole rotation is recovered.
+            let e = est.walker_from_camera.rotation.angle_to(&truth.rotation);
+            assert!(e < 1e-9, "pitch {pitch} yaw {yaw}: {e} rad off");
+        }
+    }
+}
+
+#[test]
+fn implausible_readings_fall_back_to_the_mount() {
+    let nominal = mount(0.0, 0.0, 0.0).walker_from_camera();
+    for f in [
+        Vector3::new(0.0, -15.0, 0.0),
+        Vector3::new(0.0, -3.0, 0.0),
+        Vector3::new(f64::NAN, -9.8, 0.0),
+        Vector3::new(0.0, 9.8, 0.0),
+    ] {
+        let est = FloorEstimate::from_gravity(&nominal, Some(&f));
+        assert_eq!(est.source, FloorSource::RejectedAccel, "{f}");
+        assert_eq!(est.walker_from_camera, nominal);
+    }
+    let est = FloorEstimate::from_gravity(&nominal, None);
+    assert_eq!(est.source, FloorSource::Nominal);
+}
+
+#[test]
+fn projects_pixels_through_the_pinhole() {
+    let p = DepthProjector::new(&camera(), 1).unwrap();
+    let mut img = DepthImage::new(640, 480);
+    img.metres[240 * 640 + 320] = 2.0;
+    img.metres[0] = 1.0;
+    let mut out = Vec::new();
+    let c = p.points_camera(&img, &mut out).unwrap();
+    assert_eq!(c.sampled, 640 * 480);
+    assert_eq!(c.valid, 2);
+    assert_eq!(c.no_return, 640 * 480 - 2);
+    let a = out.iter().find(|q| q.z == 1.0).unwrap();
+    assert!((a - Point3::new(-319.5 / 585.0, -239.5 / 585.0, 1.0)).norm() < 1e-6);
+    let b = out.iter().find(|q| q.z == 2.0).unwrap();
+    assert!((b - Point3::new(2.0 * 0.5 / 585.0, 2.0 * 0.5 / 585.0, 2.0)).norm() < 1e-6);
+}
+
+#[test]
+fn decimation_keeps_every_kth_row_and_column() {
+    let p = DepthProjector::new(&camera(), 10).unwrap();
+    assert_eq!(p.sampled_pixels(), 64 * 48);
+    let mut img = DepthImage::new(640, 480);
+    img.metres.iter_mut().for_each(|d| *d = 1.5);
+    img.metres[10 * 640 + 11] = 0.0; // not sampled
+    img.metres[10 * 640 + 10] = 0.0; // sampled
+    let mut out = Vec::new();
+    let c = p.points_camera(&img, &mut out).unwrap();
+    assert_eq!((c.valid, c.no_return), (64 * 48 - 1, 1));
+    assert!(DepthProjector::new(&camera(), 0).is_err());
+}
+
+#[test]
+fn range_limits_and_zero_min_range() {
+    let mut cam = camera();
+    let p = DepthProjector::new(&cam, 1).unwrap();
+    let mut img = DepthImage::new(640, 480);
+    img.metres[0] = 0.5;
+    img.metres[1] = 4.5;
+    img.metres[2] = 0.8;
+    img.metres[3] = 4.0;
+    let mut out = Vec::new();
+    let c = p.points_camera(&img, &mut out).unwrap();
+    assert_eq!((c.valid, c.out_of_range), (2, 2));
+    cam.min_range_m = 0.0;
+    let p = DepthProjector::new(&cam, 1).unwrap();
+    let c = p.points_camera(&img, &mut out).unwrap();
+    assert_eq!(
+        (c.valid, c.out_of_range, c.no_return),
+        (3, 1, 640 * 480 - 4)
+    );
+}
+
+#[test]
+fn inconsistent_buffer_is_an_error() {
+    let p = DepthProjector::new(&camera(), 1).unwrap();
+    let mut img = DepthImage::new(640, 480);
+    img.metres.pop();
+    let mut out = Vec::new();
+    assert!(matches!(
+        p.points_camera(&img, &mut out),
+        Err(PerceptionError::BufferLength { .. })
+    ));
+}
+
+#[test]
+fn extractor_rejects_a_bad_band_and_counts_accel_use() {
+    let cam = camera();
+    let nominal = mount(0.0, 0.0, 0.0).walker_from_camera();
+    let bad = PerceptionConfig {
+        decimation: 1,
+        min_height_m: 2.0,
+        max_height_m: 0.05,
+    };
+    assert!(ObstacleExtractor::new(&cam, nominal, &bad).is_err());
+    let mut ex = ObstacleExtractor::new(&cam, nominal, &PerceptionConfig::default()).unwrap();
+    let img = DepthImage::new(640, 480);
+    let bump = AccelSample {
+        t: 0.0,
+        specific_force: Vector3::new(0.0, -20.0, 0.0),
+    };
+    let rest = AccelSample {
+        t: 0.0,
+        specific_force: Vector3::new(0.0, -9.8, 0.0),
+    };
+    let s = ex.extract(&img, Some(&bump)).unwrap();
+    assert_eq!(s.floor_source, FloorSource::RejectedAccel);
+    let s = ex.extract(&img, Some(&rest)).unwrap();
+    assert_eq!(s.floor_source, FloorSource::Gravity);
+    assert_eq!((ex.accel_rejected(), ex.accel_used()), (1, 1));
+}
