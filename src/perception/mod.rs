@@ -87,6 +87,10 @@ pub struct ObstacleExtractor {
     min_height_m: f64,
     max_height_m: f64,
     scan: ObstacleScan,
+    /// Per-column terms R_i0 (u - cx) / fx of the current frame's rotation (x, y, z rows).
+    col_x: Vec<f32>,
+    col_y: Vec<f32>,
+    col_z: Vec<f32>,
     accel_rejected: u64,
     accel_used: u64,
 }
@@ -116,6 +120,7 @@ impl ObstacleExtractor {
             });
         }
         let projector = DepthProjector::new(camera, config.decimation)?;
+        let columns = projector.ray_x.len();
         let scan = ObstacleScan {
             points: Vec::with_capacity(projector.sampled_pixels()),
             ..ObstacleScan::default()
@@ -125,6 +130,9 @@ impl ObstacleExtractor {
             walker_from_camera_nominal,
             min_height_m: lo,
             max_height_m: hi,
+            col_x: Vec::with_capacity(columns),
+            col_y: Vec::with_capacity(columns),
+            col_z: Vec::with_capacity(columns),
             scan,
             accel_rejected: 0,
             accel_used: 0,
@@ -180,42 +188,74 @@ impl ObstacleExtractor {
         let r = floor.walker_from_camera.rotation.to_rotation_matrix();
         let m = r.matrix();
         let t = floor.walker_from_camera.translation.vector;
-        // The inner loop runs in f32 on the precomputed rays: p_walker = d * (R ray) + t. The
-        // height row is evaluated first, and x, y only for points inside the band.
+        // p_walker = d * (R ray) + t with ray = (ax[u], ay[v], 1), so each walker coordinate is
+        // d * (R_i0 ax[u] + (R_i1 ay[v] + R_i2)) + t_i: a per-column table (filled once per
+        // frame) plus a per-row constant, leaving one add and one multiply-add per coordinate.
+        // The height is evaluated first, x and y only for points inside the band. f32 is ample:
+        // its rounding is micrometres at 4 m.
         let row = |i: usize| [m[(i, 0)] as f32, m[(i, 1)] as f32, m[(i, 2)] as f32];
         let (rx, ry, rz) = (row(0), row(1), row(2));
         let (tx, ty, tz) = (t.x as f32, t.y as f32, t.z as f32);
         let (lo, hi) = (self.min_height_m as f32, self.max_height_m as f32);
+        let pr = &self.projector;
+        self.col_x.clear();
+        self.col_y.clear();
+        self.col_z.clear();
+        for &ax in &pr.ray_x {
+            self.col_x.push(rx[0] * ax);
+            self.col_y.push(ry[0] * ax);
+            self.col_z.push(rz[0] * ax);
+        }
         let scan = &mut self.scan;
         scan.points.clear();
         scan.floor_source = floor.source;
         scan.camera_height_m = floor.height_m;
-        let mut c = ScanCounts::default();
-        self.projector.for_each_point(image, &mut c, |p| {
-            let z = rz[0] * p[0] + rz[1] * p[1] + rz[2] * p[2] + tz;
-            if z < lo {
-                return Band::Low;
+        let (rmin, rmax) = (pr.min_range_m, pr.max_range_m);
+        let mut c = ScanCounts {
+            sampled: pr.sampled_pixels(),
+            ..ScanCounts::default()
+        };
+        let cols = (&pr.cols, &self.col_x, &self.col_y, &self.col_z);
+        for (&row_start, &ay) in pr.rows.iter().zip(&pr.ray_y) {
+            let line = &image.metres[row_start..row_start + pr.width];
+            let (bx, by, bz) = (rx[1] * ay + rx[2], ry[1] * ay + ry[2], rz[1] * ay + rz[2]);
+            let mut visit = |d: f32, kx: f32, ky: f32, kz: f32| {
+                // One comparison pair rejects 0, negatives, NaN and out-of-range depths alike;
+                // the rare rejects are classified afterwards.
+                if d >= rmin && d <= rmax {
+                    c.valid += 1;
+                    let z = d * (kz + bz) + tz;
+                    if z < lo {
+                        c.out_of_band_low += 1;
+                    } else if z > hi {
+                        c.out_of_band_high += 1;
+                    } else {
+                        let x = d * (kx + bx) + tx;
+                        let y = d * (ky + by) + ty;
+                        scan.points.push(Vector2::new(x as f64, y as f64));
+                    }
+                } else if d == 0.0 {
+                    c.no_return += 1;
+                } else if d.is_finite() && d > 0.0 {
+                    c.out_of_range += 1;
+                } else {
+                    c.invalid += 1;
+                }
+            };
+            if pr.decimation == 1 {
+                for (((&d, &kx), &ky), &kz) in line.iter().zip(cols.1).zip(cols.2).zip(cols.3) {
+                    visit(d, kx, ky, kz);
+                }
+            } else {
+                for (((&u, &kx), &ky), &kz) in cols.0.iter().zip(cols.1).zip(cols.2).zip(cols.3) {
+                    visit(line[u], kx, ky, kz);
+                }
             }
-            if z > hi {
-                return Band::High;
-            }
-            let x = rx[0] * p[0] + rx[1] * p[1] + rx[2] * p[2] + tx;
-            let y = ry[0] * p[0] + ry[1] * p[1] + ry[2] * p[2] + ty;
-            scan.points.push(Vector2::new(x as f64, y as f64));
-            Band::In
-        });
+        }
         c.obstacle = scan.points.len();
         scan.counts = c;
         Ok(&self.scan)
     }
-}
-
-/// Where a camera-frame point falls relative to the height band.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Band {
-    Low,
-    In,
-    High,
 }
 
 #[cfg(test)]

@@ -1,6 +1,6 @@
 //! Back-projection of a depth image through the pinhole model.
 
-use super::{Band, PerceptionError, ScanCounts};
+use super::{PerceptionError, ScanCounts};
 use crate::config::DepthCamera;
 use crate::sensors::DepthImage;
 use nalgebra::Point3;
@@ -28,18 +28,18 @@ pub struct ProjectionCounts {
 /// 2 KB instead of 3.6 MB, which keeps the hot loop in L1 cache.
 #[derive(Debug, Clone)]
 pub struct DepthProjector {
-    width: usize,
-    height: usize,
-    decimation: usize,
+    pub(crate) width: usize,
+    pub(crate) height: usize,
+    pub(crate) decimation: usize,
     /// (u - cx) / fx of every kept column u.
-    ray_x: Vec<f32>,
+    pub(crate) ray_x: Vec<f32>,
     /// (v - cy) / fy of every kept row v.
-    ray_y: Vec<f32>,
+    pub(crate) ray_y: Vec<f32>,
     /// Kept columns and rows, as pixel indices (u and v * width).
-    cols: Vec<usize>,
-    rows: Vec<usize>,
-    min_range_m: f32,
-    max_range_m: f32,
+    pub(crate) cols: Vec<usize>,
+    pub(crate) rows: Vec<usize>,
+    pub(crate) min_range_m: f32,
+    pub(crate) max_range_m: f32,
 }
 
 impl DepthProjector {
@@ -142,7 +142,6 @@ impl DepthProjector {
         let mut c = ScanCounts::default();
         self.for_each_point(image, &mut c, |p| {
             out.push(Point3::new(p[0], p[1], p[2]));
-            Band::In
         });
         Ok(ProjectionCounts {
             sampled: c.sampled,
@@ -154,14 +153,14 @@ impl DepthProjector {
     }
 
     /// Calls `f` with the camera-frame point of every valid sampled pixel and tallies the
-    /// pixels and `f`'s verdicts in `c`. The image must have passed [`Self::check`].
+    /// pixels in `c`. The image must have passed [`Self::check`].
     #[inline]
     pub(crate) fn for_each_point<F>(&self, image: &DepthImage, c: &mut ScanCounts, mut f: F)
     where
-        F: FnMut([f32; 3]) -> Band,
+        F: FnMut([f32; 3]),
     {
         let (lo, hi) = (self.min_range_m, self.max_range_m);
-        let (mut low, mut high, mut valid) = (0usize, 0usize, 0usize);
+        let mut valid = 0usize;
         let (mut no_return, mut invalid, mut out_of_range) = (0usize, 0usize, 0usize);
         let px = &image.metres;
         for (&row, &ay) in self.rows.iter().zip(&self.ray_y) {
@@ -171,11 +170,7 @@ impl DepthProjector {
                 // the rare rejects are classified afterwards.
                 if d >= lo && d <= hi {
                     valid += 1;
-                    match f([d * ax, d * ay, d]) {
-                        Band::Low => low += 1,
-                        Band::High => high += 1,
-                        Band::In => {}
-                    }
+                    f([d * ax, d * ay, d]);
                 } else if d == 0.0 {
                     no_return += 1;
                 } else if d.is_finite() && d > 0.0 {
@@ -199,7 +194,5 @@ impl DepthProjector {
         c.no_return += no_return;
         c.invalid += invalid;
         c.out_of_range += out_of_range;
-        c.out_of_band_low += low;
-        c.out_of_band_high += high;
     }
 }
