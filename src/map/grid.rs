@@ -48,8 +48,11 @@ pub struct OccupancyGrid {
     occupied_ratio: f64,
     reset_every: u32,
     inserts: u64,
-    /// Scratch: nearest return per bearing bin.
+    /// Scratch, kept between frames so an insert allocates nothing once warm: nearest return per
+    /// bearing bin, the frame's points in the world frame, the cells they hit.
     nearest: Vec<f64>,
+    world_points: Vec<Vector2<f64>>,
+    hit_cells: Vec<usize>,
 }
 
 impl OccupancyGrid {
@@ -80,6 +83,8 @@ impl OccupancyGrid {
             reset_every: config.reset_every_steps,
             inserts: 0,
             nearest: Vec::new(),
+            world_points: Vec::new(),
+            hit_cells: Vec::new(),
         };
         g.origin = g.snap(centre) - Vector2::repeat((side / 2) as f64 * g.cell_m);
         Ok(g)
@@ -206,7 +211,8 @@ impl OccupancyGrid {
             (b >= 0.0 && (b as usize) < bins).then_some(b as usize)
         };
         // Nearest return per bearing: what lies behind it is hidden.
-        let mut world_points = Vec::with_capacity(points.len());
+        let mut world_points = std::mem::take(&mut self.world_points);
+        world_points.clear();
         for p in points {
             if !(p.x.is_finite() && p.y.is_finite()) {
                 continue;
@@ -253,20 +259,25 @@ impl OccupancyGrid {
             }
         }
         // Hits: once per cell per frame, however many points fall in it.
-        let mut hit_cells: Vec<usize> = world_points
-            .iter()
-            .filter_map(|w| self.cell_of(*w))
-            .map(|(ix, iy)| iy * self.side + ix)
-            .collect();
+        let mut hit_cells = std::mem::take(&mut self.hit_cells);
+        hit_cells.clear();
+        hit_cells.extend(
+            world_points
+                .iter()
+                .filter_map(|w| self.cell_of(*w))
+                .map(|(ix, iy)| iy * self.side + ix),
+        );
         hit_cells.sort_unstable();
         hit_cells.dedup();
-        for i in hit_cells {
+        for &i in &hit_cells {
             self.hits[i] = self.hits[i].saturating_add(1);
             // A cell hit from outside the wedge's ranges still counts as viewed.
             if self.views[i] < self.hits[i] {
                 self.views[i] = self.hits[i];
             }
         }
+        self.world_points = world_points;
+        self.hit_cells = hit_cells;
     }
 
     /// Writes the map as a PNG, one pixel per cell scaled by `scale`: unknown grey, free white,
