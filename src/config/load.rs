@@ -147,6 +147,16 @@ pub fn parse_toml<T: DeserializeOwned + Validate>(
     file: &Path,
     text: &str,
 ) -> Result<T, ConfigError> {
+    parse_toml_with(file, text, line_of_key)
+}
+
+/// [`parse_toml`] with a file format's own way of finding the line a key path is written on
+/// (a world file's `[[wall]]` entries need indices, for example).
+pub fn parse_toml_with<T: DeserializeOwned + Validate>(
+    file: &Path,
+    text: &str,
+    line_of: fn(&str, &str) -> Option<usize>,
+) -> Result<T, ConfigError> {
     let de = toml::Deserializer::new(text);
     let value: T = serde_path_to_error::deserialize(de).map_err(|e| {
         let key = e.path().to_string();
@@ -155,7 +165,7 @@ pub fn parse_toml<T: DeserializeOwned + Validate>(
         let line = inner
             .span()
             .map(|s| line_of_offset(text, s.start))
-            .or_else(|| line_of_key(text, &key));
+            .or_else(|| line_of(text, &key));
         ConfigError {
             file: file.to_path_buf(),
             problems: vec![Problem {
@@ -167,6 +177,11 @@ pub fn parse_toml<T: DeserializeOwned + Validate>(
     })?;
     let mut v = Validator::new();
     value.validate(&mut v);
+    for p in &mut v.problems {
+        if p.line.is_none() {
+            p.line = line_of(text, &p.key);
+        }
+    }
     v.finish(file, text)?;
     Ok(value)
 }

@@ -5,5 +5,7 @@ mod load;
 mod run;
 
 pub use calibration::*;
-pub use load::{line_of_key, load_toml, parse_toml, ConfigError, Problem, Validate, Validator};
+pub use load::{
+    line_of_key, load_toml, parse_toml, parse_toml_with, ConfigError, Problem, Validate, Validator,
+};
 pub use run::*;

@@ -1000,33 +1000,7 @@ pub(crate) fn line_of_world_key(text: &str, key: &str) -> Option<usize> {
 
 /// Parses and validates a world file's text; every problem names the file, line and key.
 pub fn parse_world_file(file: &Path, text: &str) -> Result<WorldFile, ConfigError> {
-    let de = toml::Deserializer::new(text);
-    let value: WorldFile = serde_path_to_error::deserialize(de).map_err(|e| {
-        let key = e.path().to_string();
-        let key = if key == "." { String::new() } else { key };
-        let inner = e.into_inner();
-        let line = inner
-            .span()
-            .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1)
-            .or_else(|| line_of_world_key(text, &key));
-        ConfigError {
-            file: file.to_path_buf(),
-            problems: vec![Problem {
-                key,
-                line,
-                message: inner.message().trim().to_string(),
-            }],
-        }
-    })?;
-    let mut v = Validator::new();
-    value.validate(&mut v);
-    for p in &mut v.problems {
-        if p.line.is_none() {
-            p.line = line_of_world_key(text, &p.key);
-        }
-    }
-    v.finish(file, text)?;
-    Ok(value)
+    crate::config::parse_toml_with(file, text, line_of_world_key)
 }
 
 /// The route as given in the file.
