@@ -55,22 +55,10 @@ pub fn plot_top_view(file: &Path, title: &str, series: &[Series<'_>]) -> Result<
         .iter()
         .flat_map(|s| s.points.iter())
         .filter(|p| p.0.is_finite() && p.1.is_finite());
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for &(x, y) in pts {
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
-    }
-    if x0 > x1 {
-        return Err(err("no finite points to plot".into()));
-    }
-    // Equal scale: pad the shorter side so one metre is as long on both axes.
     let (w_px, h_px) = (1000u32, 800u32);
-    let (plot_w, plot_h) = (w_px as f64 - 110.0, h_px as f64 - 110.0);
-    let span = ((x1 - x0) / plot_w).max((y1 - y0) / plot_h).max(1e-3) * 1.1;
-    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
-    let (hx, hy) = (span * plot_w / 2.0, span * plot_h / 2.0);
+    let Some((xs, ys, span)) = equal_scale_window(pts, (w_px, h_px), 0.0, 1.1) else {
+        return Err(err("no finite points to plot".into()));
+    };
     let root = BitMapBackend::new(file, (w_px, h_px)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
     let mut chart = ChartBuilder::on(&root)
@@ -78,7 +66,7 @@ pub fn plot_top_view(file: &Path, title: &str, series: &[Series<'_>]) -> Result<
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(60)
-        .build_cartesian_2d((cx - hx)..(cx + hx), (cy - hy)..(cy + hy))
+        .build_cartesian_2d(xs.clone(), ys.clone())
         .map_err(|e| err(e.to_string()))?;
     chart
         .configure_mesh()
@@ -146,24 +134,10 @@ pub fn plot_map(
     let all = occupied
         .iter()
         .chain(series.iter().flat_map(|s| s.points.iter()));
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for &(x, y) in all.filter(|p| p.0.is_finite() && p.1.is_finite()) {
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
-    }
-    if x0 > x1 {
-        return Err(err("nothing to plot".into()));
-    }
     let (w_px, h_px) = (1100u32, 800u32);
-    let (plot_w, plot_h) = (w_px as f64 - 110.0, h_px as f64 - 110.0);
-    let span = ((x1 - x0 + cell_m) / plot_w)
-        .max((y1 - y0 + cell_m) / plot_h)
-        .max(1e-3)
-        * 1.05;
-    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
-    let (hx, hy) = (span * plot_w / 2.0, span * plot_h / 2.0);
+    let Some((xs, ys, span)) = equal_scale_window(all, (w_px, h_px), cell_m, 1.05) else {
+        return Err(err("nothing to plot".into()));
+    };
     let root = BitMapBackend::new(file, (w_px, h_px)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
     let mut chart = ChartBuilder::on(&root)
@@ -171,7 +145,7 @@ pub fn plot_map(
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(60)
-        .build_cartesian_2d((cx - hx)..(cx + hx), (cy - hy)..(cy + hy))
+        .build_cartesian_2d(xs.clone(), ys.clone())
         .map_err(|e| err(e.to_string()))?;
     chart
         .configure_mesh()
@@ -221,6 +195,35 @@ pub fn plot_map(
     }
     root.present().map_err(|e| err(e.to_string()))?;
     Ok(())
+}
+
+/// The x and y ranges, at one scale on both axes (metres per pixel, also returned), that hold every
+/// finite point plus `pad_m`, enlarged by `slack`; `None` without a finite point.
+fn equal_scale_window<'a>(
+    points: impl Iterator<Item = &'a (f64, f64)>,
+    (w_px, h_px): (u32, u32),
+    pad_m: f64,
+    slack: f64,
+) -> Option<(std::ops::Range<f64>, std::ops::Range<f64>, f64)> {
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for &(x, y) in points.filter(|p| p.0.is_finite() && p.1.is_finite()) {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    if x0 > x1 {
+        return None;
+    }
+    // The area left for the plot inside the axis labels and margins.
+    let (plot_w, plot_h) = (w_px as f64 - 110.0, h_px as f64 - 110.0);
+    let span = ((x1 - x0 + pad_m) / plot_w)
+        .max((y1 - y0 + pad_m) / plot_h)
+        .max(1e-3)
+        * slack;
+    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+    let (hx, hy) = (span * plot_w / 2.0, span * plot_h / 2.0);
+    Some(((cx - hx)..(cx + hx), (cy - hy)..(cy + hy), span))
 }
 
 /// A polyline as filled quads `half` wide on each side: plotters' wide strokes thin out on steep
