@@ -12,6 +12,7 @@
 //! coordinates in frame `b` to frame `a`.
 
 pub mod config;
+pub mod control;
 pub mod dataset;
 pub mod eval;
 pub mod geometry;

@@ -174,6 +174,14 @@ pub struct ControlConfig {
     pub radius_margin_m: f64,
     /// A frame older than this releases the brakes.
     pub stale_after_s: f64,
+    /// The other side must have this fraction of the total open area more before the turning
+    /// side switches (stops the choice chattering from frame to frame).
+    pub side_hysteresis: f64,
+    /// Brakes act only above this forward speed.
+    pub min_speed_m_per_s: f64,
+    /// Reproduce the thesis's closed-loop bug: the unsigned radius fed into the negative-R branch
+    /// of eq. 5.17, which makes right turns bang-bang (parameters.md). For experiments only.
+    pub thesis_unsigned_radius: bool,
 }
 
 impl Default for ControlConfig {
@@ -189,6 +197,9 @@ impl Default for ControlConfig {
             model_angular_damping_n_m_s_per_rad: 7.0,
             radius_margin_m: 0.5,
             stale_after_s: 0.2,
+            side_hysteresis: 0.1,
+            min_speed_m_per_s: 0.05,
+            thesis_unsigned_radius: false,
         }
     }
 }
@@ -275,6 +286,8 @@ impl Validate for RunConfig {
             );
             v.non_negative("radius_margin_m", c.radius_margin_m);
             v.within("stale_after_s", c.stale_after_s, 0.001, 10.0);
+            v.within("side_hysteresis", c.side_hysteresis, 0.0, 1.0);
+            v.within("min_speed_m_per_s", c.min_speed_m_per_s, 0.0, 2.0);
         });
         v.section("evaluation", |v| {
             let e = &self.evaluation;

@@ -1,0 +1,391 @@
+use super::*;
+use crate::config::{Calibration, MapConfig};
+use crate::geometry::Pose2;
+use crate::map::{OccupancyGrid, ViewRegion};
+use nalgebra::Vector2;
+
+/// The thesis's obstacle-course model: D 16, D_phi 7, r_b 0.32, alpha 0.23 / 0.32; brakes from
+/// drag 0.068 N m to 3.944 N m on a 0.102 m wheel.
+fn law() -> ClosedLoop {
+    ClosedLoop {
+        linear_damping_n_s_per_m: 16.0,
+        angular_damping_n_m_s_per_rad: 7.0,
+        brake_lever_m: 0.32,
+        alpha: 0.23 / 0.32,
+        min_force_n: 0.068 / 0.102,
+        max_force_n: 3.944 / 0.102,
+        radius_margin_m: 0.5,
+        thesis_unsigned_radius: false,
+    }
+}
+
+fn close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol
+}
+
+#[test]
+fn the_actuator_goes_force_to_torque_to_duty_through_the_wheel_radius() {
+    let cal = Calibration::builtin();
+    let a = BrakeActuator::new(cal.walker.rear_wheel_radius_m(), cal.brakes.clone());
+    // Drag 0.068 N m on a 0.102 m wheel is 0.667 N at the floor; full current 3.944 N m is 38.7 N.
+    assert!(close(a.min_force_n(), 0.6667, 1e-3), "{}", a.min_force_n());
+    assert!(close(a.max_force_n(), 38.667, 1e-2), "{}", a.max_force_n());
+    // 20 N needs 2.04 N m: (2.04 - 0.068) / (3.944 - 0.068) = 0.50877 of full duty.
+    assert!(close(a.duty_for_force(20.0), 0.50877, 1e-4));
+    assert!(close(a.force_for_duty(a.duty_for_force(20.0)), 20.0, 1e-9));
+    assert_eq!(a.duty_for_force(0.1), 0.0);
+    assert_eq!(a.duty_for_force(1e6), 1.0);
+    assert_eq!(a.duty_for_force(f64::NAN), 0.0);
+}
+
+#[test]
+fn open_loop_is_eq_5_13() {
+    // d_min 0.5, d_max 1.25: halfway (0.875 m) is half braking.
+    assert!(close(open_loop_level(0.875, 0.5, 1.25), 0.5, 1e-12));
+    assert!(close(open_loop_level(1.0, 0.5, 1.25), 0.25 / 0.75, 1e-12));
+    assert_eq!(open_loop_level(0.4, 0.5, 1.25), 1.0);
+    assert_eq!(open_loop_level(0.5, 0.5, 1.25), 1.0);
+    assert_eq!(open_loop_level(1.25, 0.5, 1.25), 0.0);
+    assert_eq!(open_loop_level(3.0, 0.5, 1.25), 0.0);
+    assert_eq!(open_loop_level(f64::NAN, 0.5, 1.25), 0.0);
+}
+
+#[test]
+fn handle_forces_are_eq_5_11() {
+    // v = 1 m/s, w = 0.5 rad/s, brakes L 5 N, R 2 N:
+    // F_hL + F_hR = 16 * 1 + 7 = 23; F_hR - F_hL = (7 * 0.5 / 0.32 - 3) / 0.71875 = 11.0435.
+    let h = law().handle_forces(
+        &Motion {
+            speed_m_per_s: 1.0,
+            yaw_rate_rad_per_s: 0.5,
+        },
+        &BrakeForces {
+            left_n: 5.0,
+            right_n: 2.0,
+        },
+    );
+    assert!(close(h.left_n, 5.97826, 1e-4), "{h:?}");
+    assert!(close(h.right_n, 17.02174, 1e-4), "{h:?}");
+}
+
+#[test]
+fn a_left_turn_brakes_the_left_wheel_by_eq_5_17_and_meets_eq_5_9() {
+    // 15 N on each handle, R = 1.5 m: g = (7 / 1.5) / (16 * 0.32) = 0.911458,
+    // F_bL = (0.911458 * 30 + 0.088542 * 0.6667) / 1.911458 = 14.336 N.
+    let l = law();
+    let hands = HandleForces {
+        left_n: 15.0,
+        right_n: 15.0,
+    };
+    let b = l.brakes_for_curvature(1.0 / 1.5, &hands);
+    assert!(close(b.left_n, 14.336, 1e-3), "{b:?}");
+    assert!(close(b.right_n, l.min_force_n, 1e-12));
+    // Eq. 5.9 as printed: R = (S - B) D_phi / (D r_b ((alpha F_hR - F_bR) - (alpha F_hL - F_bL))).
+    let s_minus_b = 30.0 - b.left_n - b.right_n;
+    let turn = (l.alpha * 15.0 - b.right_n) - (l.alpha * 15.0 - b.left_n);
+    let r = s_minus_b * 7.0 / (16.0 * 0.32 * turn);
+    assert!(close(r, 1.5, 1e-3), "R = {r}");
+}
+
+#[test]
+fn the_law_inverts_the_steady_state_model_for_any_unclamped_case() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+    let l = law();
+    let mut checked = 0;
+    for _ in 0..2000 {
+        let hands = HandleForces {
+            left_n: rng.random_range(0.0..40.0),
+            right_n: rng.random_range(0.0..40.0),
+        };
+        let k = rng.random_range(-2.0..2.0);
+        let b = l.brakes_for_curvature(k, &hands);
+        let turning = if k >= 0.0 { b.left_n } else { b.right_n };
+        if turning <= l.min_force_n + 1e-9 || turning >= l.max_force_n - 1e-9 {
+            continue; // clamped: the curvature is out of the brakes' reach
+        }
+        let Some(got) = l.steady_curvature(&hands, &b) else {
+            continue;
+        };
+        assert!(close(got, k, 1e-9), "asked {k}, model gives {got}");
+        checked += 1;
+    }
+    assert!(checked > 500, "only {checked} unclamped cases");
+}
+
+#[test]
+fn right_and_left_turns_are_mirror_images() {
+    let l = law();
+    for (hl, hr, k) in [(15.0, 15.0, 0.7), (10.0, 20.0, 0.4), (25.0, 12.0, 1.2)] {
+        let left = l.brakes_for_curvature(
+            k,
+            &HandleForces {
+                left_n: hl,
+                right_n: hr,
+            },
+        );
+        let right = l.brakes_for_curvature(
+            -k,
+            &HandleForces {
+                left_n: hr,
+                right_n: hl,
+            },
+        );
+        assert!(
+            close(left.left_n, right.right_n, 1e-12),
+            "{left:?} {right:?}"
+        );
+        assert!(close(left.right_n, right.left_n, 1e-12));
+    }
+}
+
+#[test]
+fn the_thesis_unsigned_radius_makes_right_turns_bang_bang() {
+    // Its denominator D_phi - R D r_b vanishes at R = 7 / 5.12 = 1.367 m (d = 0.867 m with the
+    // 0.5 m margin): just inside that the right brake saturates, just outside it drops to drag.
+    let fixed = law();
+    let buggy = ClosedLoop {
+        thesis_unsigned_radius: true,
+        ..law()
+    };
+    let motion = Motion {
+        speed_m_per_s: 1.0,
+        yaw_rate_rad_per_s: 0.0,
+    };
+    let applied = BrakeForces::default();
+    let right = |l: &ClosedLoop, d: f64| l.brakes(d, Side::Right, &motion, &applied).right_n;
+    assert!(close(right(&buggy, 0.85), buggy.max_force_n, 1e-9));
+    assert!(close(right(&buggy, 0.90), buggy.min_force_n, 1e-9));
+    // The corrected law is continuous there and equals its left-turn mirror.
+    let (a, b) = (right(&fixed, 0.85), right(&fixed, 0.90));
+    assert!(a > b && a - b < 1.0, "{a} {b}");
+    let left = fixed.brakes(0.85, Side::Left, &motion, &applied).left_n;
+    assert!(close(a, left, 1e-12));
+    // Left turns are the same with and without the bug.
+    assert_eq!(
+        buggy.brakes(0.85, Side::Left, &motion, &applied),
+        fixed.brakes(0.85, Side::Left, &motion, &applied)
+    );
+}
+
+#[test]
+fn a_user_already_turning_enough_is_not_braked() {
+    // Pushing the right handle harder turns left by itself (eq. 5.2): asking for a gentle left
+    // turn then needs no brake beyond the drag.
+    let l = law();
+    let b = l.brakes_for_curvature(
+        0.2,
+        &HandleForces {
+            left_n: 5.0,
+            right_n: 25.0,
+        },
+    );
+    assert_eq!(b.left_n, l.min_force_n);
+    assert_eq!(b.right_n, l.min_force_n);
+}
+
+fn view() -> ViewRegion {
+    ViewRegion {
+        camera: Pose2::new(0.41, 0.0, 0.0),
+        half_fov_rad: 0.5,
+        min_range_m: 0.8,
+        max_range_m: 4.15,
+    }
+}
+
+/// A grid after `frames` views of the given obstacle points (walker frame) from `pose`.
+fn grid_with(points: &[Vector2<f64>], pose: Pose2, frames: usize) -> OccupancyGrid {
+    let mut g = OccupancyGrid::new(&MapConfig::default(), pose.translation()).unwrap();
+    for _ in 0..frames {
+        g.insert(&pose, points, &view());
+    }
+    g
+}
+
+fn segment(a: Vector2<f64>, b: Vector2<f64>) -> Vec<Vector2<f64>> {
+    let n = ((b - a).norm() / 0.01).ceil() as usize;
+    (0..=n)
+        .map(|i| a + (b - a) * (i as f64 / n as f64))
+        .collect()
+}
+
+fn corridor() -> Corridor {
+    Corridor {
+        front_m: 0.695,
+        half_width_m: 0.345,
+        length_m: 3.5,
+    }
+}
+
+#[test]
+fn front_distance_is_measured_from_the_walker_front_inside_its_width() {
+    // A wall across the corridor 2 m ahead of the axle: 2 - 0.695 = 1.305 m from the front
+    // (to within the 5 cm cells).
+    let wall = segment(Vector2::new(2.0, -0.6), Vector2::new(2.0, 0.6));
+    let g = grid_with(&wall, Pose2::IDENTITY, 3);
+    let d = front_distance(&g, &Pose2::IDENTITY, &corridor()).expect("wall ahead");
+    assert!(close(d, 1.305, 0.05), "{d}");
+    // The same wall seen by a walker standing elsewhere and turned: world frame throughout.
+    let pose = Pose2::new(1.0, -2.0, 0.7);
+    let g = grid_with(&wall, pose, 3);
+    let d2 = front_distance(&g, &pose, &corridor()).expect("wall ahead");
+    assert!(close(d2, 1.305, 0.05), "{d2}");
+    // A post just outside the corridor's width does not count; just inside it does.
+    let post = |y: f64| segment(Vector2::new(1.5, y - 0.02), Vector2::new(1.5, y + 0.02));
+    let outside = grid_with(&post(0.45), Pose2::IDENTITY, 3);
+    assert_eq!(
+        front_distance(&outside, &Pose2::IDENTITY, &corridor()),
+        None
+    );
+    let inside = grid_with(&post(0.25), Pose2::IDENTITY, 3);
+    assert!(front_distance(&inside, &Pose2::IDENTITY, &corridor()).is_some());
+    // Nothing mapped, or a pose that is not finite: nothing in front.
+    let empty = grid_with(&[], Pose2::IDENTITY, 1);
+    assert_eq!(front_distance(&empty, &Pose2::IDENTITY, &corridor()), None);
+    assert_eq!(
+        front_distance(&g, &Pose2::new(f64::NAN, 0.0, 0.0), &corridor()),
+        None
+    );
+}
+
+fn arc() -> ArcSettings {
+    ArcSettings {
+        half_width_rad: 45f64.to_radians(),
+        sub_arc_rad: 3f64.to_radians(),
+        range_m: 3.5,
+        min_range_m: 0.8,
+    }
+}
+
+#[test]
+fn open_space_favours_the_side_away_from_a_wall_and_counts_unseen_as_nothing() {
+    // A wall ahead and slanting toward the walker on the right: the left is more open.
+    let mut pts = segment(Vector2::new(2.5, -1.5), Vector2::new(2.5, 1.5));
+    pts.extend(segment(Vector2::new(1.6, -1.2), Vector2::new(2.5, -0.3)));
+    let g = grid_with(&pts, Pose2::IDENTITY, 3);
+    let camera = Pose2::new(0.41, 0.0, 0.0);
+    let mut space = OpenSpace::default();
+    open_space(&g, &camera, &arc(), &mut space);
+    assert_eq!(space.sub_arcs.len(), 30);
+    assert!(space.left_m2 > space.right_m2, "{space:?}");
+    let mut chooser = SideChooser::new(0.1);
+    assert_eq!(chooser.choose(&space), Side::Left);
+    // Sub-arcs beyond the field of view (+-0.5 rad here) were never seen and hold no obstacle:
+    // they count 0, not the sensor range.
+    for s in &space.sub_arcs {
+        if s.bearing_rad.abs() > 0.6 && !s.obstacle {
+            assert_eq!(s.distance_m, 0.0, "{s:?}");
+        }
+    }
+    // The mirror image chooses right, with mirrored areas.
+    let mirrored: Vec<_> = pts.iter().map(|p| Vector2::new(p.x, -p.y)).collect();
+    let gm = grid_with(&mirrored, Pose2::IDENTITY, 3);
+    let mut space_m = OpenSpace::default();
+    open_space(&gm, &camera, &arc(), &mut space_m);
+    assert!(close(
+        space_m.left_m2,
+        space.right_m2,
+        1e-9 + 0.02 * space.right_m2
+    ));
+    assert_eq!(SideChooser::new(0.1).choose(&space_m), Side::Right);
+}
+
+#[test]
+fn an_empty_seen_sub_arc_counts_the_sensor_range() {
+    // Nothing but one far point: every sub-arc inside the view is seen free to the range.
+    let g = grid_with(&[Vector2::new(6.0, 0.0)], Pose2::IDENTITY, 2);
+    let mut space = OpenSpace::default();
+    open_space(&g, &Pose2::new(0.41, 0.0, 0.0), &arc(), &mut space);
+    let centre = space
+        .sub_arcs
+        .iter()
+        .find(|s| s.bearing_rad.abs() < 0.05)
+        .unwrap();
+    assert!(close(centre.distance_m, 3.5, 1e-9), "{centre:?}");
+    assert!(!centre.obstacle);
+}
+
+#[test]
+fn the_chosen_side_holds_until_the_other_is_clearly_larger() {
+    let space = |l: f64, r: f64| OpenSpace {
+        sub_arcs: vec![],
+        left_m2: l,
+        right_m2: r,
+    };
+    let mut c = SideChooser::new(0.1);
+    assert_eq!(c.choose(&space(1.0, 1.0)), Side::Left); // a tie starts left
+    assert_eq!(c.choose(&space(1.0, 1.15)), Side::Left); // 7% of the total: holds
+    assert_eq!(c.choose(&space(1.0, 1.3)), Side::Right); // 13%: switches
+    assert_eq!(c.choose(&space(1.15, 1.0)), Side::Right);
+    assert_eq!(c.choose(&space(1.3, 1.0)), Side::Left);
+    // Without hysteresis every frame follows the larger side.
+    let mut none = SideChooser::new(0.0);
+    assert_eq!(none.choose(&space(1.0, 1.01)), Side::Right);
+    assert_eq!(none.choose(&space(1.01, 1.0)), Side::Left);
+}
+
+fn controller(kind: ControllerKind) -> BrakeController {
+    let cal = Calibration::builtin();
+    let config = ControlConfig {
+        controller: kind,
+        ..ControlConfig::default()
+    };
+    BrakeController::new(&config, &cal.walker, &cal.brakes)
+}
+
+#[test]
+fn controllers_brake_the_turning_side_only_while_moving_forward() {
+    let moving = Motion {
+        speed_m_per_s: 1.0,
+        yaw_rate_rad_per_s: 0.0,
+    };
+    let near = |side| Decision {
+        front_distance_m: Some(0.875),
+        side,
+    };
+    let open = controller(ControllerKind::OpenLoop);
+    let c = open.command(&near(Side::Right), &moving, &BrakeDuties::RELEASED);
+    assert_eq!((c.left, c.right), (0.0, 0.5));
+    let c = open.command(&near(Side::Left), &moving, &BrakeDuties::RELEASED);
+    assert_eq!((c.left, c.right), (0.5, 0.0));
+    let closed = controller(ControllerKind::ClosedLoop);
+    let c = closed.command(&near(Side::Left), &moving, &BrakeDuties::RELEASED);
+    assert!(c.left > 0.0 && c.left <= 1.0 && c.right == 0.0, "{c:?}");
+    for ctl in [&open, &closed, &controller(ControllerKind::None)] {
+        for motion in [
+            Motion::default(),
+            Motion {
+                speed_m_per_s: -0.5,
+                yaw_rate_rad_per_s: 0.0,
+            },
+            Motion {
+                speed_m_per_s: f64::NAN,
+                yaw_rate_rad_per_s: 0.0,
+            },
+        ] {
+            let c = ctl.command(&near(Side::Left), &motion, &BrakeDuties::RELEASED);
+            assert_eq!(c, BrakeDuties::RELEASED, "{:?} {motion:?}", ctl.kind());
+        }
+        let far = Decision {
+            front_distance_m: Some(1.3),
+            side: Side::Left,
+        };
+        assert_eq!(
+            ctl.command(&far, &moving, &BrakeDuties::RELEASED),
+            BrakeDuties::RELEASED
+        );
+        let clear = Decision {
+            front_distance_m: None,
+            side: Side::Left,
+        };
+        assert_eq!(
+            ctl.command(&clear, &moving, &BrakeDuties::RELEASED),
+            BrakeDuties::RELEASED
+        );
+    }
+    let none = controller(ControllerKind::None);
+    assert_eq!(
+        none.command(&near(Side::Left), &moving, &BrakeDuties::RELEASED),
+        BrakeDuties::RELEASED
+    );
+}
