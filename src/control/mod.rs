@@ -148,11 +148,10 @@ impl BrakeController {
         let Some(distance) = decision.front_distance_m else {
             return BrakeDuties::RELEASED;
         };
-        if self.kind == ControllerKind::None
-            || !(motion.speed_m_per_s > self.min_speed_m_per_s)
-            || !motion.yaw_rate_rad_per_s.is_finite()
-            || !(distance < self.d_max_m)
-        {
+        let moving_forward =
+            motion.speed_m_per_s > self.min_speed_m_per_s && motion.yaw_rate_rad_per_s.is_finite();
+        let near = distance < self.d_max_m;
+        if self.kind == ControllerKind::None || !moving_forward || !near {
             return BrakeDuties::RELEASED;
         }
         match self.kind {
