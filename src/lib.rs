@@ -21,6 +21,7 @@ pub mod landmarks;
 pub mod localize;
 pub mod map;
 pub mod perception;
+pub mod pipeline;
 pub mod plot;
 pub mod sensors;
 pub mod sim;

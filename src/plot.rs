@@ -126,22 +126,81 @@ pub fn plot_map(
     series: &[Series<'_>],
     markers: &[Marker],
 ) -> Result<(), PlotError> {
+    let layers = [CellLayer {
+        cells: occupied,
+        color: RGBColor(90, 90, 90),
+    }];
+    plot_layers(
+        file,
+        &MapLayers {
+            title,
+            cell_m,
+            cells: &layers,
+            outlines: &[],
+            series,
+            dots: &[],
+            markers,
+            background: None,
+        },
+    )
+}
+
+/// Square cells of one colour.
+pub struct CellLayer<'a> {
+    pub cells: &'a [(f64, f64)],
+    pub color: RGBColor,
+}
+
+/// A closed or open outline drawn as a thin line (a view region, a footprint).
+pub struct Outline<'a> {
+    pub points: &'a [(f64, f64)],
+    pub color: RGBColor,
+}
+
+/// A filled dot of a radius in pixels (a camera, a sub-arc point).
+pub struct Dot {
+    pub x: f64,
+    pub y: f64,
+    pub color: RGBColor,
+    pub radius_px: u32,
+}
+
+/// Everything a map picture holds, drawn in this order: cells, outlines, series, dots, markers.
+pub struct MapLayers<'a> {
+    pub title: &'a str,
+    pub cell_m: f64,
+    pub cells: &'a [CellLayer<'a>],
+    pub outlines: &'a [Outline<'a>],
+    pub series: &'a [Series<'a>],
+    pub dots: &'a [Dot],
+    pub markers: &'a [Marker],
+    /// Fill of the plotting area (for example the colour of never-seen space).
+    pub background: Option<RGBColor>,
+}
+
+/// Draws a map picture seen from above, at equal scale.
+pub fn plot_layers(file: &Path, map: &MapLayers<'_>) -> Result<(), PlotError> {
     register_fonts();
     let err = |e: String| PlotError {
         file: file.display().to_string(),
         message: e,
     };
-    let all = occupied
+    let dots: Vec<(f64, f64)> = map.dots.iter().map(|d| (d.x, d.y)).collect();
+    let all = map
+        .cells
         .iter()
-        .chain(series.iter().flat_map(|s| s.points.iter()));
+        .flat_map(|l| l.cells.iter())
+        .chain(map.series.iter().flat_map(|s| s.points.iter()))
+        .chain(map.outlines.iter().flat_map(|o| o.points.iter()))
+        .chain(dots.iter());
     let (w_px, h_px) = (1100u32, 800u32);
-    let Some((xs, ys, span)) = equal_scale_window(all, (w_px, h_px), cell_m, 1.05) else {
+    let Some((xs, ys, span)) = equal_scale_window(all, (w_px, h_px), map.cell_m, 1.05) else {
         return Err(err("nothing to plot".into()));
     };
     let root = BitMapBackend::new(file, (w_px, h_px)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
     let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
+        .caption(map.title, ("sans-serif", 22))
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(60)
@@ -155,16 +214,29 @@ pub fn plot_map(
         .light_line_style(WHITE)
         .draw()
         .map_err(|e| err(e.to_string()))?;
-    let h = 0.5 * cell_m;
-    chart
-        .draw_series(occupied.iter().map(|&(x, y)| {
-            Rectangle::new(
-                [(x - h, y - h), (x + h, y + h)],
-                RGBColor(90, 90, 90).filled(),
-            )
-        }))
-        .map_err(|e| err(e.to_string()))?;
-    for s in series {
+    if let Some(c) = map.background {
+        chart
+            .plotting_area()
+            .fill(&c)
+            .map_err(|e| err(e.to_string()))?;
+    }
+    let h = 0.5 * map.cell_m;
+    for layer in map.cells {
+        chart
+            .draw_series(layer.cells.iter().map(|&(x, y)| {
+                Rectangle::new([(x - h, y - h), (x + h, y + h)], layer.color.filled())
+            }))
+            .map_err(|e| err(e.to_string()))?;
+    }
+    for o in map.outlines {
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                o.points.to_vec(),
+                o.color.stroke_width(2),
+            )))
+            .map_err(|e| err(e.to_string()))?;
+    }
+    for s in map.series {
         let color = s.color;
         let line = thin_out(s.points, span);
         let quads = thick_segments(&line, 0.5 * span * s.width.max(1) as f64, color);
@@ -178,12 +250,19 @@ pub fn plot_map(
     }
     chart
         .draw_series(
-            markers
+            map.dots
+                .iter()
+                .map(|d| Circle::new((d.x, d.y), d.radius_px, d.color.filled())),
+        )
+        .map_err(|e| err(e.to_string()))?;
+    chart
+        .draw_series(
+            map.markers
                 .iter()
                 .map(|m| Cross::new((m.x, m.y), 7, m.color.stroke_width(3))),
         )
         .map_err(|e| err(e.to_string()))?;
-    if !series.is_empty() {
+    if !map.series.is_empty() {
         chart
             .configure_series_labels()
             .background_style(WHITE.mix(0.85))
@@ -197,8 +276,6 @@ pub fn plot_map(
     Ok(())
 }
 
-/// The x and y ranges, at one scale on both axes (metres per pixel, also returned), that hold every
-/// finite point plus `pad_m`, enlarged by `slack`; `None` without a finite point.
 fn equal_scale_window<'a>(
     points: impl Iterator<Item = &'a (f64, f64)>,
     (w_px, h_px): (u32, u32),

@@ -3,13 +3,15 @@
 
 use super::contact::CollisionEvent;
 use super::simulator::{SimError, SimSample, SimSettings, Simulator};
+use super::world::OccupancyTruth;
 use crate::config::{Calibration, OdometryCalibration};
 use crate::dataset::{
     DatasetConfig, DatasetError, DatasetWriter, GroundTruthBody, ImageSize, WriterOptions,
 };
+use crate::sensors::BrakeCommand;
 use serde::Serialize;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Cell size and height band of the exported true occupancy (the walker's obstacle band).
 pub const TRUTH_CELL_M: f64 = 0.05;
@@ -26,7 +28,7 @@ pub enum RecordError {
 }
 
 /// What a recording holds, for the summary a person reads.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
 pub struct RecordSummary {
     pub duration_s: f64,
     pub route_completed: bool,
@@ -84,7 +86,149 @@ fn write_calibration(dir: &Path, c: &Calibration) -> Result<(), RecordError> {
     Ok(())
 }
 
-/// Simulates a run with `settings` and records it into `out`.
+/// A simulated run being written as a dataset: the sensor streams as they come, the brake
+/// commands, and at the end the collisions, the true occupancy and a picture of the path.
+pub struct Recording {
+    writer: DatasetWriter,
+    out: PathBuf,
+    settings: SimSettings,
+    truth: OccupancyTruth,
+    summary: RecordSummary,
+    last_xy: Option<(f64, f64)>,
+    path: Vec<(f64, f64)>,
+}
+
+impl Recording {
+    /// Creates the dataset in `out` for a run of `settings`; `label` is added to its name (for
+    /// example the controller that braked).
+    pub fn create(
+        sim: &Simulator,
+        calibration: &Calibration,
+        out: &Path,
+        overwrite: bool,
+        label: &str,
+    ) -> Result<Self, RecordError> {
+        let settings = sim.settings();
+        let simulation = toml::Value::try_from(settings).map_err(|e| RecordError::Write {
+            file: out.join("dataset.toml").display().to_string(),
+            message: e.to_string(),
+        })?;
+        let k = &calibration.kinect.depth.intrinsics;
+        let config = DatasetConfig {
+            name: format!("simulated {} ({} user, {} floor, seed {}){label}", settings.world, settings.user.name, floor_name(settings), settings.seed),
+            notes: format!(
+                "Recorded by `rollator simulate` or `rollator run`. Ground truth is the rear-axle midpoint at {} Hz; frames at {} Hz; \
+                 collisions.txt lists every contact event; occupancy.txt / occupancy.png are the world's true \
+                 occupancy at {} m in the {}-{} m band. The [simulation] table reproduces the run bit for bit with the \
+                 calibration in calibration/.",
+                settings.ground_truth_rate_hz, settings.frame_rate_hz, TRUTH_CELL_M, TRUTH_BAND_M.0, TRUTH_BAND_M.1
+            ),
+            calibration: Some("calibration".into()),
+            groundtruth_body: GroundTruthBody::RearAxle,
+            odometry: Some(OdometryCalibration::from_walker(&calibration.walker, &calibration.encoders)),
+            images: Some(ImageSize { width: k.width_px, height: k.height_px }),
+            simulation: Some(simulation),
+            ..DatasetConfig::default()
+        };
+        let writer = DatasetWriter::create_with(out, &config, WriterOptions { overwrite })?;
+        write_calibration(&out.join("calibration"), calibration)?;
+        let werr = |f: &str, e: String| RecordError::Write {
+            file: out.join(f).display().to_string(),
+            message: e,
+        };
+        let truth = sim
+            .world()
+            .occupancy(TRUTH_CELL_M, TRUTH_BAND_M)
+            .map_err(|e| werr("occupancy.txt", e.to_string()))?;
+        truth
+            .write_text(&out.join("occupancy.txt"))
+            .map_err(|e| werr("occupancy.txt", e.to_string()))?;
+        truth
+            .write_png(&out.join("occupancy.png"), 4)
+            .map_err(|e| werr("occupancy.png", e.to_string()))?;
+        Ok(Recording {
+            writer,
+            out: out.to_path_buf(),
+            settings: settings.clone(),
+            truth,
+            summary: RecordSummary::default(),
+            last_xy: None,
+            path: Vec::new(),
+        })
+    }
+
+    /// Writes one sample to its stream (collisions are written at the end).
+    pub fn write(&mut self, s: &SimSample) -> Result<(), RecordError> {
+        match s {
+            SimSample::Encoder(r) => {
+                self.writer.write_encoder(r)?;
+                self.summary.encoder_readings += 1;
+            }
+            SimSample::Depth(f) => {
+                self.writer.write_depth(f)?;
+                self.summary.depth_frames += 1;
+            }
+            SimSample::Rgb(f) => {
+                self.writer.write_rgb(f)?;
+                self.summary.rgb_frames += 1;
+            }
+            SimSample::Accel(a) => self.writer.write_accel(a)?,
+            SimSample::GroundTruth(g) => {
+                let p = g.pose.translation.vector;
+                if let Some((x, y)) = self.last_xy {
+                    self.summary.distance_m += (p.x - x).hypot(p.y - y);
+                }
+                self.last_xy = Some((p.x, p.y));
+                self.path.push((p.x, p.y));
+                self.writer.write_ground_truth(g)?;
+            }
+            SimSample::Collision(_) => {}
+        }
+        Ok(())
+    }
+
+    /// Logs a brake command sent to the walker.
+    pub fn write_brake(&mut self, b: &BrakeCommand) -> Result<(), RecordError> {
+        Ok(self.writer.write_brake(b)?)
+    }
+
+    /// The true occupancy of the recorded world.
+    pub fn truth(&self) -> &OccupancyTruth {
+        &self.truth
+    }
+
+    /// Closes the streams and writes collisions.txt and path.png.
+    pub fn finish(self, sim: &Simulator) -> Result<RecordSummary, RecordError> {
+        let mut summary = self.summary;
+        self.writer.finish()?;
+        write_collisions(&self.out.join("collisions.txt"), sim.collisions())?;
+        summary.count_collisions(sim.collisions());
+        summary.duration_s = sim.time();
+        summary.route_completed = sim.user().phase() == super::user::UserPhase::Arrived;
+        plot_run(
+            &self.out.join("path.png"),
+            &self.settings,
+            &self.truth,
+            &self.path,
+            sim.collisions(),
+        )?;
+        Ok(summary)
+    }
+}
+
+impl RecordSummary {
+    fn count_collisions(&mut self, events: &[CollisionEvent]) {
+        for e in events {
+            match e.category {
+                super::contact::CollisionCategory::Front => self.collisions_front += 1,
+                super::contact::CollisionCategory::Side => self.collisions_side += 1,
+                super::contact::CollisionCategory::Wheel => self.collisions_wheel += 1,
+            }
+        }
+    }
+}
+
+/// Simulates a run with `settings` (no brakes) and records it into `out`.
 pub fn record(
     settings: &SimSettings,
     calibration: &Calibration,
@@ -93,115 +237,20 @@ pub fn record(
     progress: &indicatif::ProgressBar,
 ) -> Result<RecordSummary, RecordError> {
     let mut sim = Simulator::new(settings.clone(), calibration)?;
-    let simulation = toml::Value::try_from(settings).map_err(|e| RecordError::Write {
-        file: out.join("dataset.toml").display().to_string(),
-        message: e.to_string(),
-    })?;
-    let k = &calibration.kinect.depth.intrinsics;
-    let config = DatasetConfig {
-        name: format!("simulated {} ({} user, {} floor, seed {})", settings.world, settings.user.name, floor_name(settings), settings.seed),
-        notes: format!(
-            "Recorded by `rollator simulate`. Ground truth is the rear-axle midpoint at {} Hz; frames at {} Hz; \
-             collisions.txt lists every contact event; occupancy.txt / occupancy.png are the world's true \
-             occupancy at {} m in the {}-{} m band. The [simulation] table reproduces the run bit for bit with the \
-             calibration in calibration/.",
-            settings.ground_truth_rate_hz, settings.frame_rate_hz, TRUTH_CELL_M, TRUTH_BAND_M.0, TRUTH_BAND_M.1
-        ),
-        calibration: Some("calibration".into()),
-        groundtruth_body: GroundTruthBody::RearAxle,
-        odometry: Some(OdometryCalibration::from_walker(&calibration.walker, &calibration.encoders)),
-        images: Some(ImageSize { width: k.width_px, height: k.height_px }),
-        simulation: Some(simulation),
-        ..DatasetConfig::default()
-    };
-    let mut writer = DatasetWriter::create_with(out, &config, WriterOptions { overwrite })?;
-    write_calibration(&out.join("calibration"), calibration)?;
-    let truth = sim
-        .world()
-        .occupancy(TRUTH_CELL_M, TRUTH_BAND_M)
-        .map_err(|e| RecordError::Write {
-            file: out.join("occupancy.txt").display().to_string(),
-            message: e.to_string(),
-        })?;
-    let werr = |f: &str, e: String| RecordError::Write {
-        file: out.join(f).display().to_string(),
-        message: e,
-    };
-    truth
-        .write_text(&out.join("occupancy.txt"))
-        .map_err(|e| werr("occupancy.txt", e.to_string()))?;
-    truth
-        .write_png(&out.join("occupancy.png"), 4)
-        .map_err(|e| werr("occupancy.png", e.to_string()))?;
-
+    let mut rec = Recording::create(&sim, calibration, out, overwrite, "")?;
     progress.set_length((settings.duration_s * 10.0).ceil() as u64);
     let mut samples = Vec::new();
-    let mut summary = RecordSummary {
-        duration_s: 0.0,
-        route_completed: false,
-        distance_m: 0.0,
-        depth_frames: 0,
-        rgb_frames: 0,
-        encoder_readings: 0,
-        collisions_front: 0,
-        collisions_side: 0,
-        collisions_wheel: 0,
-    };
-    let mut last_xy: Option<(f64, f64)> = None;
-    let mut path = Vec::new();
     // Advance in 0.1 s slices so that memory stays small and the progress bar moves.
     let mut slice_end = 0.0;
     while !sim.finished() {
         slice_end += 0.1;
         sim.advance(slice_end, &mut samples)?;
         for s in samples.drain(..) {
-            match &s {
-                SimSample::Encoder(r) => {
-                    writer.write_encoder(r)?;
-                    summary.encoder_readings += 1;
-                }
-                SimSample::Depth(f) => {
-                    writer.write_depth(f)?;
-                    summary.depth_frames += 1;
-                }
-                SimSample::Rgb(f) => {
-                    writer.write_rgb(f)?;
-                    summary.rgb_frames += 1;
-                }
-                SimSample::Accel(a) => writer.write_accel(a)?,
-                SimSample::GroundTruth(g) => {
-                    let p = g.pose.translation.vector;
-                    if let Some((x, y)) = last_xy {
-                        summary.distance_m += (p.x - x).hypot(p.y - y);
-                    }
-                    last_xy = Some((p.x, p.y));
-                    path.push((p.x, p.y));
-                    writer.write_ground_truth(g)?;
-                }
-                SimSample::Collision(_) => {}
-            }
+            rec.write(&s)?;
         }
         progress.set_position((sim.time() * 10.0) as u64);
     }
-    writer.finish()?;
-    write_collisions(&out.join("collisions.txt"), sim.collisions())?;
-    for e in sim.collisions() {
-        match e.category {
-            super::contact::CollisionCategory::Front => summary.collisions_front += 1,
-            super::contact::CollisionCategory::Side => summary.collisions_side += 1,
-            super::contact::CollisionCategory::Wheel => summary.collisions_wheel += 1,
-        }
-    }
-    summary.duration_s = sim.time();
-    plot_run(
-        &out.join("path.png"),
-        settings,
-        &truth,
-        &path,
-        sim.collisions(),
-    )?;
-    summary.route_completed = sim.user().phase() == super::user::UserPhase::Arrived;
-    Ok(summary)
+    rec.finish(&sim)
 }
 
 /// The walked path over the true occupancy, with a cross at every collision (red: wheel,
