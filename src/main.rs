@@ -30,6 +30,10 @@ enum Command {
     Import(cli::import_cmd::ImportArgs),
     /// Write a synthetic recording.
     Generate(cli::generate::GenerateArgs),
+    /// Run the braking pipeline closed loop in the simulator (walker, room, user, Kinect) and record it.
+    Run(cli::run::RunArgs),
+    /// Run the braking pipeline open loop over a recorded dataset; log the commands it sends.
+    Replay(cli::run::ReplayArgs),
     /// Simulate a walk (walker, room, user, Kinect) and record it as a dataset.
     Simulate(cli::simulate::SimulateArgs),
     /// Simulated worlds: check a world file, export its true occupancy grid and plan view.
@@ -47,6 +51,8 @@ fn main() {
         Command::Dataset(a) => cli::dataset::run_dataset(a),
         Command::Import(a) => cli::import_cmd::run_import(a),
         Command::Generate(a) => cli::generate::run_generate(a),
+        Command::Run(a) => cli::run::run_run(a),
+        Command::Replay(a) => cli::run::run_replay(a),
         Command::Simulate(a) => cli::simulate::run_simulate(a),
         Command::World(a) => cli::world::run_world(a),
     };

@@ -6,6 +6,7 @@ pub mod demo;
 pub mod eval_cmd;
 pub mod generate;
 pub mod import_cmd;
+pub mod run;
 pub mod simulate;
 pub mod traj;
 pub mod world;

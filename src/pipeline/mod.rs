@@ -6,11 +6,13 @@
 //! depth frame per step (with the newest accelerometer sample), and returns the brake command to
 //! send. The same code runs over a recording, in the simulator and on the walker.
 
+mod gravity;
 mod motion;
 mod picture;
 pub mod replay;
 pub mod simulated;
 
+pub use gravity::GravityFilter;
 pub use motion::MotionEstimator;
 pub use picture::{write_map_picture, MapScene};
 
@@ -144,6 +146,7 @@ pub struct Pipeline {
     chooser: SideChooser,
     controller: BrakeController,
     motion: MotionEstimator,
+    gravity: GravityFilter,
     space: OpenSpace,
     applied: BrakeDuties,
     stale_after_s: f64,
@@ -211,6 +214,7 @@ impl Pipeline {
             chooser: SideChooser::new(c.side_hysteresis),
             controller: BrakeController::new(c, &calibration.walker, &calibration.brakes),
             motion: MotionEstimator::new(0.1),
+            gravity: GravityFilter::new(&calibration.kinect.mount.walker_from_camera(), 1.0),
             space: OpenSpace::default(),
             applied: BrakeDuties::RELEASED,
             stale_after_s: c.stale_after_s,
@@ -247,8 +251,12 @@ impl Pipeline {
             return self.release(report, fault, input.now);
         }
         self.last_frame_t = Some(t);
-        // Depth -> obstacle points in the height band (walker frame).
-        let scan = match self.extractor.extract(&input.depth.image, input.accel) {
+        // Depth -> obstacle points in the height band (walker frame), the floor from gravity.
+        let gravity = input
+            .accel
+            .and_then(|a| self.gravity.update(a, &motion))
+            .or_else(|| self.gravity.current());
+        let scan = match self.extractor.extract(&input.depth.image, gravity.as_ref()) {
             Ok(scan) => scan,
             Err(e) => return self.release(report, Fault::InvalidFrame(e.to_string()), input.now),
         };
@@ -302,7 +310,7 @@ impl Pipeline {
         let engaged = self.applied != BrakeDuties::RELEASED;
         let late = self
             .last_command_t
-            .is_none_or(|t| !(now - t <= self.stale_after_s));
+            .is_none_or(|t| (now - t).is_nan() || now - t > self.stale_after_s);
         if engaged && late {
             self.applied = BrakeDuties::RELEASED;
             self.faults.watchdog += 1;
@@ -354,7 +362,7 @@ impl Pipeline {
             }
         }
         let age = input.now - t;
-        if !(age <= self.stale_after_s) {
+        if age.is_nan() || age > self.stale_after_s {
             return Err(Fault::StaleFrame { age_s: age });
         }
         if let Some(e) = encoder {

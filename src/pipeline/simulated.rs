@@ -75,8 +75,18 @@ pub struct ClosedLoopRun {
     pub track: Vec<TrackPoint>,
     pub collisions: Vec<CollisionEvent>,
     pub summary: ClosedLoopSummary,
-    /// The step with the strongest braking (for the map picture), if any braked.
-    pub strongest: Option<StepReport>,
+    /// The moment of the strongest braking (for the map picture), if any braked.
+    pub strongest: Option<Snapshot>,
+}
+
+/// The pipeline's state at one step, kept for a picture.
+#[derive(Debug, Clone)]
+pub struct Snapshot {
+    pub report: StepReport,
+    pub grid: crate::map::OccupancyGrid,
+    pub space: crate::control::OpenSpace,
+    /// How many track points (frames) precede it.
+    pub track_len: usize,
 }
 
 /// Runs `settings` closed loop with the pipeline of `config`, optionally recording everything
@@ -108,7 +118,7 @@ type Outcome = (
     Pipeline,
     Vec<TrackPoint>,
     ClosedLoopSummary,
-    Option<StepReport>,
+    Option<Snapshot>,
 );
 
 fn run_with(
@@ -131,7 +141,7 @@ fn run_with(
     let mut distance = 0.0;
     let mut last_truth: Option<Pose2> = None;
     let (mut step_total, mut step_max, mut braking_steps) = (0.0f64, 0.0f64, 0u64);
-    let mut strongest: Option<StepReport> = None;
+    let mut strongest: Option<Snapshot> = None;
     let mut slice_end = 0.0;
     while !sim.finished() {
         slice_end += SLICE_S;
@@ -175,12 +185,16 @@ fn run_with(
             if level > 0.05 {
                 braking_steps += 1;
             }
-            if strongest
+            let strongest_level = strongest
                 .as_ref()
-                .is_none_or(|s| level > s.command.left.max(s.command.right))
-                && level > 0.05
-            {
-                strongest = Some(report.clone());
+                .map_or(0.05, |s| s.report.command.left.max(s.report.command.right));
+            if level > strongest_level {
+                strongest = Some(Snapshot {
+                    report: report.clone(),
+                    grid: pipeline.grid().clone(),
+                    space: pipeline.open_space().clone(),
+                    track_len: track.len(),
+                });
             }
             track.push(TrackPoint {
                 t: depth.t,

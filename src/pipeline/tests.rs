@@ -153,7 +153,8 @@ fn the_manual_baseline_never_brakes() {
 #[test]
 fn every_bad_input_releases_both_brakes_and_is_counted() {
     type Spoil = fn(&mut Vec<EncoderReading>, &mut DepthFrame, &mut f64);
-    let cases: Vec<(&str, Spoil, fn(&FaultCounts) -> u64)> = vec![
+    type Counter = fn(&FaultCounts) -> u64;
+    let cases: Vec<(&str, Spoil, Counter)> = vec![
         ("stale", |_, _, now| *now += 0.3, |f| f.stale_frame),
         (
             "nan depth",

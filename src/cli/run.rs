@@ -1,0 +1,373 @@
+//! `rollator run` (the pipeline closed loop in the simulator) and `rollator replay` (the pipeline
+//! open loop over a recording).
+
+use crate::cli::simulate::{user_profile, FloorArg};
+use anyhow::{anyhow, bail, Context, Result};
+use rollator::config::{Calibration, ControllerKind, LoadedConfig, LocalizerKind, RunConfig};
+use rollator::dataset::Dataset;
+use rollator::pipeline::replay::{replay, write_commands};
+use rollator::pipeline::simulated::{run_closed_loop, ClosedLoopRun, ClosedLoopSummary};
+use rollator::pipeline::{write_map_picture, MapScene};
+use rollator::sim::record::Recording;
+use rollator::sim::simulator::{Floor, SimSettings, Simulator};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ControllerArg {
+    None,
+    OpenLoop,
+    ClosedLoop,
+}
+
+impl ControllerArg {
+    pub fn kind(self) -> ControllerKind {
+        match self {
+            ControllerArg::None => ControllerKind::None,
+            ControllerArg::OpenLoop => ControllerKind::OpenLoop,
+            ControllerArg::ClosedLoop => ControllerKind::ClosedLoop,
+        }
+    }
+}
+
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// A built-in world (corner, obstacle-course, hallway) or a world TOML file.
+    #[arg(long, default_value = "obstacle-course")]
+    pub world: String,
+    /// The braking controller; rollator.toml's [control] controller when not given.
+    #[arg(long, value_enum)]
+    pub controller: Option<ControllerArg>,
+    /// A built-in user (sighted, impaired, blind) or a user TOML file.
+    #[arg(long, default_value = "impaired")]
+    pub user: String,
+    #[arg(long, value_enum, default_value = "clean")]
+    pub floor: FloorArg,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Longest simulated time; the run ends earlier when the user completes the route.
+    #[arg(long, default_value_t = 180.0)]
+    pub duration: f64,
+    /// The localizer; rollator.toml's [localizer] kind when not given.
+    #[arg(long)]
+    pub localizer: Option<String>,
+    /// Depth frames per second (the Kinect's 30 by default).
+    #[arg(long)]
+    pub frame_rate: Option<f64>,
+    /// Also render and record RGB images.
+    #[arg(long)]
+    pub rgb: bool,
+    /// Run configuration (controller settings, calibration); the shipped one when not given.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// The directory to write: the recorded dataset (with brakes.txt), collisions.txt, pictures.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Do not record the sensor streams (only the summary, collisions and pictures).
+    #[arg(long)]
+    pub no_record: bool,
+    /// Replace what is already in the output directory.
+    #[arg(long)]
+    pub overwrite: bool,
+}
+
+/// The run configuration of `--config` (or the shipped one) with the command line's overrides.
+pub fn run_config(
+    config: Option<&Path>,
+    controller: Option<ControllerArg>,
+    localizer: Option<&str>,
+) -> Result<(RunConfig, Calibration)> {
+    let loaded = match config {
+        Some(p) => LoadedConfig::load(p).map_err(|e| anyhow!("{e}"))?,
+        None => LoadedConfig::builtin(),
+    };
+    let mut run = loaded.run;
+    if let Some(c) = controller {
+        run.control.controller = c.kind();
+    }
+    if let Some(name) = localizer {
+        run.localizer.kind = LocalizerKind::from_name(name).ok_or_else(|| {
+            let known: Vec<_> = LocalizerKind::ALL.iter().map(|k| k.name()).collect();
+            anyhow!(
+                "unknown localizer `{name}`: expected one of {}",
+                known.join(", ")
+            )
+        })?;
+    }
+    Ok((run, loaded.calibration))
+}
+
+pub fn progress_bar(what: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(&format!(
+            "{what} [{{bar:40}}] {{pos}}/{{len}} x 0.1 s ({{elapsed}})"
+        ))
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar
+}
+
+pub fn run_run(args: &RunArgs) -> Result<()> {
+    let (config, calibration) = run_config(
+        args.config.as_deref(),
+        args.controller,
+        args.localizer.as_deref(),
+    )?;
+    let floor = match args.floor {
+        FloorArg::Clean => Floor::Clean,
+        FloorArg::Dusty => Floor::Dusty,
+    };
+    let mut settings = SimSettings::new(
+        &args.world,
+        floor,
+        user_profile(&args.user)?,
+        args.seed,
+        args.duration,
+    );
+    settings.frame_rate_hz = args.frame_rate.unwrap_or(calibration.kinect.frame_rate_hz);
+    settings.rgb_rate_hz = settings.frame_rate_hz;
+    settings.render_rgb = args.rgb;
+    settings.render_depth = true;
+    prepare_out(&args.out, args.overwrite)?;
+    let bar = progress_bar("running");
+    let label = format!(", {} braking", config.control.controller.name());
+    let run = if args.no_record {
+        run_closed_loop(settings, &config, &calibration, None, &bar)?
+    } else {
+        let sim = Simulator::new(settings.clone(), &calibration)?;
+        let mut rec = Recording::create(&sim, &calibration, &args.out, args.overwrite, &label)?;
+        drop(sim);
+        let run = run_closed_loop(settings, &config, &calibration, Some(&mut rec), &bar)?;
+        rec.finish(&run.sim)?;
+        run
+    };
+    bar.finish_and_clear();
+    if args.no_record {
+        rollator::sim::record::write_collisions(&args.out.join("collisions.txt"), &run.collisions)?;
+    }
+    write_run_outputs(&args.out, &run)?;
+    print_summary(&run.summary);
+    println!(
+        "wrote {}: {}summary.json, collisions.txt, map.png (the pipeline's map at the end){}",
+        args.out.display(),
+        if args.no_record {
+            ""
+        } else {
+            "the dataset (brakes.txt: the commands sent), path.png, "
+        },
+        if run.strongest.is_some() {
+            ", map-braking.png (at the strongest braking)"
+        } else {
+            ""
+        }
+    );
+    Ok(())
+}
+
+fn prepare_out(out: &Path, overwrite: bool) -> Result<()> {
+    if out.join("summary.json").exists() && !overwrite {
+        bail!(
+            "{}: holds a run already (summary.json); pass --overwrite to replace it",
+            out.display()
+        );
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))
+}
+
+/// summary.json and the map pictures of a closed-loop run.
+pub fn write_run_outputs(out: &Path, run: &ClosedLoopRun) -> Result<()> {
+    let json = serde_json::to_string_pretty(&run.summary)?;
+    std::fs::write(out.join("summary.json"), json + "\n")
+        .with_context(|| format!("{}: cannot write summary.json", out.display()))?;
+    let truth: Vec<(f64, f64)> = run.track.iter().map(|p| (p.truth.x, p.truth.y)).collect();
+    let estimate: Vec<(f64, f64)> = run
+        .track
+        .iter()
+        .map(|p| (p.estimate.x, p.estimate.y))
+        .collect();
+    let s = &run.summary;
+    let title = format!(
+        "{}: {} braking, {} user, seed {} ({} collisions)",
+        s.world,
+        s.controller,
+        s.user,
+        s.seed,
+        s.collisions()
+    );
+    let last = run.track.last().map(|p| p.estimate).unwrap_or_default();
+    write_map_picture(
+        &out.join("map.png"),
+        &MapScene {
+            title: &title,
+            grid: run.pipeline.grid(),
+            pose: last,
+            view: run.pipeline.view(),
+            space: run.pipeline.open_space(),
+            estimate: &estimate,
+            truth: &truth,
+            collisions: &run.collisions,
+        },
+    )?;
+    if let Some(snap) = &run.strongest {
+        let c = snap.report.command;
+        let d = snap.report.decision;
+        let title = format!(
+            "{} at t = {:.1} s: brakes L {:.0}% R {:.0}%, obstacle {} ahead, turn {}",
+            s.controller,
+            c.t,
+            100.0 * c.left,
+            100.0 * c.right,
+            d.and_then(|d| d.front_distance_m)
+                .map_or("none".to_string(), |m| format!("{m:.2} m")),
+            d.map_or("-", |d| d.side.name())
+        );
+        let n = snap.track_len.min(estimate.len());
+        write_map_picture(
+            &out.join("map-braking.png"),
+            &MapScene {
+                title: &title,
+                grid: &snap.grid,
+                pose: snap.report.pose,
+                view: run.pipeline.view(),
+                space: &snap.space,
+                estimate: &estimate[..n],
+                truth: &truth[..n],
+                collisions: &[],
+            },
+        )?;
+    }
+    Ok(())
+}
+
+pub fn print_summary(s: &ClosedLoopSummary) {
+    println!(
+        "{} braking, {} user on {} (seed {}), {} localizer: {:.1} s, {:.1} m, route {}",
+        s.controller,
+        s.user,
+        s.world,
+        s.seed,
+        s.localizer,
+        s.duration_s,
+        s.distance_m,
+        if s.route_completed {
+            "completed"
+        } else {
+            "not completed"
+        }
+    );
+    println!(
+        "  collisions: {} front, {} side, {} wheel ({} in all)",
+        s.collisions_front,
+        s.collisions_side,
+        s.collisions_wheel,
+        s.collisions()
+    );
+    println!(
+        "  {} frames, {} braking; fail-safe releases {}; pipeline step {:.2} ms mean, {:.2} ms max; {:.1}x real time",
+        s.steps, s.braking_steps, s.faults.total(), s.step_ms_mean, s.step_ms_max, s.real_time_factor
+    );
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ReplayArgs {
+    /// The recording to replay.
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// The braking controller; rollator.toml's [control] controller when not given.
+    #[arg(long, value_enum)]
+    pub controller: Option<ControllerArg>,
+    #[arg(long)]
+    pub localizer: Option<String>,
+    /// Run configuration; the shipped one when not given. The walker's calibration is the
+    /// recording's own (its calibration/ directory) when it has one.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Where to write brakes.txt (the commands), summary.json and map.png.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub fn run_replay(args: &ReplayArgs) -> Result<()> {
+    let (config, fallback) = run_config(
+        args.config.as_deref(),
+        args.controller,
+        args.localizer.as_deref(),
+    )?;
+    let dataset = Dataset::open(&args.dataset)?;
+    let calibration = match dataset.calibration_dir() {
+        Some(dir) => Calibration::load(
+            &rollator::config::CalibrationFiles {
+                walker: dir.join("walker.toml"),
+                encoders: dir.join("encoders.toml"),
+                kinect: dir.join("kinect.toml"),
+                brakes: dir.join("brakes.toml"),
+            },
+            Path::new(""),
+        )
+        .map_err(|e| anyhow!("{}", rollator::config::ConfigErrors(e)))?,
+        None => fallback,
+    };
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("{}: cannot create", args.out.display()))?;
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "replaying [{bar:40}] {pos}/{len} frames ({elapsed})",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    let r = replay(&dataset, &config, &calibration, &bar)?;
+    bar.finish_and_clear();
+    write_commands(
+        &args.out.join("brakes.txt"),
+        &r.commands,
+        dataset.config().brake_pwm_steps,
+    )?;
+    std::fs::write(
+        args.out.join("summary.json"),
+        serde_json::to_string_pretty(&r.summary)? + "\n",
+    )?;
+    let estimate: Vec<(f64, f64)> = r.estimate.iter().map(|(_, p)| (p.x, p.y)).collect();
+    let truth: Vec<(f64, f64)> = r.truth.iter().map(|(_, p)| (p.x, p.y)).collect();
+    let title = format!(
+        "replay of {}: {} braking",
+        args.dataset.display(),
+        r.summary.controller
+    );
+    write_map_picture(
+        &args.out.join("map.png"),
+        &MapScene {
+            title: &title,
+            grid: r.pipeline.grid(),
+            pose: r.estimate.last().map(|(_, p)| *p).unwrap_or_default(),
+            view: r.pipeline.view(),
+            space: r.pipeline.open_space(),
+            estimate: &estimate,
+            truth: &truth,
+            collisions: &[],
+        },
+    )?;
+    let s = &r.summary;
+    println!(
+        "replayed {}: {} frames, {} braking ({} controller, {} localizer), fail-safe releases {}",
+        s.dataset,
+        s.frames,
+        s.braking_frames,
+        s.controller,
+        s.localizer,
+        s.faults.total()
+    );
+    if s.recorded_compared > 0 {
+        println!(
+            "  against the recorded commands: {} compared, {} differ by more than one PWM step",
+            s.recorded_compared, s.recorded_differing
+        );
+    }
+    println!(
+        "wrote {}: brakes.txt, summary.json, map.png",
+        args.out.display()
+    );
+    Ok(())
+}
