@@ -31,13 +31,13 @@ impl ControllerArg {
 
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
-    /// A built-in world (corner, obstacle-course, hallway) or a world TOML file.
+    /// A built-in world (corner, corner-push, obstacle-course, hallway) or a world TOML file.
     #[arg(long, default_value = "obstacle-course")]
     pub world: String,
     /// The braking controller; rollator.toml's [control] controller when not given.
     #[arg(long, value_enum)]
     pub controller: Option<ControllerArg>,
-    /// A built-in user (sighted, impaired, blind) or a user TOML file.
+    /// A built-in user (sighted, impaired, blind, tester) or a user TOML file.
     #[arg(long, default_value = "impaired")]
     pub user: String,
     #[arg(long, value_enum, default_value = "clean")]

@@ -15,10 +15,10 @@ pub enum FloorArg {
 
 #[derive(Debug, clap::Args)]
 pub struct SimulateArgs {
-    /// A built-in world (corner, obstacle-course, hallway) or a world TOML file.
+    /// A built-in world (corner, corner-push, obstacle-course, hallway) or a world TOML file.
     #[arg(long, default_value = "corner")]
     pub world: String,
-    /// A built-in user (sighted, impaired, blind) or a user TOML file with the same keys.
+    /// A built-in user (sighted, impaired, blind, tester) or a user TOML file with the same keys.
     #[arg(long, default_value = "impaired")]
     pub user: String,
     #[arg(long, value_enum, default_value = "clean")]
@@ -65,7 +65,9 @@ pub fn user_profile(spec: &str) -> Result<UserProfile> {
     }
     let path = Path::new(spec);
     if !path.exists() {
-        bail!("unknown user `{spec}`: expected sighted, impaired, blind, or a user TOML file");
+        bail!(
+            "unknown user `{spec}`: expected sighted, impaired, blind, tester, or a user TOML file"
+        );
     }
     Ok(rollator::config::load_toml::<UserProfile>(path)?)
 }

@@ -99,9 +99,28 @@ impl UserProfile {
         }
     }
 
+    /// The thesis's experimenter in the corner tests (ch. 6.3): pushes steadily at about
+    /// 1 m/s (it kept 0.9-1.2 m/s), does not look out for the wall, and lets the brakes steer.
+    pub fn tester() -> Self {
+        UserProfile {
+            name: "tester".into(),
+            preferred_speed_m_per_s: 1.05,
+            variation: 0.05,
+            vision_range_m: 0.0,
+            reaction_delay_s: 0.5,
+            perception_noise: 0.0,
+            vision_fov_deg: 0.0,
+            avoidance_gain: 0.0,
+            brake_compliance: 1.0,
+            route_memory_error_m: 0.0,
+            ..Self::sighted()
+        }
+    }
+
     /// A built-in profile by name, or `None`.
     pub fn builtin(name: &str) -> Option<Self> {
         match name {
+            "tester" => Some(Self::tester()),
             "sighted" => Some(Self::sighted()),
             "impaired" => Some(Self::impaired()),
             "blind" => Some(Self::blind()),

@@ -89,7 +89,7 @@ pub enum WorldError {
 }
 
 /// Names of the built-in worlds.
-pub const BUILTIN_NAMES: [&str; 3] = ["corner", "obstacle-course", "hallway"];
+pub const BUILTIN_NAMES: [&str; 4] = ["corner", "obstacle-course", "hallway", "corner-push"];
 
 fn builtin_text(name: &str) -> Option<&'static str> {
     match name {
@@ -98,6 +98,7 @@ fn builtin_text(name: &str) -> Option<&'static str> {
             "../../../datasets/worlds/obstacle-course.toml"
         )),
         "hallway" => Some(include_str!("../../../datasets/worlds/hallway.toml")),
+        "corner-push" => Some(include_str!("../../../datasets/worlds/corner-push.toml")),
         _ => None,
     }
 }

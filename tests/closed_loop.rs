@@ -1,0 +1,148 @@
+//! The braking pipeline closed around the simulator, and replayed over its own recording.
+
+mod common;
+
+use common::{ok, rollator};
+use rollator::config::{ControllerKind, LoadedConfig};
+use rollator::pipeline::simulated::run_closed_loop;
+use rollator::sim::simulator::{Floor, SimSettings};
+use rollator::sim::user::UserProfile;
+
+fn corner_run(
+    controller: ControllerKind,
+    seed: u64,
+) -> rollator::pipeline::simulated::ClosedLoopSummary {
+    let loaded = LoadedConfig::builtin();
+    let mut config = loaded.run.clone();
+    config.control.controller = controller;
+    let mut settings = SimSettings::new(
+        "corner-push",
+        Floor::Clean,
+        UserProfile::tester(),
+        seed,
+        15.0,
+    );
+    settings.render_rgb = false;
+    let bar = indicatif::ProgressBar::hidden();
+    run_closed_loop(settings, &config, &loaded.calibration, None, &bar)
+        .unwrap()
+        .summary
+}
+
+#[test]
+fn open_loop_braking_keeps_the_user_off_the_wall_the_manual_walk_hits() {
+    // The experimenter pushes for the corner and turns late: unbraked, the walker meets the wall.
+    let manual = corner_run(ControllerKind::None, 1);
+    assert!(manual.collisions_front >= 1, "{manual:?}");
+    assert_eq!(manual.braking_steps, 0);
+    // The same person and seed with open-loop braking: turned in time, no contact, route done.
+    let open = corner_run(ControllerKind::OpenLoop, 1);
+    assert_eq!(open.collisions(), 0, "{open:?}");
+    assert!(open.route_completed, "{open:?}");
+    assert!(open.braking_steps > 10, "{open:?}");
+    // Nothing went wrong on the way: no fail-safe release after the first, motionless frame.
+    assert!(open.faults.total() <= 1, "{:?}", open.faults);
+}
+
+#[test]
+fn a_replay_of_a_recorded_run_sends_the_commands_the_run_sent() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let run_s = run.to_str().unwrap();
+    let out = ok(&rollator(&[
+        "run",
+        "--world",
+        "corner-push",
+        "--user",
+        "tester",
+        "--controller",
+        "closed-loop",
+        "--seed",
+        "1",
+        "--duration",
+        "7",
+        "--frame-rate",
+        "15",
+        "--out",
+        run_s,
+    ]));
+    assert!(out.contains("closed-loop braking"), "{out}");
+    for f in [
+        "dataset.toml",
+        "brakes.txt",
+        "encoders.txt",
+        "depth.txt",
+        "collisions.txt",
+        "summary.json",
+        "map.png",
+        "map-braking.png",
+        "path.png",
+    ] {
+        assert!(run.join(f).is_file(), "{f} missing");
+    }
+    let recorded = std::fs::read_to_string(run.join("brakes.txt")).unwrap();
+    let braked = recorded
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .filter(|l| l.split_whitespace().skip(1).any(|v| v != "0"))
+        .count();
+    assert!(braked > 5, "the run should have braked: {recorded}");
+    // The recording passes the dataset checks.
+    ok(&rollator(&["dataset", "check", run_s]));
+    let replayed = dir.path().join("replay");
+    let out = ok(&rollator(&[
+        "replay",
+        "--dataset",
+        run_s,
+        "--controller",
+        "closed-loop",
+        "--out",
+        replayed.to_str().unwrap(),
+    ]));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(replayed.join("summary.json")).unwrap())
+            .unwrap();
+    let compared = summary["recorded_compared"].as_u64().unwrap();
+    assert!(compared >= 100, "{out}");
+    assert_eq!(summary["recorded_differing"].as_u64(), Some(0), "{out}");
+    assert!(replayed.join("brakes.txt").is_file() && replayed.join("map.png").is_file());
+    // A different controller over the same recording sends different commands.
+    let other = dir.path().join("replay-none");
+    ok(&rollator(&[
+        "replay",
+        "--dataset",
+        run_s,
+        "--controller",
+        "none",
+        "--out",
+        other.to_str().unwrap(),
+    ]));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(other.join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(s["braking_frames"].as_u64(), Some(0));
+    assert!(s["recorded_differing"].as_u64().unwrap() > 5);
+}
+
+#[test]
+fn run_and_replay_report_bad_arguments_clearly() {
+    let out = rollator(&["run", "--localizer", "magic", "--out", "/tmp/never"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("unknown localizer `magic`") && err.contains("dead-reckoning"),
+        "{err}"
+    );
+    // A recording without depth frames cannot be replayed through a depth pipeline.
+    let dir = tempfile::tempdir().unwrap();
+    let out = rollator(&[
+        "replay",
+        "--dataset",
+        "datasets/kinematic-loop",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("holds no depth frames"), "{err}");
+}
