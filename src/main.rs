@@ -14,8 +14,10 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// The main job: re-simulate the shipped corner recording and evaluate dead reckoning on it.
+    /// The main job: the braking pipeline closed loop on the obstacle course, manual vs open loop vs closed loop.
     Demo(cli::demo::DemoArgs),
+    /// Re-simulate the shipped corner recording, check it is identical, and evaluate dead reckoning on it.
+    Reproduce(cli::reproduce::ReproduceArgs),
     /// Run localizers over a recorded dataset and report their drift (ATE, RPE, drift %), with a plot.
     Eval(cli::eval_cmd::EvalArgs),
     /// Absolute trajectory error between two TUM trajectory files (evo_ape compatible).
@@ -44,6 +46,7 @@ fn main() {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Demo(a) => cli::demo::run_demo(a),
+        Command::Reproduce(a) => cli::reproduce::run_reproduce(a),
         Command::Eval(a) => cli::eval_cmd::run_eval(a),
         Command::Ate(a) => cli::traj::run_ate(a),
         Command::Rpe(a) => cli::traj::run_rpe(a),

@@ -3,11 +3,11 @@
 mod common;
 use common::{ok, rollator, root};
 
-/// The README's main command reproduces the shipped recording exactly and evaluates it.
+/// `reproduce` simulates the shipped recording again, exactly, and evaluates it.
 #[test]
-fn demo_reproduces_the_shipped_recording() {
+fn reproduce_gives_the_shipped_recording_again() {
     let dir = tempfile::tempdir().unwrap();
-    let out = ok(&rollator(&["demo", "--out", dir.path().to_str().unwrap()]));
+    let out = ok(&rollator(&["reproduce", "--out", dir.path().to_str().unwrap()]));
     assert!(out.contains("identical streams"), "{out}");
     assert!(out.contains("dead-reckoning"), "{out}");
     for f in [

@@ -1,101 +1,153 @@
-//! `rollator demo`: the README's main job. Simulates the shipped corner recording again from the
-//! settings stored in its dataset.toml, checks it is the same recording, and evaluates dead
-//! reckoning on it.
+//! `rollator demo`: the README's main job. A vision-impaired user walks the obstacle course three
+//! times, with the same seed: unbraked (the manual baseline), with open-loop and with closed-loop
+//! braking, the braking pipeline closed around the simulator. Prints a summary, writes pictures.
 
-use crate::cli::eval_cmd::{run_eval, EvalArgs};
-use crate::cli::simulate::settings_from_dataset_toml;
-use crate::cli::traj::AlignArg;
+use crate::cli::run::{print_summary, write_run_outputs};
+use crate::cli::simulate::user_profile;
 use anyhow::{Context, Result};
-use rollator::config::LoadedConfig;
-use rollator::sim::record::record;
+use rollator::config::{ControllerKind, LoadedConfig};
+use rollator::pipeline::simulated::{fast_trial_settings, run_closed_loop, ClosedLoopRun};
+use rollator::sim::simulator::{Floor, SimSettings};
 use std::path::PathBuf;
-
-/// The shipped recording the demo reproduces.
-pub const SHIPPED: &str = "datasets/corner-dusty";
 
 #[derive(Debug, clap::Args)]
 pub struct DemoArgs {
-    /// Where to write the fresh recording and its evaluation.
+    /// Where to write each run's summary and pictures, and the comparison.
     #[arg(long, default_value = "out/demo")]
     pub out: PathBuf,
-    /// The recording whose [simulation] settings are replayed.
-    #[arg(long, default_value = SHIPPED)]
-    pub dataset: PathBuf,
+    /// The user (the thesis's goggled users by default).
+    #[arg(long, default_value = "impaired")]
+    pub user: String,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Longest simulated time of each walk (the route takes about 90 s).
+    #[arg(long, default_value_t = 150.0)]
+    pub duration: f64,
 }
 
+const CONTROLLERS: [ControllerKind; 3] = [
+    ControllerKind::None,
+    ControllerKind::OpenLoop,
+    ControllerKind::ClosedLoop,
+];
+
 pub fn run_demo(args: &DemoArgs) -> Result<()> {
-    let settings = settings_from_dataset_toml(&args.dataset.join("dataset.toml"))?;
-    let config = LoadedConfig::builtin();
+    let loaded = LoadedConfig::builtin();
+    let user = user_profile(&args.user)?;
     println!(
-        "simulating {} with the {} user on the {} floor (seed {}), depth at {} Hz, RGB at {} Hz",
-        settings.world,
-        settings.user.name,
-        match settings.floor {
-            rollator::sim::simulator::Floor::Clean => "clean",
-            rollator::sim::simulator::Floor::Dusty => "dusty",
-        },
-        settings.seed,
-        settings.frame_rate_hz,
-        settings.rgb_rate_hz
+        "the obstacle course, {} user, seed {}: manual, open-loop and closed-loop braking (dead reckoning), simulated side by side",
+        user.name, args.seed
     );
-    let bar = indicatif::ProgressBar::new(0);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "simulating [{bar:40}] {pos}/{len} x 0.1 s ({elapsed})",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
-    let recording = args.out.join("recording");
-    let summary = record(&settings, &config.calibration, &recording, true, &bar)?;
-    bar.finish_and_clear();
-    println!(
-        "recorded  {}: {:.1} s, {:.1} m, {} depth + {} RGB frames; collisions {} front, {} side, {} wheel",
-        recording.display(),
-        summary.duration_s,
-        summary.distance_m,
-        summary.depth_frames,
-        summary.rgb_frames,
-        summary.collisions_front,
-        summary.collisions_side,
-        summary.collisions_wheel
-    );
-    // The shipped recording is what this simulator makes from those settings.
-    let same = [
-        "encoders.txt",
-        "groundtruth.txt",
-        "depth.txt",
-        "rgb.txt",
-        "collisions.txt",
-    ]
-    .iter()
-    .all(|f| {
-        let a = std::fs::read(args.dataset.join(f));
-        let b = std::fs::read(recording.join(f));
-        matches!((a, b), (Ok(a), Ok(b)) if a == b)
+    let multi = indicatif::MultiProgress::new();
+    let runs: Vec<Result<ClosedLoopRun>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = CONTROLLERS
+            .iter()
+            .map(|&controller| {
+                let mut settings = SimSettings::new(
+                    "obstacle-course",
+                    Floor::Clean,
+                    user.clone(),
+                    args.seed,
+                    args.duration,
+                );
+                let mut config = loaded.run.clone();
+                config.control.controller = controller;
+                fast_trial_settings(&mut settings, &mut config);
+                let bar = multi.add(crate::cli::run::progress_bar(&format!("{:>11}", controller.name())));
+                let calibration = &loaded.calibration;
+                scope.spawn(move || {
+                    let run = run_closed_loop(settings, &config, calibration, None, &bar);
+                    bar.finish_and_clear();
+                    run.map_err(anyhow::Error::from)
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a run panicked"))))
+            .collect()
     });
+    let mut done = Vec::new();
+    for (controller, run) in CONTROLLERS.iter().zip(runs) {
+        let run = run?;
+        let dir = args.out.join(controller.name());
+        std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+        rollator::sim::record::write_collisions(&dir.join("collisions.txt"), &run.collisions)?;
+        write_run_outputs(&dir, &run)?;
+        print_summary(&run.summary);
+        done.push(run);
+    }
+    let paths = args.out.join("paths.png");
+    plot_paths(&paths, &done)?;
+    let manual = done[0].summary.collisions();
     println!(
-        "compared  with {}: {}",
-        args.dataset.display(),
-        if same {
-            "identical streams"
-        } else {
-            "DIFFERENT (the simulator or the calibration changed since it was recorded)"
+        "collisions: manual {}, open loop {}, closed loop {} (one walk each; docs/EXPERIMENTS.md has many)",
+        manual,
+        done[1].summary.collisions(),
+        done[2].summary.collisions()
+    );
+    println!(
+        "pictures  {} (the three walks over the room), {}/<controller>/map.png and map-braking.png (the pipeline's own map)",
+        paths.display(),
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// The three true paths over the room's true occupancy, collisions marked.
+fn plot_paths(file: &std::path::Path, runs: &[ClosedLoopRun]) -> Result<()> {
+    use rollator::plot::{plot_map, Marker, Series, PALETTE};
+    let Some(first) = runs.first() else {
+        return Ok(());
+    };
+    let truth = first.sim.world().occupancy(0.05, (0.05, 2.0))?;
+    let mut occupied = Vec::new();
+    for iy in 0..truth.height {
+        for ix in 0..truth.width {
+            if truth.cells[iy * truth.width + ix] {
+                let c = truth.cell_centre(ix, iy);
+                occupied.push((c.x, c.y));
+            }
         }
-    );
-    run_eval(&EvalArgs {
-        dataset: recording.clone(),
-        config: None,
-        localizer: None,
-        out: Some(args.out.join("eval")),
-        align: AlignArg::None,
-        json: false,
-    })
-    .context("evaluating the recording")?;
-    println!(
-        "pictures  {}, {}",
-        recording.join("path.png").display(),
-        args.out.join("eval/trajectory.png").display()
-    );
+    }
+    let paths: Vec<Vec<(f64, f64)>> = runs
+        .iter()
+        .map(|r| r.track.iter().map(|p| (p.truth.x, p.truth.y)).collect())
+        .collect();
+    let names: Vec<String> = runs
+        .iter()
+        .map(|r| {
+            format!(
+                "{} ({} collisions)",
+                r.summary.controller,
+                r.summary.collisions()
+            )
+        })
+        .collect();
+    let series: Vec<Series> = paths
+        .iter()
+        .zip(&names)
+        .enumerate()
+        .map(|(i, (p, n))| Series {
+            name: n,
+            points: p,
+            color: PALETTE[i % PALETTE.len()],
+            width: 2,
+        })
+        .collect();
+    let markers: Vec<Marker> = runs
+        .iter()
+        .enumerate()
+        .flat_map(|(i, r)| {
+            r.collisions.iter().map(move |e| Marker {
+                x: e.x,
+                y: e.y,
+                color: PALETTE[i % PALETTE.len()],
+            })
+        })
+        .collect();
+    let s = &first.summary;
+    let title = format!("obstacle course, {} user, seed {}: true paths, collisions as crosses", s.user, s.seed);
+    plot_map(file, &title, &occupied, truth.cell_m, &series, &markers)?;
     Ok(())
 }

@@ -3,6 +3,7 @@
 pub mod config_cmd;
 pub mod dataset;
 pub mod demo;
+pub mod reproduce;
 pub mod eval_cmd;
 pub mod generate;
 pub mod import_cmd;

@@ -246,3 +246,15 @@ fn run_with(
     }
     Ok((pipeline, track, summary, strongest))
 }
+
+/// The depth decimation trials run at: the simulator renders only the pixels the perception
+/// reads (every 4th row and column, 19,200 of them; the thesis's code kept every 10th).
+pub const TRIAL_DECIMATION: u32 = 4;
+
+/// Settings for many fast trials: no RGB (the braking pipeline does not use it), depth rendered
+/// and perceived at [`TRIAL_DECIMATION`].
+pub fn fast_trial_settings(settings: &mut SimSettings, config: &mut RunConfig) {
+    settings.render_rgb = false;
+    settings.render_depth = true;
+    config.perception.decimation = TRIAL_DECIMATION;
+}
