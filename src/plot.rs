@@ -240,13 +240,13 @@ pub fn plot_layers(file: &Path, map: &MapLayers<'_>) -> Result<(), PlotError> {
         let color = s.color;
         let line = thin_out(s.points, span);
         let quads = thick_segments(&line, 0.5 * span * s.width.max(1) as f64, color);
-        chart
-            .draw_series(quads)
-            .map_err(|e| err(e.to_string()))?
-            .label(s.name)
-            .legend(move |(x, y)| {
+        let drawn = chart.draw_series(quads).map_err(|e| err(e.to_string()))?;
+        // Unnamed series (individual trials under their mean) stay out of the legend.
+        if !s.name.is_empty() {
+            drawn.label(s.name).legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
             });
+        }
     }
     chart
         .draw_series(

@@ -2,7 +2,7 @@
 //! the corridor the walker sweeps, and which side has more open space.
 
 use crate::geometry::Pose2;
-use crate::map::{CellState, OccupancyGrid};
+use crate::map::OccupancyGrid;
 use nalgebra::Vector2;
 
 /// A turning direction. Left is counter-clockwise (positive curvature).
@@ -215,7 +215,7 @@ fn seen_free(
 }
 
 fn occupied(grid: &OccupancyGrid, ix: usize, iy: usize) -> bool {
-    grid.state(ix, iy) == CellState::Occupied
+    grid.is_occupied(ix, iy)
 }
 
 /// Calls `visit` for every cell of the grid inside the axis-aligned box around `corners`.

@@ -1,0 +1,257 @@
+//! The corner tests (thesis ch. 6.3, Figs. 6.5-6.8): the experimenter pushes for the corner at
+//! about 1 m/s and the controller must turn the walker; closed loop sweeping D, D_phi and d_max,
+//! open loop sweeping d_max, six trials per value.
+
+use super::{run_trials, Trial, TrialResult};
+use crate::config::{Calibration, ControllerKind, RunConfig};
+use crate::plot::{plot_map, PlotError, Series, PALETTE};
+use crate::sim::simulator::Floor;
+use crate::sim::user::UserProfile;
+use crate::sim::world::World;
+use std::fmt::Write;
+use std::path::Path;
+
+/// The front wall's face in the corner world (x), for the closest-approach measure.
+const FRONT_WALL_X: f64 = 5.0;
+
+/// One swept parameter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Parameter {
+    LinearDamping,
+    AngularDamping,
+    DMax,
+}
+
+impl Parameter {
+    pub fn label(self) -> &'static str {
+        match self {
+            Parameter::LinearDamping => "D [N s/m]",
+            Parameter::AngularDamping => "D_phi [N m s/rad]",
+            Parameter::DMax => "d_max [m]",
+        }
+    }
+
+    fn apply(self, config: &mut RunConfig, value: f64) {
+        let c = &mut config.control;
+        match self {
+            Parameter::LinearDamping => c.model_linear_damping_n_s_per_m = value,
+            Parameter::AngularDamping => c.model_angular_damping_n_m_s_per_rad = value,
+            Parameter::DMax => c.d_max_m = value,
+        }
+    }
+}
+
+/// A sweep: one controller, one parameter, its values.
+#[derive(Debug, Clone)]
+pub struct Sweep {
+    pub name: &'static str,
+    pub controller: ControllerKind,
+    pub parameter: Parameter,
+    pub values: Vec<f64>,
+}
+
+/// The thesis's sweeps (ch. 6.3), plus the unbraked baseline as a sweep of one value.
+pub fn thesis_sweeps() -> Vec<Sweep> {
+    vec![
+        Sweep {
+            name: "manual",
+            controller: ControllerKind::None,
+            parameter: Parameter::DMax,
+            values: vec![1.25],
+        },
+        Sweep {
+            name: "closed-loop-D",
+            controller: ControllerKind::ClosedLoop,
+            parameter: Parameter::LinearDamping,
+            values: vec![9.0, 12.0, 16.0, 20.0, 25.0, 30.0],
+        },
+        Sweep {
+            name: "closed-loop-D_phi",
+            controller: ControllerKind::ClosedLoop,
+            parameter: Parameter::AngularDamping,
+            values: vec![4.25, 6.0, 7.5, 9.75, 11.0, 12.5],
+        },
+        Sweep {
+            name: "closed-loop-d_max",
+            controller: ControllerKind::ClosedLoop,
+            parameter: Parameter::DMax,
+            values: vec![0.75, 1.25, 1.75, 2.25],
+        },
+        Sweep {
+            name: "open-loop-d_max",
+            controller: ControllerKind::OpenLoop,
+            parameter: Parameter::DMax,
+            values: vec![0.75, 1.25, 1.75, 2.25],
+        },
+    ]
+}
+
+/// One value's trials, summarised.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ValueRow {
+    pub sweep: String,
+    pub value: f64,
+    pub trials: usize,
+    pub collisions: usize,
+    pub completed: usize,
+    /// Mean over trials of the closest the rear axle came to the front wall.
+    pub closest_axle_to_wall_m: f64,
+    pub mean_duration_s: f64,
+    pub seeds: Vec<u64>,
+}
+
+/// Runs every sweep with `trials` seeds per value (1..=trials), writes one picture per sweep into
+/// `out` and returns the rows (also as markdown).
+pub fn run(
+    base: &RunConfig,
+    calibration: &Calibration,
+    trials: u64,
+    threads: usize,
+    out: &Path,
+    progress: &indicatif::ProgressBar,
+) -> Result<(Vec<ValueRow>, String), super::ExperimentError> {
+    let sweeps = thesis_sweeps();
+    let mut all = Vec::new();
+    for sweep in &sweeps {
+        for &value in &sweep.values {
+            for seed in 1..=trials {
+                let mut config = base.clone();
+                config.control.controller = sweep.controller;
+                // The corner tests held D_phi 9.75 and D 16 (thesis ch. 6.3).
+                config.control.model_angular_damping_n_m_s_per_rad = 9.75;
+                config.control.model_linear_damping_n_s_per_m = 16.0;
+                sweep.parameter.apply(&mut config, value);
+                all.push(Trial {
+                    world: "corner-push".into(),
+                    user: UserProfile::tester(),
+                    floor: Floor::Clean,
+                    seed,
+                    duration_s: 15.0,
+                    config,
+                });
+            }
+        }
+    }
+    let results = run_trials(&all, calibration, threads, progress);
+    let results: Vec<TrialResult> = results.into_iter().collect::<Result<_, _>>()?;
+    let world = World::builtin("corner-push").map_err(|e| super::ExperimentError::Other(e.to_string()))?;
+    let mut rows = Vec::new();
+    let mut k = 0;
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "| sweep | value | trials | collisions | route completed | closest axle-to-wall (mean) | mean duration |\n|---|---|---|---|---|---|---|"
+    );
+    for sweep in &sweeps {
+        let mut per_value = Vec::new();
+        for &value in &sweep.values {
+            let rs = &results[k..k + trials as usize];
+            k += trials as usize;
+            let row = ValueRow {
+                sweep: sweep.name.into(),
+                value,
+                trials: rs.len(),
+                collisions: rs.iter().map(|r| r.summary.collisions()).sum(),
+                completed: rs.iter().filter(|r| r.summary.route_completed).count(),
+                closest_axle_to_wall_m: rs
+                    .iter()
+                    .map(|r| FRONT_WALL_X - r.path.iter().map(|p| p.1).fold(f64::MIN, f64::max))
+                    .sum::<f64>()
+                    / rs.len().max(1) as f64,
+                mean_duration_s: rs.iter().map(|r| r.summary.duration_s).sum::<f64>()
+                    / rs.len().max(1) as f64,
+                seeds: (1..=trials).collect(),
+            };
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {} | {:.2} m | {:.1} s |",
+                sweep.name,
+                if sweep.controller == ControllerKind::None {
+                    "-".to_string()
+                } else {
+                    format!("{} = {}", sweep.parameter.label(), value)
+                },
+                row.trials,
+                row.collisions,
+                row.completed,
+                row.closest_axle_to_wall_m,
+                row.mean_duration_s
+            );
+            per_value.push((value, rs));
+            rows.push(row);
+        }
+        plot_sweep(&out.join(format!("corner-{}.png", sweep.name)), sweep, &per_value, &world)?;
+    }
+    Ok((rows, md))
+}
+
+/// Individual paths thin, each value's mean path (by time) thick, over the corner's walls.
+fn plot_sweep(
+    file: &Path,
+    sweep: &Sweep,
+    per_value: &[(f64, &[TrialResult])],
+    world: &World,
+) -> Result<(), PlotError> {
+    let truth = world
+        .occupancy(0.05, (0.05, 2.0))
+        .map_err(|e| PlotError {
+            file: file.display().to_string(),
+            message: e.to_string(),
+        })?;
+    let mut occupied = Vec::new();
+    for iy in 0..truth.height {
+        for ix in 0..truth.width {
+            if truth.cells[iy * truth.width + ix] {
+                let c = truth.cell_centre(ix, iy);
+                occupied.push((c.x, c.y));
+            }
+        }
+    }
+    let mut paths: Vec<(usize, Vec<(f64, f64)>, bool)> = Vec::new();
+    let mut names = Vec::new();
+    for (i, (value, rs)) in per_value.iter().enumerate() {
+        for r in rs.iter() {
+            paths.push((i, r.path.iter().map(|p| (p.1, p.2)).collect(), false));
+        }
+        paths.push((i, mean_path(rs), true));
+        let collisions: usize = rs.iter().map(|r| r.summary.collisions()).sum();
+        names.push(if sweep.controller == ControllerKind::None {
+            format!("no braking ({collisions} collisions)")
+        } else {
+            format!("{} = {value} ({collisions} collisions)", sweep.parameter.label())
+        });
+    }
+    let series: Vec<Series> = paths
+        .iter()
+        .map(|(i, p, mean)| Series {
+            name: if *mean { &names[*i] } else { "" },
+            points: p,
+            color: PALETTE[*i % PALETTE.len()],
+            width: if *mean { 3 } else { 1 },
+        })
+        .collect();
+    let title = format!(
+        "corner tests, {} ({} trials per value): mean paths thick",
+        sweep.name,
+        per_value.first().map_or(0, |v| v.1.len())
+    );
+    // Only the corner itself, not the whole room.
+    let near: Vec<(f64, f64)> = occupied
+        .into_iter()
+        .filter(|&(x, y)| (-0.5..=5.5).contains(&x) && (-1.5..=5.0).contains(&y))
+        .collect();
+    plot_map(file, &title, &near, truth.cell_m, &series, &[])
+}
+
+/// The mean of several paths at the same times (each truncated to the shortest).
+fn mean_path(rs: &[TrialResult]) -> Vec<(f64, f64)> {
+    let n = rs.iter().map(|r| r.path.len()).min().unwrap_or(0);
+    (0..n)
+        .map(|i| {
+            let (sx, sy) = rs
+                .iter()
+                .fold((0.0, 0.0), |(sx, sy), r| (sx + r.path[i].1, sy + r.path[i].2));
+            (sx / rs.len() as f64, sy / rs.len() as f64)
+        })
+        .collect()
+}
