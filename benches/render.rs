@@ -1,5 +1,6 @@
 //! Depth + RGB of the demo room (floor, three walls, two boxes, four tags) at 640x480, one core,
-//! and of the built-in obstacle course from its route start (the 33 ms frame budget).
+//! and of the built-in obstacle course from its route start (the 33 ms frame budget), at full
+//! resolution and at depth decimation 4 (what closed-loop trials render).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use rand::SeedableRng;
@@ -61,6 +62,11 @@ fn obstacle_course(c: &mut Criterion) {
         let d = (w - start.translation()).normalize() * 3.0;
         Pose2::new(start.x + d.x, start.y + d.y, d.y.atan2(d.x))
     };
+    // Only the pixels a perception at decimation 4 reads (every 4th row and column).
+    let mut decimated = RenderOptions::default();
+    decimated.depth.decimation = 4;
+    let renderer_k4 =
+        KinectRenderer::new(&Calibration::builtin().kinect, decimated).expect("decimation 4");
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let mut group = c.benchmark_group("obstacle_course_640x480");
     group.sample_size(20);
@@ -69,6 +75,9 @@ fn obstacle_course(c: &mut Criterion) {
         let rgb_cam = renderer.world_from_rgb_camera(&cam);
         group.bench_function(format!("obstacle-course depth {name}"), |b| {
             b.iter(|| black_box(renderer.render_depth(&world, &cam, &mut rng)))
+        });
+        group.bench_function(format!("obstacle-course depth decimation 4 {name}"), |b| {
+            b.iter(|| black_box(renderer_k4.render_depth(&world, &cam, &mut rng)))
         });
         group.bench_function(format!("obstacle-course depth+rgb {name}"), |b| {
             b.iter(|| {

@@ -1,5 +1,6 @@
 //! Simulation speed: simulated seconds per wall-clock second of whole runs (walker dynamics at
-//! 1 kHz, the user, collisions, encoders and ground truth), with and without the Kinect.
+//! 1 kHz, the user, collisions, encoders and ground truth), with and without the Kinect, and with
+//! the depth decimated as closed-loop trials render it.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use rollator::config::Calibration;
@@ -41,6 +42,13 @@ fn bench(c: &mut Criterion) {
     g.bench_function("obstacle course, depth at 30 Hz (per simulated s)", |b| {
         b.iter(|| run(&depth, &cal, 1.0))
     });
+    // Closed-loop trials: only the depth pixels a perception at decimation 4 reads.
+    let mut sparse = depth.clone();
+    sparse.depth_decimation = 4;
+    g.bench_function(
+        "obstacle course, depth at 30 Hz, decimation 4 (per simulated s)",
+        |b| b.iter(|| run(&sparse, &cal, 1.0)),
+    );
     let mut both = depth.clone();
     both.render_rgb = true;
     both.rgb_rate_hz = 30.0;

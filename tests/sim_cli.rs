@@ -133,6 +133,78 @@ fn simulate_reproduces_a_run_from_its_settings_and_reports_bad_input() {
     assert_eq!(std::fs::read(a.join("encoders.txt")).unwrap(), before);
 }
 
+/// `--depth-decimation K` records full-size depth frames rendered on every K-th row and column,
+/// stores K in the settings (so `--settings` reproduces it) and refuses K outside 1..=64.
+#[test]
+fn simulate_with_depth_decimation() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    ok(&rollator(&[
+        "simulate",
+        "--world",
+        "obstacle-course",
+        "--duration",
+        "0.5",
+        "--frame-rate",
+        "4",
+        "--no-rgb",
+        "--depth-decimation",
+        "4",
+        "--out",
+        a.to_str().unwrap(),
+    ]));
+    let toml = std::fs::read_to_string(a.join("dataset.toml")).unwrap();
+    assert!(toml.contains("depth_decimation = 4"), "{toml}");
+    assert!(toml.contains("depth at decimation 4"), "{toml}");
+    let ds = rollator::dataset::Dataset::open(&a).unwrap();
+    assert_eq!(ds.depth_index().len(), 2);
+    let frame = ds.load_depth(0).unwrap();
+    let img = &frame.image;
+    assert_eq!((img.width, img.height), (640, 480));
+    let mut on_grid = 0;
+    for (i, &z) in img.metres.iter().enumerate() {
+        if (i % 640) % 4 == 0 && (i / 640) % 4 == 0 {
+            on_grid += (z > 0.0) as usize;
+        } else {
+            assert_eq!(z, 0.0, "pixel {i} is off the grid");
+        }
+    }
+    assert!(on_grid > 5000, "{on_grid} returns on the grid");
+    let b = dir.path().join("b");
+    ok(&rollator(&[
+        "simulate",
+        "--settings",
+        a.join("dataset.toml").to_str().unwrap(),
+        "--out",
+        b.to_str().unwrap(),
+    ]));
+    for f in ["depth.txt", "encoders.txt"] {
+        assert_eq!(
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    let name = &ds.depth_index()[0].name;
+    assert_eq!(
+        std::fs::read(a.join(name)).unwrap(),
+        std::fs::read(b.join(name)).unwrap()
+    );
+    for k in ["0", "65", "x"] {
+        let e = rollator(&[
+            "simulate",
+            "--depth-decimation",
+            k,
+            "--out",
+            dir.path().join("c").to_str().unwrap(),
+        ]);
+        assert!(!e.status.success());
+        let msg = String::from_utf8_lossy(&e.stderr);
+        assert!(msg.contains("--depth-decimation"), "{msg}");
+        assert!(!dir.path().join("c").exists());
+    }
+}
+
 #[test]
 fn world_export_writes_the_true_occupancy() {
     let dir = tempfile::tempdir().unwrap();

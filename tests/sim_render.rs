@@ -4,13 +4,15 @@
 use nalgebra::{Point3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rollator::config::{load_toml, CameraMount, KinectCalibration};
+use rollator::config::{load_toml, Calibration, CameraMount, KinectCalibration, PerceptionConfig};
 use rollator::geometry::{Pose2, Pose3};
+use rollator::perception::{ObstacleExtractor, ObstacleScan};
 use rollator::sensors::{DepthImage, RgbImage};
 use rollator::sim::kinect::test_scenes::{AxisBox, Plane, Shape, ShapeScene, TagQuad};
 use rollator::sim::kinect::{
     world_from_camera, DepthOptions, KinectError, KinectRenderer, RenderOptions, GRAVITY_M_PER_S2,
 };
+use rollator::sim::world::World;
 use std::path::Path;
 
 const TAG_SIZE: f64 = 0.165;
@@ -427,6 +429,17 @@ fn bad_options_and_calibrations_are_refused() {
     let mut o = RenderOptions::default();
     o.rgb.blur_sigma_px = f32::NAN;
     assert!(KinectRenderer::new(&calib, o).is_err());
+    for k in [0, 65] {
+        let mut o = RenderOptions::default();
+        o.depth.decimation = k;
+        assert!(matches!(
+            KinectRenderer::new(&calib, o),
+            Err(KinectError::BadOption {
+                name: "depth.decimation",
+                ..
+            })
+        ));
+    }
     let mut c = calib;
     c.depth.intrinsics.fx_px = 0.0;
     assert!(matches!(
@@ -454,4 +467,154 @@ fn bad_options_and_calibrations_are_refused() {
         &bad,
         &mut ChaCha8Rng::seed_from_u64(1),
     );
+}
+
+/// How a decimated render compares with the full render on the sampled grid.
+#[derive(Debug, Default, PartialEq)]
+struct GridDiff {
+    /// Sampled pixels with the full render's depth (within `tol`).
+    same: usize,
+    /// Sampled pixels the full render dropped (edge) that the decimated one kept.
+    kept_drop: usize,
+    /// Any other difference on the grid.
+    other: usize,
+    /// Non-zero pixels off the grid.
+    off_grid: usize,
+}
+
+fn grid_diff(full: &DepthImage, sparse: &DepthImage, k: usize, tol: f32) -> GridDiff {
+    assert_eq!((sparse.width, sparse.height), (full.width, full.height));
+    assert_eq!(sparse.metres.len(), full.metres.len());
+    let mut d = GridDiff::default();
+    for v in 0..full.height {
+        for u in 0..full.width {
+            let i = v * full.width + u;
+            let (a, b) = (full.metres[i], sparse.metres[i]);
+            if u % k != 0 || v % k != 0 {
+                d.off_grid += (b != 0.0) as usize;
+            } else if (a == 0.0 && b == 0.0) || (a - b).abs() <= tol {
+                d.same += 1;
+            } else if a == 0.0 {
+                d.kept_drop += 1;
+            } else {
+                d.other += 1;
+            }
+        }
+    }
+    d
+}
+
+/// Obstacle points of `image` through the perception at decimation `k` (nominal floor).
+fn obstacle_points(calib: &KinectCalibration, image: &DepthImage, k: u32) -> ObstacleScan {
+    let config = PerceptionConfig {
+        decimation: k,
+        ..PerceptionConfig::default()
+    };
+    let mut ex = ObstacleExtractor::from_calibration(calib, &config).unwrap();
+    ex.extract(image, None).unwrap().clone()
+}
+
+/// Depth decimation k renders exactly the pixels the perception reads at decimation k: with
+/// noise off, the perception at decimation k finds the same points in the decimated image as in
+/// the full one (bit for bit), along the obstacle course. Without edge drops the sampled pixels
+/// are the full render's exactly; with them, a sampled pixel next to a feature narrower than k
+/// may keep a depth the full render drops (the documented caveat), which is rare.
+#[test]
+fn decimated_depth_is_what_the_decimated_perception_reads() {
+    let world = World::builtin("obstacle-course").unwrap();
+    let calib = Calibration::builtin().kinect;
+    // Along the route: the start (looking up the lane), then among the furniture.
+    let route = world.route().sample_poses(0.05, 0.25);
+    let poses: Vec<Pose2> = (0..8).map(|i| route[i * route.len() / 8]).collect();
+    let mut o = RenderOptions::noiseless();
+    o.depth.edge_jump_m = f64::INFINITY;
+    let no_edges = KinectRenderer::new(&calib, o).unwrap();
+    let with_edges = KinectRenderer::new(&calib, RenderOptions::noiseless()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    for k in [2u32, 3, 4, 7, 10] {
+        let (mut grid, mut edge_drops, mut kept_drops) = (0, 0, 0);
+        for &pose in &poses {
+            let cam = no_edges.world_from_camera(&pose);
+            for (renderer, edges) in [(&no_edges, false), (&with_edges, true)] {
+                let full = renderer.render_depth(&world, &cam, &mut rng);
+                let mut o = *renderer.options();
+                o.depth.decimation = k;
+                let sparse = KinectRenderer::new(&calib, o)
+                    .unwrap()
+                    .render_depth(&world, &cam, &mut rng);
+                let d = grid_diff(&full, &sparse, k as usize, 0.0);
+                let at = format!("k {k}, edges {edges}, {pose:?}: {d:?}");
+                assert_eq!((d.off_grid, d.other), (0, 0), "{at}");
+                let a = obstacle_points(&calib, &full, k);
+                let b = obstacle_points(&calib, &sparse, k);
+                assert_eq!(a.counts.sampled, d.same + d.kept_drop, "{at}");
+                if !edges {
+                    assert_eq!(d.kept_drop, 0, "{at}");
+                    assert_eq!(a, b, "{at}");
+                    continue;
+                }
+                // Every point of the full render is there, in the same order; the extra ones
+                // are the kept drops that land in the height band.
+                let mut extra = b.points.iter();
+                for p in &a.points {
+                    assert!(extra.any(|q| q == p), "{at}: {p} missing");
+                }
+                assert!(b.points.len() - a.points.len() <= d.kept_drop, "{at}");
+                assert_eq!(a.counts.no_return, b.counts.no_return + d.kept_drop, "{at}");
+                grid += d.same + d.kept_drop;
+                kept_drops += d.kept_drop;
+                // Grid pixels the edge test drops at full resolution.
+                let bare = no_edges.render_depth(&world, &cam, &mut rng);
+                edge_drops += (0..full.metres.len())
+                    .filter(|&i| {
+                        let (u, v) = (i % full.width, i / full.width);
+                        u % k as usize == 0
+                            && v % k as usize == 0
+                            && full.metres[i] == 0.0
+                            && bare.metres[i] > 0.0
+                    })
+                    .count();
+            }
+        }
+        println!("k {k}: {kept_drops} of {edge_drops} edge drops kept, {grid} grid pixels");
+        // The edge test is exercised, and the decimated one reproduces (nearly) all its drops.
+        assert!(edge_drops > 20, "k {k}: only {edge_drops} edge drops");
+        assert!(
+            kept_drops * 20 <= edge_drops && kept_drops * 1000 <= grid,
+            "k {k}: {kept_drops} of {edge_drops} edge drops missed ({grid} grid pixels)"
+        );
+    }
+}
+
+/// With the default noise, decimated pixels follow the same noise model, quantisation and
+/// random dropout as full-resolution ones; only the pixels on the grid are rendered.
+#[test]
+fn decimated_depth_keeps_the_noise_model() {
+    let calib = calibration();
+    let cam = camera(1.0, 0.0);
+    let z = 2.0;
+    let scene = ShapeScene::new().with(wall(z, 0.5));
+    let mut o = RenderOptions::default();
+    o.depth.quantize = false;
+    o.depth.dropout_probability = 0.02;
+    o.depth.decimation = 2;
+    let r = KinectRenderer::new(&calib, o).unwrap();
+    let img = r.render_depth(&scene, &cam, &mut ChaCha8Rng::seed_from_u64(3));
+    let on_grid: Vec<f64> = (0..img.height)
+        .step_by(2)
+        .flat_map(|v| (0..img.width).step_by(2).map(move |u| (u, v)))
+        .map(|(u, v)| img.metres[v * img.width + u] as f64)
+        .collect();
+    assert_eq!(on_grid.len(), 320 * 240);
+    let nonzero = img.metres.iter().filter(|&&v| v != 0.0).count();
+    let kept: Vec<f64> = on_grid.iter().copied().filter(|&v| v > 0.0).collect();
+    assert_eq!(nonzero, kept.len(), "only grid pixels are rendered");
+    let dropped = (on_grid.len() - kept.len()) as f64 / on_grid.len() as f64;
+    assert!((dropped - 0.02).abs() < 0.003, "dropout {dropped}");
+    let n = kept.len() as f64;
+    let mean = kept.iter().sum::<f64>() / n;
+    let sd = (kept.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    let sigma = 1.4e-3 * z * z;
+    assert!((mean - z).abs() < 4.0 * sigma / n.sqrt(), "mean {mean}");
+    assert!((sd / sigma - 1.0).abs() < 0.05, "sd {sd} sigma {sigma}");
 }

@@ -181,3 +181,62 @@ waypoints = [[1.0, 0.0]]
     let only: Vec<Touch> = t.iter().map(|(x, _)| *x).collect();
     assert_eq!(classify(&only, front_x), Some(CollisionCategory::Wheel));
 }
+
+/// Depth decimation renders full-size frames with only every k-th row and column, changes
+/// nothing else in the run, and is refused outside 1..=64.
+#[test]
+fn depth_decimation_renders_only_the_grid_and_changes_nothing_else() {
+    let cal = Calibration::builtin();
+    let run = |k: u32| {
+        let mut s = SimSettings::new(
+            "obstacle-course",
+            Floor::Clean,
+            UserProfile::impaired(),
+            3,
+            2.0,
+        );
+        s.render_rgb = false;
+        s.frame_rate_hz = 5.0;
+        s.rgb_rate_hz = 5.0;
+        s.depth_decimation = k;
+        let mut sim = Simulator::new(s, &cal).unwrap();
+        let mut out = Vec::new();
+        sim.advance(f64::INFINITY, &mut out).unwrap();
+        out
+    };
+    let (full, sparse) = (run(1), run(4));
+    assert_eq!(full.len(), sparse.len());
+    let mut frames = 0;
+    for (a, b) in full.iter().zip(&sparse) {
+        match (a, b) {
+            (SimSample::Depth(a), SimSample::Depth(b)) => {
+                frames += 1;
+                let (w, h) = (a.image.width, a.image.height);
+                assert_eq!((b.image.width, b.image.height), (w, h));
+                assert_eq!(b.image.metres.len(), w * h);
+                let mut on_grid = 0;
+                for (i, &z) in b.image.metres.iter().enumerate() {
+                    if (i % w) % 4 == 0 && (i / w) % 4 == 0 {
+                        on_grid += (z > 0.0) as usize;
+                    } else {
+                        assert_eq!(z, 0.0, "pixel {i} is off the grid");
+                    }
+                }
+                let full_valid = a.image.metres.iter().filter(|&&z| z > 0.0).count();
+                // About one in 16 of the full frame's returns.
+                assert!(
+                    (on_grid as f64 * 16.0 / full_valid as f64 - 1.0).abs() < 0.1,
+                    "{on_grid} of {full_valid}"
+                );
+            }
+            _ => assert_eq!(a, b),
+        }
+    }
+    assert_eq!(frames, 10);
+    for k in [0, 65] {
+        let mut s = SimSettings::new("corner", Floor::Clean, UserProfile::sighted(), 1, 1.0);
+        s.depth_decimation = k;
+        let e = Simulator::new(s, &cal).err().expect("refused");
+        assert!(e.to_string().contains("depth_decimation"), "{e}");
+    }
+}

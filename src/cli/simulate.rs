@@ -2,6 +2,7 @@
 
 use anyhow::{bail, Context, Result};
 use rollator::config::{LoadedConfig, Validate};
+use rollator::sim::kinect::MAX_DEPTH_DECIMATION;
 use rollator::sim::record::record;
 use rollator::sim::simulator::{Floor, SimSettings};
 use rollator::sim::user::UserProfile;
@@ -44,8 +45,13 @@ pub struct SimulateArgs {
     /// Record no depth images.
     #[arg(long)]
     pub no_depth: bool,
+    /// Render only every K-th depth row and column, starting at the first (1..=64; 1, the
+    /// default, renders every pixel). Frames stay 640x480 with the other pixels 0 (no return).
+    /// For closed-loop trials whose perception decimates by the same K: nearly K^2 times cheaper.
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(1..=MAX_DEPTH_DECIMATION as i64))]
+    pub depth_decimation: Option<u32>,
     /// Reproduce a recording: take every setting from this dataset.toml's [simulation] table.
-    #[arg(long, conflicts_with_all = ["world", "user", "seed", "duration", "frame_rate", "rgb_rate", "rgb_noise"])]
+    #[arg(long, conflicts_with_all = ["world", "user", "seed", "duration", "frame_rate", "rgb_rate", "rgb_noise", "depth_decimation"])]
     pub settings: Option<PathBuf>,
     /// Run configuration naming the calibration; the shipped one when not given.
     #[arg(long)]
@@ -119,6 +125,9 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
             s.rgb_rate_hz = args.rgb_rate.unwrap_or(s.frame_rate_hz);
             if let Some(n) = args.rgb_noise {
                 s.rgb_noise_sigma = n;
+            }
+            if let Some(k) = args.depth_decimation {
+                s.depth_decimation = k;
             }
             s.render_rgb = !args.no_rgb;
             s.render_depth = !args.no_depth;

@@ -98,14 +98,18 @@ pub fn record(
         message: e.to_string(),
     })?;
     let k = &calibration.kinect.depth.intrinsics;
+    let decimated = match settings.depth_decimation {
+        1 => String::new(),
+        d => format!(" (depth at decimation {d}: every {d}th row and column only, the rest 0)"),
+    };
     let config = DatasetConfig {
         name: format!("simulated {} ({} user, {} floor, seed {})", settings.world, settings.user.name, floor_name(settings), settings.seed),
         notes: format!(
-            "Recorded by `rollator simulate`. Ground truth is the rear-axle midpoint at {} Hz; frames at {} Hz; \
+            "Recorded by `rollator simulate`. Ground truth is the rear-axle midpoint at {} Hz; frames at {} Hz{}; \
              collisions.txt lists every contact event; occupancy.txt / occupancy.png are the world's true \
              occupancy at {} m in the {}-{} m band. The [simulation] table reproduces the run bit for bit with the \
              calibration in calibration/.",
-            settings.ground_truth_rate_hz, settings.frame_rate_hz, TRUTH_CELL_M, TRUTH_BAND_M.0, TRUTH_BAND_M.1
+            settings.ground_truth_rate_hz, settings.frame_rate_hz, decimated, TRUTH_CELL_M, TRUTH_BAND_M.0, TRUTH_BAND_M.1
         ),
         calibration: Some("calibration".into()),
         groundtruth_body: GroundTruthBody::RearAxle,

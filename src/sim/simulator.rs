@@ -3,7 +3,7 @@
 //! so the braking pipeline closes the loop through [`Simulator::set_brake_command`].
 
 use super::contact::{body_parts, BodyPart, CollisionEvent, CollisionTracker, Touch};
-use super::kinect::{KinectRenderer, RenderOptions};
+use super::kinect::{KinectRenderer, RenderOptions, MAX_DEPTH_DECIMATION};
 use super::user::{ObstacleSense, SimUser, UserFeel, UserPhase, UserProfile};
 use super::world::{self, World};
 use super::{EncoderSim, FloorCondition, HandleForces, WalkerSim, WalkerState};
@@ -62,10 +62,22 @@ pub struct SimSettings {
     /// renderer's default when absent. Noise is what makes RGB PNGs large.
     #[serde(default = "default_rgb_noise")]
     pub rgb_noise_sigma: f64,
+    /// Render only every k-th depth row and column (1..=64; 1, the default, renders every
+    /// pixel): [`DepthOptions::decimation`](super::kinect::DepthOptions::decimation). The
+    /// frames stay full size with the unrendered pixels 0 ("no return"); a braking pipeline
+    /// whose perception decimates by the same k sees the same points (up to the edge-drop
+    /// caveat documented on [`KinectRenderer::render_depth`]) at little more than 1/k^2 of the
+    /// cost, which is what makes closed-loop trials run many times faster than real time.
+    #[serde(default = "default_depth_decimation")]
+    pub depth_decimation: u32,
 }
 
 fn default_rgb_noise() -> f64 {
     super::kinect::RgbOptions::default().noise_sigma as f64
+}
+
+fn default_depth_decimation() -> u32 {
+    1
 }
 
 impl SimSettings {
@@ -84,6 +96,7 @@ impl SimSettings {
             render_depth: true,
             render_rgb: true,
             rgb_noise_sigma: default_rgb_noise(),
+            depth_decimation: default_depth_decimation(),
         }
     }
 }
@@ -218,10 +231,12 @@ impl Simulator {
         Self::with_render_options(settings, calibration, render)
     }
 
+    /// [`Simulator::new`] with explicit render options, except their depth decimation: that is
+    /// `settings.depth_decimation` (which a recording stores).
     pub fn with_render_options(
         settings: SimSettings,
         calibration: &Calibration,
-        render: RenderOptions,
+        mut render: RenderOptions,
     ) -> Result<Self, SimError> {
         let check = |key: &'static str, v: f64, lo: f64, hi: f64| {
             if v.is_finite() && v >= lo && v <= hi {
@@ -254,6 +269,16 @@ impl Simulator {
             1.0,
             1.0 / settings.physics_step_s,
         )?;
+        if !(1..=MAX_DEPTH_DECIMATION).contains(&settings.depth_decimation) {
+            return Err(SimError::Setting {
+                key: "depth_decimation",
+                message: format!(
+                    "expected an integer in [1, {MAX_DEPTH_DECIMATION}], found {}",
+                    settings.depth_decimation
+                ),
+            });
+        }
+        render.depth.decimation = settings.depth_decimation;
         let world = World::load(&settings.world)?;
         let mut walker = WalkerSim::new(
             &calibration.walker,

@@ -19,6 +19,9 @@
 //! no return; and each pixel drops out at random with `dropout_probability` (independently:
 //! the gaps between dropped pixels are geometric).
 //!
+//! With [`DepthOptions::decimation`] `k > 1` only every k-th row and column is rendered, the
+//! pixels a perception at decimation k reads (see [`KinectRenderer::render_depth`]).
+//!
 //! Per-pixel Gaussian noise (depth and RGB) picks from a fixed table of 65536 standard normal
 //! samples with uniformly random indices, four per random `u64`.
 //!
@@ -44,7 +47,7 @@ use crate::config::{CameraMount, DepthCamera, KinectCalibration, PinholeIntrinsi
 use crate::geometry::{pose3_from_pose2, Pose2, Pose3};
 use crate::landmarks::{tag_bitmap, TagBitmap, TagFamily};
 use crate::sensors::{DepthImage, RgbImage};
-use crate::sim::scene::Scene;
+use crate::sim::scene::{Scene, SceneHit};
 use nalgebra::{Point3, Vector3};
 use rand::Rng;
 use rand_distr::StandardNormal;
@@ -53,6 +56,9 @@ use std::sync::{Arc, RwLock};
 
 /// Standard gravity, m/s^2.
 pub const GRAVITY_M_PER_S2: f64 = 9.80665;
+
+/// The largest [`DepthOptions::decimation`].
+pub const MAX_DEPTH_DECIMATION: u32 = 64;
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum KinectError {
@@ -86,6 +92,17 @@ pub struct DepthOptions {
     pub min_incidence_cos: f64,
     /// Probability that a pixel drops out at random.
     pub dropout_probability: f64,
+    /// Ray-cast only every `decimation`-th row and column, starting at row 0 and column 0: the
+    /// very pixels [`crate::perception::DepthProjector`] (and so the
+    /// [`crate::perception::ObstacleExtractor`]) reads at the same decimation. Every other pixel
+    /// is left 0.0 ("no return") and the image keeps its full size, so everything downstream
+    /// (perception, datasets) is unchanged. 1 (the default) renders every pixel.
+    ///
+    /// It exists for closed-loop trials: a braking pipeline that samples every k-th pixel
+    /// never looks at the rest, and casting only its pixels makes a frame nearly k^2 times
+    /// cheaper (about 12x at k = 4 on the obstacle course). See [`KinectRenderer::render_depth`] for how the effects that read neighbours
+    /// (the edge drops) are kept.
+    pub decimation: u32,
 }
 
 impl Default for DepthOptions {
@@ -99,6 +116,7 @@ impl Default for DepthOptions {
             edge_jump_fraction: 0.03,
             min_incidence_cos: 0.05,
             dropout_probability: 0.002,
+            decimation: 1,
         }
     }
 }
@@ -262,6 +280,12 @@ impl RenderOptions {
             d.dropout_probability,
             "in [0, 1]",
         )?;
+        check(
+            (1..=MAX_DEPTH_DECIMATION).contains(&d.decimation),
+            "depth.decimation",
+            d.decimation as f64,
+            "in [1, 64]",
+        )?;
         let r = &self.rgb;
         check(
             (1..=16).contains(&r.supersampling),
@@ -396,10 +420,83 @@ impl RayGen {
         }
     }
 
+    /// The largest ray length `n` of image column `u` (at its top or bottom pixel), computed as
+    /// [`RayGen::column`] does, so equal to the maximum over the column's `norms`.
+    fn column_max_norm(&self, u: usize) -> f64 {
+        let x = (u as f64 - self.k.cx_px) / self.k.fx_px;
+        let inv_fy = 1.0 / self.k.fy_px;
+        let bottom = self.k.height_px.saturating_sub(1) as f64;
+        [0.0, bottom].iter().fold(1.0f64, |a, &py| {
+            let y = (py - self.k.cy_px) * inv_fy;
+            a.max((x * x + y * y + 1.0).sqrt())
+        })
+    }
+
     /// [`RayGen::column`] through the pixel centres of image column `u`.
     fn pixel_column(&self, u: usize, dirs: &mut Vec<Vector3<f64>>, norms: &mut Vec<f64>) {
         let h = self.k.height_px as usize;
         self.column(u as f64, (0..h).map(|v| v as f64), dirs, norms);
+    }
+}
+
+/// The z-depth of a hit within the cast limit `cast_z` (`n`: the length of the pixel's camera
+/// ray `(x, y, 1)`).
+#[inline]
+fn hit_z(hit: &Option<SceneHit>, n: f64, cast_z: f64) -> Option<f32> {
+    let hit = hit.as_ref()?;
+    (hit.distance.is_finite() && hit.distance > 0.0 && hit.distance <= cast_z * n)
+        .then(|| (hit.distance / n) as f32)
+}
+
+/// [`hit_z`], negative when the surface is seen at grazing incidence (no return, but it still
+/// occludes); `dir` is the pixel's unit world direction.
+#[inline]
+fn pixel_depth(
+    hit: &Option<SceneHit>,
+    dir: &Vector3<f64>,
+    n: f64,
+    cast_z: f64,
+    min_incidence_cos: f64,
+) -> Option<f32> {
+    let z = hit_z(hit, n, cast_z)?;
+    let grazing = hit.as_ref()?.normal.dot(dir).abs() < min_incidence_cos;
+    Some(if grazing { -z } else { z })
+}
+
+/// Pass 3 of the depth model: range gate, then noise and quantisation in disparity.
+#[derive(Debug, Clone, Copy)]
+struct DisparityModel {
+    /// f b, px m.
+    fb: f32,
+    sigma_d: f32,
+    step: f32,
+    inv_step: f32,
+    quantize: bool,
+    lo: f32,
+    hi: f32,
+}
+
+impl DisparityModel {
+    /// The measured depth of a pixel with true depth `z` (0 for none; negative for a pixel
+    /// dropped by an earlier pass).
+    #[inline(always)]
+    fn apply<R: Rng + ?Sized>(&self, z: f32, gauss: &mut Gauss<'_>, rng: &mut R) -> f32 {
+        if z < self.lo || z > self.hi {
+            return 0.0;
+        }
+        let mut d = self.fb / z;
+        if self.sigma_d > 0.0 {
+            d += self.sigma_d * gauss.sample(rng);
+        }
+        if self.quantize {
+            // Round half up; a non-positive disparity gives no return below either way.
+            d = ((d * self.inv_step + 0.5) as i64) as f32 * self.step;
+        }
+        if d > 0.0 {
+            self.fb / d
+        } else {
+            0.0
+        }
     }
 }
 
@@ -542,12 +639,36 @@ impl KinectRenderer {
     }
 
     /// The z-depth image seen from `world_from_camera` (0 where there is no return).
+    ///
+    /// With [`DepthOptions::decimation`] `k > 1` only the pixels `(u, v)` with `u % k == 0` and
+    /// `v % k == 0` are rendered (the others stay 0). Each effect then acts on those pixels:
+    /// - the z-depth and the grazing-incidence drop are per pixel and exact;
+    /// - noise, quantisation and random dropout have the same per-pixel statistics, but the
+    ///   random draws go to fewer pixels, so a noisy decimated image is not the full image's
+    ///   pixels (with noise off it is, up to the scene's rounding);
+    /// - the edge drop needs the 4-neighbours, which are not rendered. In each direction the
+    ///   sampled neighbour `k` pixels away tells whether the adjacent pixel may be nearer by the
+    ///   threshold: when it is nearer by more than half the threshold, and a plane through the
+    ///   sample does not account for it with an adjacent pixel nearer by less than half the
+    ///   threshold (a slanted floor is accounted for, a table top seen edge-on is not), the
+    ///   adjacent pixel is cast (that ray only; it is not stored) and the full-resolution test
+    ///   applied to it. At the right and bottom borders, which have no sampled neighbour, the
+    ///   adjacent pixels are cast with the samples. So the drop is exact wherever the nearer
+    ///   surface next to a sampled pixel reaches on to the next sampled pixel. A nearer
+    ///   feature narrower than `k` pixels (a chair leg between two samples), or one receding by
+    ///   more than half the threshold within `k` pixels, goes unnoticed: the sampled pixel
+    ///   keeps a depth the full render drops. On the obstacle course with noise off this
+    ///   misses none of the grid's edge drops at `k` = 2 to 7 and 2 of 62 at `k` = 10
+    ///   (`tests/sim_render.rs`).
     pub fn render_depth<S: Scene, R: Rng + ?Sized>(
         &self,
         scene: &S,
         world_from_camera: &Pose3,
         rng: &mut R,
     ) -> DepthImage {
+        if self.options.depth.decimation > 1 {
+            return self.render_depth_sparse(scene, world_from_camera, rng);
+        }
         let k = self.depth.intrinsics;
         let (w, h) = (k.width_px as usize, k.height_px as usize);
         let o = &self.options.depth;
@@ -565,12 +686,8 @@ impl KinectRenderer {
             let n_max = norms.iter().fold(1.0f64, |a, &b| a.max(b));
             scene.raycast_batch(&rays.origin, &dirs, cast_z * n_max, &mut hits);
             for (v, hit) in hits.iter().enumerate() {
-                let Some(hit) = hit else { continue };
-                let n = norms[v];
-                if hit.distance.is_finite() && hit.distance > 0.0 && hit.distance <= cast_z * n {
-                    let z = (hit.distance / n) as f32;
-                    let grazing = hit.normal.dot(&dirs[v]).abs() < o.min_incidence_cos;
-                    img.metres[v * w + u] = if grazing { -z } else { z };
+                if let Some(z) = pixel_depth(hit, &dirs[v], norms[v], cast_z, o.min_incidence_cos) {
+                    img.metres[v * w + u] = z;
                 }
             }
         }
@@ -611,34 +728,227 @@ impl KinectRenderer {
             }
         }
         // Pass 3: range gate, noise and quantisation in disparity, random dropout.
-        let fb = (k.fx_px * o.baseline_m) as f32;
-        let sigma_d = o.noise_coeff_per_m as f32 * fb;
-        let (step, inv_step) = (o.disparity_step_px as f32, 1.0 / o.disparity_step_px as f32);
-        let (lo, hi) = (self.depth.min_range_m as f32, self.depth.max_range_m as f32);
+        let model = self.disparity_model();
         let mut gauss = self.gauss();
         for z in img.metres.iter_mut() {
-            if *z < lo || *z > hi {
-                *z = 0.0;
-                continue;
-            }
-            let mut d = fb / *z;
-            if sigma_d > 0.0 {
-                d += sigma_d * gauss.sample(rng);
-            }
-            if o.quantize {
-                // Round half up; a non-positive disparity gives no return below either way.
-                d = ((d * inv_step + 0.5) as i64) as f32 * step;
-            }
-            *z = if d > 0.0 { fb / d } else { 0.0 };
+            *z = model.apply(*z, &mut gauss, rng);
         }
-        let mut i = dropout_gap(rng, o.dropout_probability);
+        let p = o.dropout_probability;
+        let mut i = dropout_gap(rng, p);
         while i < img.metres.len() {
             img.metres[i] = 0.0;
-            i = i
-                .saturating_add(1)
-                .saturating_add(dropout_gap(rng, o.dropout_probability));
+            i = i.saturating_add(1).saturating_add(dropout_gap(rng, p));
         }
         img
+    }
+
+    /// [`Self::render_depth`] at `decimation > 1`: the same three passes over the sampled
+    /// pixels only, with the edge test as documented there.
+    fn render_depth_sparse<S: Scene, R: Rng + ?Sized>(
+        &self,
+        scene: &S,
+        world_from_camera: &Pose3,
+        rng: &mut R,
+    ) -> DepthImage {
+        let k = self.depth.intrinsics;
+        let (w, h) = (k.width_px as usize, k.height_px as usize);
+        let o = &self.options.depth;
+        let step = o.decimation as usize;
+        let mut img = DepthImage::new(w, h);
+        let rays = RayGen::new(world_from_camera, &k);
+        let cast_z = self.depth.max_range_m * 1.25;
+        let cols: Vec<usize> = (0..w).step_by(step).collect();
+        let rows: Vec<usize> = (0..h).step_by(step).collect();
+        let (mut dirs, mut norms) = (Vec::with_capacity(h), Vec::with_capacity(h));
+        let mut hits = Vec::new();
+        // Pass 1: the sampled pixels of every sampled column, cast as far as the full column
+        // would be (so that the scene sees the same batch limit as at full resolution). For
+        // the edge test, also the pixels just below the last sampled row and just right of the
+        // last sampled column when those exist (they have no sampled neighbour on that side).
+        let edges = o.edge_jump_m.is_finite();
+        let below = rows.last().map(|&v| v + 1).filter(|&v| edges && v < h);
+        let right = cols.last().map(|&u| u + 1).filter(|&u| edges && u < w);
+        let mut below_last = vec![0.0f32; cols.len()];
+        let mut right_of_last = vec![0.0f32; rows.len()];
+        let mut pys: Vec<f64> = rows
+            .iter()
+            .map(|&v| v as f64)
+            .chain(below.map(|v| v as f64))
+            .collect();
+        // The sampled |z| as a compact grid (row-major, `nc` per row) for the edge test.
+        let (nr, nc) = (rows.len(), cols.len());
+        let mut grid = vec![0.0f32; if edges { nr * nc } else { 0 }];
+        hits.resize(pys.len(), None);
+        for (c, &u) in cols.iter().enumerate() {
+            let n_max = rays.column_max_norm(u);
+            rays.column(u as f64, pys.iter().copied(), &mut dirs, &mut norms);
+            scene.raycast_batch(&rays.origin, &dirs, cast_z * n_max, &mut hits);
+            for (r, &v) in rows.iter().enumerate() {
+                if let Some(z) =
+                    pixel_depth(&hits[r], &dirs[r], norms[r], cast_z, o.min_incidence_cos)
+                {
+                    img.metres[v * w + u] = z;
+                    if edges {
+                        grid[r * nc + c] = z.abs();
+                    }
+                }
+            }
+            if below.is_some() {
+                let r = rows.len();
+                below_last[c] = hit_z(&hits[r], norms[r], cast_z).unwrap_or(0.0);
+            }
+        }
+        if let Some(u) = right {
+            pys.truncate(rows.len());
+            hits.truncate(rows.len());
+            rays.column(u as f64, pys.iter().copied(), &mut dirs, &mut norms);
+            let n_max = rays.column_max_norm(u);
+            scene.raycast_batch(&rays.origin, &dirs, cast_z * n_max, &mut hits);
+            for (r, z) in right_of_last.iter_mut().enumerate() {
+                *z = hit_z(&hits[r], norms[r], cast_z).unwrap_or(0.0);
+            }
+        }
+        // Pass 2: edge drops. A pixel is dropped when any one neighbour is nearer by more than
+        // the threshold computed from that neighbour (the same as testing the nearest one).
+        // Where the adjacent pixel is known (the borders above) the test is applied at once;
+        // elsewhere the suspect (adjacent pixel, sample) pairs are collected, their adjacent
+        // pixels cast a column at a time, and the test applied to them.
+        if edges {
+            let (e, f) = (o.edge_jump_m as f32, o.edge_jump_fraction as f32);
+            let drops = |z: f32, near: f32| near > 0.0 && z - near > e.max(f * near);
+            // Suspect: the sampled neighbour `zk` (k pixels away) is nearer by more than half
+            // the threshold, unless the sample lies on a plane through it and the opposite
+            // sampled neighbour along which the adjacent pixel is not nearer by half the
+            // threshold either. A plane's disparity q = 1/z is linear across the image: the
+            // plane through the opposite neighbour (q_o) and the sample (q) puts the neighbour
+            // at p = 2 q - q_o (the plane test: `zk` within half the threshold of 1/p) and the
+            // adjacent pixel at q_1 = q + (q_k - q) / k. So a slanted floor or wall is not
+            // suspect, a table top seen edge-on (its depth changing by the threshold from one
+            // row to the next) is, and so is a surface that bends at the sample or lacks an
+            // opposite neighbour (image border, no return). The tests are multiplied out so
+            // that they need no division. `j`, `o`: grid indices of the neighbour and of the
+            // opposite neighbour (if any).
+            let disparity: Vec<f32> = grid
+                .iter()
+                .map(|&z| if z > 0.0 { 1.0 / z } else { 0.0 })
+                .collect();
+            let inv_k = 1.0 / step as f32;
+            let half = |near: f32| 0.5 * e.max(f * near);
+            let suspect = |z: f32, q: f32, j: usize, o: Option<usize>| {
+                let zk = grid[j];
+                if !(zk > 0.0 && z - zk > half(zk)) {
+                    return false;
+                }
+                let Some(o) = o.filter(|&o| grid[o] > 0.0) else {
+                    return true;
+                };
+                let qk = disparity[j];
+                let p = 2.0 * q - disparity[o];
+                // |zk - 1/p| <= half(zk), times qk p > 0.
+                let planar = p > 0.0 && (p - qk).abs() <= half(zk) * qk * p;
+                // z - z1 > half(z1) with z1 = 1/q1, times q1 > 0.
+                let q1 = q + (qk - q) * inv_k;
+                !planar || z * q1 - 1.0 > 0.5 * (e * q1).max(f)
+            };
+            let m = &mut img.metres;
+            // (column, row, sampled pixel index)
+            let mut wanted: Vec<(u32, u32, u32)> = Vec::new();
+            for (r, &v) in rows.iter().enumerate() {
+                for (c, &u) in cols.iter().enumerate() {
+                    let g = r * nc + c;
+                    let z = grid[g];
+                    if z == 0.0 {
+                        continue;
+                    }
+                    let q = disparity[g];
+                    let i = v * w + u;
+                    let (uu, vv, ii) = (u as u32, v as u32, i as u32);
+                    let (has_l, has_r) = (c > 0, c + 1 < nc);
+                    let (has_u, has_d) = (r > 0, r + 1 < nr);
+                    let mut dropped = false;
+                    // Left and up: u and v are multiples of the step, so an adjacent pixel on
+                    // that side implies a sampled neighbour.
+                    if has_l && suspect(z, q, g - 1, has_r.then(|| g + 1)) {
+                        wanted.push((uu - 1, vv, ii));
+                    }
+                    if has_r {
+                        if suspect(z, q, g + 1, has_l.then(|| g - 1)) {
+                            wanted.push((uu + 1, vv, ii));
+                        }
+                    } else if right.is_some() {
+                        dropped |= drops(z, right_of_last[r]);
+                    }
+                    if has_u && suspect(z, q, g - nc, has_d.then(|| g + nc)) {
+                        wanted.push((uu, vv - 1, ii));
+                    }
+                    if has_d {
+                        if suspect(z, q, g + nc, has_u.then(|| g - nc)) {
+                            wanted.push((uu, vv + 1, ii));
+                        }
+                    } else if below.is_some() {
+                        dropped |= drops(z, below_last[c]);
+                    }
+                    if dropped {
+                        m[i] = -z;
+                    }
+                }
+            }
+            wanted.sort_unstable();
+            for group in wanted.chunk_by(|a, b| a.0 == b.0) {
+                let u = group[0].0 as usize;
+                let n_max = rays.column_max_norm(u);
+                rays.column(
+                    u as f64,
+                    group.iter().map(|r| r.1 as f64),
+                    &mut dirs,
+                    &mut norms,
+                );
+                hits.resize(group.len(), None);
+                scene.raycast_batch(&rays.origin, &dirs, cast_z * n_max, &mut hits);
+                for ((r, hit), &n) in group.iter().zip(&hits).zip(&norms) {
+                    // Grazing or not, a neighbour occludes by its |z|.
+                    let near = hit_z(hit, n, cast_z).unwrap_or(0.0);
+                    let i = r.2 as usize;
+                    let z = m[i].abs();
+                    if drops(z, near) {
+                        m[i] = -z;
+                    }
+                }
+            }
+        }
+        // Pass 3: as at full resolution, over the sampled pixels in row-major order.
+        let model = self.disparity_model();
+        let mut gauss = self.gauss();
+        let m = &mut img.metres;
+        for &v in &rows {
+            for &u in &cols {
+                let i = v * w + u;
+                m[i] = model.apply(m[i], &mut gauss, rng);
+            }
+        }
+        let p = o.dropout_probability;
+        let (nc, n) = (cols.len(), cols.len() * rows.len());
+        let mut s = dropout_gap(rng, p);
+        while s < n {
+            m[rows[s / nc] * w + cols[s % nc]] = 0.0;
+            s = s.saturating_add(1).saturating_add(dropout_gap(rng, p));
+        }
+        img
+    }
+
+    /// The range gate, noise and quantisation of pass 3 (see the module documentation).
+    fn disparity_model(&self) -> DisparityModel {
+        let o = &self.options.depth;
+        let fb = (self.depth.intrinsics.fx_px * o.baseline_m) as f32;
+        DisparityModel {
+            fb,
+            sigma_d: o.noise_coeff_per_m as f32 * fb,
+            step: o.disparity_step_px as f32,
+            inv_step: 1.0 / o.disparity_step_px as f32,
+            quantize: o.quantize,
+            lo: self.depth.min_range_m as f32,
+            hi: self.depth.max_range_m as f32,
+        }
     }
 
     /// The RGB image seen from `world_from_rgb_camera`.
@@ -732,5 +1042,72 @@ mod tests {
         assert!((mean - (1.0 - p) / p).abs() < 3.0, "{mean}");
         assert_eq!(dropout_gap(&mut rng, 0.0), usize::MAX);
         assert_eq!(dropout_gap(&mut rng, 1.0), 0);
+    }
+
+    #[test]
+    fn column_max_norm_is_the_columns_largest_norm() {
+        let k = crate::config::Calibration::builtin()
+            .kinect
+            .depth
+            .intrinsics;
+        let pose = Pose3::identity();
+        let rays = RayGen::new(&pose, &k);
+        let (mut dirs, mut norms) = (Vec::new(), Vec::new());
+        for u in [0, 1, 200, 319, 320, 639] {
+            rays.pixel_column(u, &mut dirs, &mut norms);
+            let max = norms.iter().fold(1.0f64, |a, &b| a.max(b));
+            assert_eq!(
+                rays.column_max_norm(u).to_bits(),
+                max.to_bits(),
+                "column {u}"
+            );
+        }
+    }
+
+    /// Sparse rendering reproduces the full render on its grid, silhouette drops included, when
+    /// the nearer object is wider than the step (here a box in front of a wall, and the floor).
+    #[test]
+    fn decimated_depth_matches_the_full_render_on_its_grid() {
+        use test_scenes::{AxisBox, Shape, ShapeScene};
+        let calib = crate::config::Calibration::builtin().kinect;
+        let scene = ShapeScene::wall_at_x(3.0)
+            .with(ShapeScene::floor())
+            .with(Shape::Box(AxisBox {
+                min: Point3::new(1.5, -0.25, 0.0),
+                max: Point3::new(1.9, 0.15, 1.2),
+                albedo: 0.4,
+            }));
+        let full_r = KinectRenderer::new(&calib, RenderOptions::noiseless()).unwrap();
+        let cam = full_r.world_from_camera(&Pose2::new(0.0, 0.1, 0.05));
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let full = full_r.render_depth(&scene, &cam, &mut rng);
+        let mut o = RenderOptions::noiseless();
+        o.depth.edge_jump_m = f64::INFINITY;
+        let bare = KinectRenderer::new(&calib, o)
+            .unwrap()
+            .render_depth(&scene, &cam, &mut rng);
+        // Grid pixels the edge test drops.
+        let mut grid_drops = 0;
+        for k in 2..=9u32 {
+            let mut o = RenderOptions::noiseless();
+            o.depth.decimation = k;
+            let sparse = KinectRenderer::new(&calib, o)
+                .unwrap()
+                .render_depth(&scene, &cam, &mut rng);
+            let k = k as usize;
+            for (i, (&a, &b)) in full.metres.iter().zip(&sparse.metres).enumerate() {
+                let (u, v) = (i % full.width, i / full.width);
+                if u % k == 0 && v % k == 0 {
+                    assert_eq!(a.to_bits(), b.to_bits(), "k {k} pixel ({u}, {v})");
+                    grid_drops += (a == 0.0 && bare.metres[i] > 0.0) as usize;
+                } else {
+                    assert_eq!(b, 0.0, "k {k} pixel ({u}, {v}) is off the grid");
+                }
+            }
+        }
+        assert!(
+            grid_drops > 10,
+            "the silhouette drops are exercised: {grid_drops}"
+        );
     }
 }
