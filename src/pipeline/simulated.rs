@@ -256,5 +256,6 @@ pub const TRIAL_DECIMATION: u32 = 4;
 pub fn fast_trial_settings(settings: &mut SimSettings, config: &mut RunConfig) {
     settings.render_rgb = false;
     settings.render_depth = true;
+    settings.depth_decimation = TRIAL_DECIMATION;
     config.perception.decimation = TRIAL_DECIMATION;
 }
