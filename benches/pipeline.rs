@@ -14,8 +14,8 @@ use rollator::sim::world::World;
 fn bench(c: &mut Criterion) {
     let loaded = LoadedConfig::builtin();
     let world = World::builtin("obstacle-course").expect("built-in world");
-    let renderer =
-        KinectRenderer::new(&loaded.calibration.kinect, RenderOptions::default()).expect("renderer");
+    let renderer = KinectRenderer::new(&loaded.calibration.kinect, RenderOptions::default())
+        .expect("renderer");
     let start = Pose2::new(0.72, 0.7, std::f64::consts::FRAC_PI_2);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     let image = renderer.render_depth(&world, &renderer.world_from_camera(&start), &mut rng);

@@ -15,6 +15,7 @@ pub mod config;
 pub mod control;
 pub mod dataset;
 pub mod eval;
+pub mod experiment;
 pub mod geometry;
 pub mod import;
 pub mod landmarks;

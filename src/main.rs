@@ -36,6 +36,8 @@ enum Command {
     Run(cli::run::RunArgs),
     /// Run the braking pipeline open loop over a recorded dataset; log the commands it sends.
     Replay(cli::run::ReplayArgs),
+    /// The thesis's experiments, closed loop in the simulator, with pictures and a markdown summary.
+    Experiment(cli::experiment::ExperimentArgs),
     /// Simulate a walk (walker, room, user, Kinect) and record it as a dataset.
     Simulate(cli::simulate::SimulateArgs),
     /// Simulated worlds: check a world file, export its true occupancy grid and plan view.
@@ -56,6 +58,7 @@ fn main() {
         Command::Generate(a) => cli::generate::run_generate(a),
         Command::Run(a) => cli::run::run_run(a),
         Command::Replay(a) => cli::run::run_replay(a),
+        Command::Experiment(a) => cli::experiment::run_experiment(a),
         Command::Simulate(a) => cli::simulate::run_simulate(a),
         Command::World(a) => cli::world::run_world(a),
     };

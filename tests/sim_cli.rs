@@ -7,7 +7,11 @@ use common::{ok, rollator, root};
 #[test]
 fn reproduce_gives_the_shipped_recording_again() {
     let dir = tempfile::tempdir().unwrap();
-    let out = ok(&rollator(&["reproduce", "--out", dir.path().to_str().unwrap()]));
+    let out = ok(&rollator(&[
+        "reproduce",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]));
     assert!(out.contains("identical streams"), "{out}");
     assert!(out.contains("dead-reckoning"), "{out}");
     for f in [

@@ -53,7 +53,10 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
                 let mut config = loaded.run.clone();
                 config.control.controller = controller;
                 fast_trial_settings(&mut settings, &mut config);
-                let bar = multi.add(crate::cli::run::progress_bar(&format!("{:>11}", controller.name())));
+                let bar = multi.add(crate::cli::run::progress_bar(&format!(
+                    "{:>11}",
+                    controller.name()
+                )));
                 let calibration = &loaded.calibration;
                 scope.spawn(move || {
                     let run = run_closed_loop(settings, &config, calibration, None, &bar);
@@ -64,14 +67,18 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
             .collect();
         handles
             .into_iter()
-            .map(|h| h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a run panicked"))))
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("a run panicked")))
+            })
             .collect()
     });
     let mut done = Vec::new();
     for (controller, run) in CONTROLLERS.iter().zip(runs) {
         let run = run?;
         let dir = args.out.join(controller.name());
-        std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("{}: cannot create", dir.display()))?;
         rollator::sim::record::write_collisions(&dir.join("collisions.txt"), &run.collisions)?;
         write_run_outputs(&dir, &run)?;
         print_summary(&run.summary);
@@ -147,7 +154,10 @@ fn plot_paths(file: &std::path::Path, runs: &[ClosedLoopRun]) -> Result<()> {
         })
         .collect();
     let s = &first.summary;
-    let title = format!("obstacle course, {} user, seed {}: true paths, collisions as crosses", s.user, s.seed);
+    let title = format!(
+        "obstacle course, {} user, seed {}: true paths, collisions as crosses",
+        s.user, s.seed
+    );
     plot_map(file, &title, &occupied, truth.cell_m, &series, &markers)?;
     Ok(())
 }

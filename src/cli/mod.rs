@@ -3,10 +3,11 @@
 pub mod config_cmd;
 pub mod dataset;
 pub mod demo;
-pub mod reproduce;
 pub mod eval_cmd;
+pub mod experiment;
 pub mod generate;
 pub mod import_cmd;
+pub mod reproduce;
 pub mod run;
 pub mod simulate;
 pub mod traj;

@@ -134,7 +134,8 @@ pub fn run(
     }
     let results = run_trials(&all, calibration, threads, progress);
     let results: Vec<TrialResult> = results.into_iter().collect::<Result<_, _>>()?;
-    let world = World::builtin("corner-push").map_err(|e| super::ExperimentError::Other(e.to_string()))?;
+    let world =
+        World::builtin("corner-push").map_err(|e| super::ExperimentError::Other(e.to_string()))?;
     let mut rows = Vec::new();
     let mut k = 0;
     let mut md = String::new();
@@ -180,7 +181,12 @@ pub fn run(
             per_value.push((value, rs));
             rows.push(row);
         }
-        plot_sweep(&out.join(format!("corner-{}.png", sweep.name)), sweep, &per_value, &world)?;
+        plot_sweep(
+            &out.join(format!("corner-{}.png", sweep.name)),
+            sweep,
+            &per_value,
+            &world,
+        )?;
     }
     Ok((rows, md))
 }
@@ -192,12 +198,10 @@ fn plot_sweep(
     per_value: &[(f64, &[TrialResult])],
     world: &World,
 ) -> Result<(), PlotError> {
-    let truth = world
-        .occupancy(0.05, (0.05, 2.0))
-        .map_err(|e| PlotError {
-            file: file.display().to_string(),
-            message: e.to_string(),
-        })?;
+    let truth = world.occupancy(0.05, (0.05, 2.0)).map_err(|e| PlotError {
+        file: file.display().to_string(),
+        message: e.to_string(),
+    })?;
     let mut occupied = Vec::new();
     for iy in 0..truth.height {
         for ix in 0..truth.width {
@@ -207,7 +211,9 @@ fn plot_sweep(
             }
         }
     }
-    let mut paths: Vec<(usize, Vec<(f64, f64)>, bool)> = Vec::new();
+    // (value index, path, is the mean path)
+    type Drawn = (usize, Vec<(f64, f64)>, bool);
+    let mut paths: Vec<Drawn> = Vec::new();
     let mut names = Vec::new();
     for (i, (value, rs)) in per_value.iter().enumerate() {
         for r in rs.iter() {
@@ -218,7 +224,10 @@ fn plot_sweep(
         names.push(if sweep.controller == ControllerKind::None {
             format!("no braking ({collisions} collisions)")
         } else {
-            format!("{} = {value} ({collisions} collisions)", sweep.parameter.label())
+            format!(
+                "{} = {value} ({collisions} collisions)",
+                sweep.parameter.label()
+            )
         });
     }
     let series: Vec<Series> = paths
@@ -248,9 +257,9 @@ fn mean_path(rs: &[TrialResult]) -> Vec<(f64, f64)> {
     let n = rs.iter().map(|r| r.path.len()).min().unwrap_or(0);
     (0..n)
         .map(|i| {
-            let (sx, sy) = rs
-                .iter()
-                .fold((0.0, 0.0), |(sx, sy), r| (sx + r.path[i].1, sy + r.path[i].2));
+            let (sx, sy) = rs.iter().fold((0.0, 0.0), |(sx, sy), r| {
+                (sx + r.path[i].1, sy + r.path[i].2)
+            });
             (sx / rs.len() as f64, sy / rs.len() as f64)
         })
         .collect()

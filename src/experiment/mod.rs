@@ -3,15 +3,26 @@
 //! Trials run in parallel on all cores; every trial is reproducible from its settings.
 
 pub mod corner;
-pub mod course;
 pub mod stats;
 
 use crate::config::{Calibration, RunConfig};
-use crate::pipeline::simulated::{fast_trial_settings, run_closed_loop, ClosedLoopError, ClosedLoopSummary};
+use crate::pipeline::simulated::{
+    fast_trial_settings, run_closed_loop, ClosedLoopError, ClosedLoopSummary,
+};
 use crate::sim::simulator::{Floor, SimSettings};
 use crate::sim::user::UserProfile;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    #[error(transparent)]
+    Trial(#[from] ClosedLoopError),
+    #[error(transparent)]
+    Plot(#[from] crate::plot::PlotError),
+    #[error("{0}")]
+    Other(String),
+}
 
 /// One closed-loop trial.
 #[derive(Debug, Clone)]

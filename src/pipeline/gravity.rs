@@ -11,7 +11,10 @@
 
 use crate::control::Motion;
 use crate::geometry::Pose3;
-use crate::perception::GRAVITY_M_PER_S2;
+use crate::perception::{GRAVITY_M_PER_S2, MAX_ACCEL_NORM, MIN_ACCEL_NORM};
+
+/// A single reading further than this from the current estimate is a jolt, not a tilt.
+const MAX_STEP_TILT_RAD: f64 = 0.15;
 use crate::sensors::{AccelSample, Time};
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -21,6 +24,7 @@ pub struct GravityFilter {
     time_constant_s: f64,
     smoothed: Option<Vector3<f64>>,
     last: Option<(Time, f64)>,
+    rejected: u64,
 }
 
 impl GravityFilter {
@@ -31,7 +35,13 @@ impl GravityFilter {
             time_constant_s,
             smoothed: Some(camera_from_walker * Vector3::new(0.0, 0.0, GRAVITY_M_PER_S2)),
             last: None,
+            rejected: 0,
         }
+    }
+
+    /// Readings left out as jolts (norm far from g, or far off the current estimate).
+    pub fn rejected(&self) -> u64 {
+        self.rejected
     }
 
     /// The latest cleaned, smoothed specific force.
@@ -67,6 +77,15 @@ impl GravityFilter {
         };
         let walker_accel = Vector3::new(forward, sideways, 0.0);
         let cleaned = f - self.camera_from_walker * walker_accel;
+        // A bump (or a collision stopping the walker dead) is not gravity: such a reading is
+        // left out instead of being smoothed in, where it would tilt the floor for seconds.
+        let n = cleaned.norm();
+        let current = self.smoothed.unwrap_or(cleaned);
+        let off_axis = cleaned.angle(&current);
+        if !(MIN_ACCEL_NORM..=MAX_ACCEL_NORM).contains(&n) || off_axis > MAX_STEP_TILT_RAD {
+            self.rejected += 1;
+            return None;
+        }
         let smoothed = match self.smoothed {
             None => cleaned,
             Some(s) => {
@@ -126,6 +145,22 @@ mod tests {
             "{}",
             tilt(&raw).to_degrees()
         );
+        // A collision's jolt is left out, and the estimate is unchanged by it.
+        let before = g.current().unwrap().specific_force;
+        let rejected_before = g.rejected();
+        let jolt = AccelSample {
+            t: 1.05,
+            specific_force: f_camera + Vector3::new(300.0, 0.0, 0.0),
+        };
+        assert!(g.update(&jolt, &Motion::default()).is_none());
+        let tilted = AccelSample {
+            t: 1.1,
+            specific_force: mount.rotation.inverse()
+                * (UnitQuaternion::from_euler_angles(0.0, 0.3, 0.0) * Vector3::new(0.0, 0.0, 9.8)),
+        };
+        assert!(g.update(&tilted, &Motion::default()).is_none());
+        assert_eq!(g.current().unwrap().specific_force, before);
+        assert_eq!(g.rejected(), rejected_before + 2);
         // Bad readings are skipped, not smoothed in.
         let bad = AccelSample {
             t: 2.0,
