@@ -146,3 +146,30 @@ fn run_and_replay_report_bad_arguments_clearly() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("holds no depth frames"), "{err}");
 }
+
+/// The README's main command: three walks of the obstacle course, summaries and pictures.
+#[test]
+fn demo_walks_the_course_three_ways_and_draws_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = ok(&rollator(&[
+        "demo",
+        "--duration",
+        "20",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]));
+    for c in ["none", "open-loop", "closed-loop"] {
+        assert!(
+            out.contains(&format!("{c} braking, impaired user on obstacle-course")),
+            "{out}"
+        );
+        let s: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join(c).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(s["controller"].as_str(), Some(c));
+        assert!(s["steps"].as_u64().unwrap() > 500, "{s}");
+        assert!(dir.path().join(c).join("map.png").is_file());
+    }
+    assert!(dir.path().join("paths.png").is_file());
+}

@@ -903,7 +903,14 @@ fn walker_with_margin(margin: f64) -> [BodyPart; 1] {
 #[test]
 fn builtin_routes_are_walkable_with_a_margin() {
     let body = walker_with_margin(0.03);
-    for name in BUILTIN_NAMES {
+    // corner-push is built so that its route, turned too late, meets the front wall.
+    let late = World::builtin("corner-push").unwrap();
+    assert!(late
+        .route()
+        .sample_poses(0.02, 0.5)
+        .iter()
+        .any(|p| !late.contacts(p, &body).is_empty()));
+    for name in BUILTIN_NAMES.iter().filter(|n| **n != "corner-push") {
         let w = World::builtin(name).unwrap();
         let poses = w.route().sample_poses(0.02, 0.5);
         assert!(poses.len() > 100, "{name}");
