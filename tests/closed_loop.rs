@@ -173,3 +173,60 @@ fn demo_walks_the_course_three_ways_and_draws_them() {
     }
     assert!(dir.path().join("paths.png").is_file());
 }
+
+/// The experiments' commands run end to end (one trial per value or mode here; the documented
+/// runs use the thesis's counts and more).
+#[test]
+fn experiment_commands_write_their_tables_and_pictures() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_str().unwrap();
+    let out = ok(&rollator(&[
+        "experiment",
+        "corner",
+        "--trials",
+        "1",
+        "--out",
+        d,
+    ]));
+    assert!(out.contains("| closed-loop-D_phi |"), "{out}");
+    for sweep in [
+        "manual",
+        "closed-loop-D",
+        "closed-loop-D_phi",
+        "closed-loop-d_max",
+        "open-loop-d_max",
+    ] {
+        assert!(
+            dir.path().join(format!("corner-{sweep}.png")).is_file(),
+            "{sweep}"
+        );
+    }
+    let out = ok(&rollator(&[
+        "experiment",
+        "course",
+        "--trials",
+        "1",
+        "--label",
+        "smoke",
+        "--out",
+        d,
+    ]));
+    let table = std::fs::read_to_string(dir.path().join("course-smoke.md")).unwrap();
+    assert_eq!(
+        table
+            .lines()
+            .filter(|l| l.starts_with("| ") && !l.starts_with("| mode"))
+            .count(),
+        5,
+        "{table}"
+    );
+    assert!(out.contains("thesis's unsigned R"), "{out}");
+    let rows: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("course-smoke.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(rows.as_array().unwrap().len(), 5);
+    assert!(dir.path().join("course-smoke-manual.png").is_file());
+    let out = rollator(&["experiment", "course", "--trials", "x", "--out", d]);
+    assert!(!out.status.success());
+}

@@ -23,6 +23,27 @@ pub enum Which {
         #[arg(long, default_value = "out/experiments")]
         out: PathBuf,
     },
+    /// The obstacle course (thesis ch. 6.4): manual, open loop, closed loop (and the thesis's
+    /// variants), three simulated impaired users, collisions by category.
+    Course {
+        /// Trials per mode: 10 is the thesis's protocol; use 100 or more for a powered comparison.
+        #[arg(long, default_value_t = 10)]
+        trials: usize,
+        /// Seed of the first trial (trial i uses first-seed + i and user i % 3).
+        #[arg(long, default_value_t = 1)]
+        first_seed: u64,
+        /// Name of this protocol in the output files.
+        #[arg(long, default_value = "thesis")]
+        label: String,
+        /// The users' brake compliance (0 = keep steering for the route while braked, 1 = let
+        /// the brakes steer); the impaired profile's 0.8 when not given.
+        #[arg(long)]
+        compliance: Option<f64>,
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        #[arg(long, default_value = "out/experiments")]
+        out: PathBuf,
+    },
 }
 
 pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
@@ -63,6 +84,56 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
             println!("{text}");
             println!(
                 "wrote {}: corner.md, corner.json, corner-<sweep>.png",
+                out.display()
+            );
+            Ok(())
+        }
+        Which::Course {
+            trials,
+            first_seed,
+            label,
+            compliance,
+            threads,
+            out,
+        } => {
+            std::fs::create_dir_all(out)
+                .with_context(|| format!("{}: cannot create", out.display()))?;
+            let bar = indicatif::ProgressBar::new(0);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "course trials [{bar:40}] {pos}/{len} ({elapsed}, eta {eta})",
+                )
+                .expect("valid template")
+                .progress_chars("=> "),
+            );
+            let protocol = rollator::experiment::course::Protocol {
+                label: label.clone(),
+                trials_per_mode: *trials,
+                first_seed: *first_seed,
+                compliance: *compliance,
+            };
+            let (rows, md) = rollator::experiment::course::run(
+                &loaded.run,
+                &loaded.calibration,
+                &protocol,
+                *threads,
+                out,
+                &bar,
+            )?;
+            bar.finish_and_clear();
+            let text = format!(
+                "# Obstacle course, {label} protocol\n\nCommand: `rollator experiment course --trials {trials} --first-seed {first_seed} --label {label}{}` (users impaired-A/B/C, brake compliance {}, trial i: user i % 3, seed {first_seed} + i, clean floor, dead reckoning, 150 s limit).\n\n{md}",
+                compliance.map_or(String::new(), |c| format!(" --compliance {c}")),
+                compliance.map_or("0.8 (the profile's)".to_string(), |c| c.to_string()),
+            );
+            std::fs::write(out.join(format!("course-{label}.md")), &text)?;
+            std::fs::write(
+                out.join(format!("course-{label}.json")),
+                serde_json::to_string_pretty(&rows)? + "\n",
+            )?;
+            println!("{text}");
+            println!(
+                "wrote {}: course-{label}.md, .json, course-{label}-<mode>.png",
                 out.display()
             );
             Ok(())

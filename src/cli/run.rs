@@ -56,6 +56,9 @@ pub struct RunArgs {
     /// Also render and record RGB images.
     #[arg(long)]
     pub rgb: bool,
+    /// Render and perceive only every k-th depth row and column (the fast trials use 4).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub depth_decimation: u32,
     /// Run configuration (controller settings, calibration); the shipped one when not given.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -129,6 +132,7 @@ pub fn run_run(args: &RunArgs) -> Result<()> {
     settings.rgb_rate_hz = settings.frame_rate_hz;
     settings.render_rgb = args.rgb;
     settings.render_depth = true;
+    settings.depth_decimation = args.depth_decimation;
     prepare_out(&args.out, args.overwrite)?;
     let bar = progress_bar("running");
     let label = format!(", {} braking", config.control.controller.name());

@@ -179,6 +179,14 @@ pub struct ControlConfig {
     pub side_hysteresis: f64,
     /// Brakes act only above this forward speed.
     pub min_speed_m_per_s: f64,
+    /// No braking toward a side with an obstacle within this distance of the walker's side
+    /// (from behind the rear wheels to the front): the turn would sweep into it. 0 = the
+    /// thesis's behaviour (no check).
+    pub side_clearance_m: f64,
+    /// The side the user already turns to (yaw rate beyond the threshold) has its open area
+    /// counted (1 + weight) times. 0 = the thesis's choice, from the map alone.
+    pub intent_weight: f64,
+    pub intent_min_yaw_rate_rad_per_s: f64,
     /// Reproduce the thesis's closed-loop bug: the unsigned radius fed into the negative-R branch
     /// of eq. 5.17, which makes right turns bang-bang (parameters.md). For experiments only.
     pub thesis_unsigned_radius: bool,
@@ -199,6 +207,9 @@ impl Default for ControlConfig {
             stale_after_s: 0.2,
             side_hysteresis: 0.1,
             min_speed_m_per_s: 0.05,
+            side_clearance_m: 0.2,
+            intent_weight: 3.0,
+            intent_min_yaw_rate_rad_per_s: 0.15,
             thesis_unsigned_radius: false,
         }
     }
@@ -288,6 +299,14 @@ impl Validate for RunConfig {
             v.within("stale_after_s", c.stale_after_s, 0.001, 10.0);
             v.within("side_hysteresis", c.side_hysteresis, 0.0, 1.0);
             v.within("min_speed_m_per_s", c.min_speed_m_per_s, 0.0, 2.0);
+            v.within("side_clearance_m", c.side_clearance_m, 0.0, 2.0);
+            v.within("intent_weight", c.intent_weight, 0.0, 100.0);
+            v.within(
+                "intent_min_yaw_rate_rad_per_s",
+                c.intent_min_yaw_rate_rad_per_s,
+                0.0,
+                10.0,
+            );
         });
         v.section("evaluation", |v| {
             let e = &self.evaluation;

@@ -75,6 +75,47 @@ pub fn front_distance(grid: &OccupancyGrid, pose: &Pose2, corridor: &Corridor) -
     best
 }
 
+/// The strip beside the walker on one side, from behind the rear axle to the front: what a turn
+/// to that side sweeps first (the rear wheel and the frame's side swing into it when one wheel is
+/// braked). The thesis does not look there; its walkers caught a rear wheel in 83% of collisions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SideStrip {
+    pub rear_m: f64,
+    pub front_m: f64,
+    /// Half the walker's width at its widest (rear wheels included).
+    pub half_width_m: f64,
+    /// How far out from the side the strip reaches (0 disables the check).
+    pub clearance_m: f64,
+}
+
+/// True when an occupied cell lies in the strip beside the walker on `side`.
+pub fn side_blocked(grid: &OccupancyGrid, pose: &Pose2, side: Side, strip: &SideStrip) -> bool {
+    if strip.clearance_m <= 0.0 || !pose.is_finite() {
+        return false;
+    }
+    let (near, far) = (strip.half_width_m, strip.half_width_m + strip.clearance_m);
+    let s = side.sign();
+    let corners = [
+        Vector2::new(strip.rear_m, s * near),
+        Vector2::new(strip.front_m, s * near),
+        Vector2::new(strip.rear_m, s * far),
+        Vector2::new(strip.front_m, s * far),
+    ]
+    .map(|c| pose.transform_point(c));
+    let mut blocked = false;
+    for_cells_in_box(grid, &corners, |ix, iy| {
+        if blocked || !occupied(grid, ix, iy) {
+            return;
+        }
+        let p = pose.inverse_transform_point(grid.cell_centre(ix, iy));
+        let lateral = s * p.y;
+        if p.x >= strip.rear_m && p.x <= strip.front_m && lateral >= near && lateral <= far {
+            blocked = true;
+        }
+    });
+    blocked
+}
+
 /// The arc searched for open space, centred on the walker's heading at the camera.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArcSettings {
@@ -275,7 +316,18 @@ impl SideChooser {
 
     /// The side to turn to. On a first choice with equal areas, left.
     pub fn choose(&mut self, space: &OpenSpace) -> Side {
-        let (l, r) = (space.left_m2, space.right_m2);
+        self.choose_with_intent(space, None)
+    }
+
+    /// As [`SideChooser::choose`], with the side the user is already turning to (and how much
+    /// more its open area counts).
+    pub fn choose_with_intent(&mut self, space: &OpenSpace, intent: Option<(Side, f64)>) -> Side {
+        let (mut l, mut r) = (space.left_m2, space.right_m2);
+        match intent {
+            Some((Side::Left, w)) => l *= 1.0 + w,
+            Some((Side::Right, w)) => r *= 1.0 + w,
+            None => {}
+        }
         let margin = self.hysteresis * (l + r);
         let side = match self.current {
             None => {
@@ -291,5 +343,26 @@ impl SideChooser {
         };
         self.current = Some(side);
         side
+    }
+}
+
+/// The user's own turn, read from the walker's yaw rate: the walker only makes one direction
+/// easier than another, so when the map leaves a choice, the direction the user is already
+/// turning to is the one to make easier. The thesis's choice ignores the user (weight 0).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UserIntent {
+    /// Turning slower than this is going straight.
+    pub min_yaw_rate_rad_per_s: f64,
+    /// The intended side's open area counts (1 + weight) times.
+    pub weight: f64,
+}
+
+impl UserIntent {
+    pub fn of(&self, motion: &super::Motion) -> Option<(Side, f64)> {
+        let w = motion.yaw_rate_rad_per_s;
+        if self.weight <= 0.0 || !w.is_finite() || w.abs() < self.min_yaw_rate_rad_per_s {
+            return None;
+        }
+        Some((if w > 0.0 { Side::Left } else { Side::Right }, self.weight))
     }
 }

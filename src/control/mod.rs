@@ -6,7 +6,8 @@ mod decision;
 mod laws;
 
 pub use decision::{
-    front_distance, open_space, ArcSettings, Corridor, OpenSpace, Side, SideChooser, SubArc,
+    front_distance, open_space, side_blocked, ArcSettings, Corridor, OpenSpace, Side, SideChooser,
+    SideStrip, SubArc, UserIntent,
 };
 pub use laws::{open_loop_level, BrakeForces, ClosedLoop, HandleForces, Motion};
 
@@ -57,6 +58,9 @@ pub struct Decision {
     /// Walker front to the nearest obstacle in the corridor, `None` if clear.
     pub front_distance_m: Option<f64>,
     pub side: Side,
+    /// An obstacle right beside the walker on the turning side: turning now would sweep the
+    /// rear wheel and the frame into it, so the brakes wait.
+    pub side_blocked: bool,
 }
 
 /// Brake duties for the two rear wheels (0 = released, 1 = full).
@@ -151,7 +155,7 @@ impl BrakeController {
         let moving_forward =
             motion.speed_m_per_s > self.min_speed_m_per_s && motion.yaw_rate_rad_per_s.is_finite();
         let near = distance < self.d_max_m;
-        if self.kind == ControllerKind::None || !moving_forward || !near {
+        if self.kind == ControllerKind::None || !moving_forward || !near || decision.side_blocked {
             return BrakeDuties::RELEASED;
         }
         match self.kind {

@@ -342,6 +342,7 @@ fn controllers_brake_the_turning_side_only_while_moving_forward() {
     let near = |side| Decision {
         front_distance_m: Some(0.875),
         side,
+        side_blocked: false,
     };
     let open = controller(ControllerKind::OpenLoop);
     let c = open.command(&near(Side::Right), &moving, &BrakeDuties::RELEASED);
@@ -369,6 +370,7 @@ fn controllers_brake_the_turning_side_only_while_moving_forward() {
         let far = Decision {
             front_distance_m: Some(1.3),
             side: Side::Left,
+            side_blocked: false,
         };
         assert_eq!(
             ctl.command(&far, &moving, &BrakeDuties::RELEASED),
@@ -377,15 +379,103 @@ fn controllers_brake_the_turning_side_only_while_moving_forward() {
         let clear = Decision {
             front_distance_m: None,
             side: Side::Left,
+            side_blocked: false,
         };
         assert_eq!(
             ctl.command(&clear, &moving, &BrakeDuties::RELEASED),
             BrakeDuties::RELEASED
         );
     }
+    // An obstacle beside the walker on the turning side: no braking toward it yet.
+    let blocked = Decision {
+        side_blocked: true,
+        ..near(Side::Left)
+    };
+    assert_eq!(
+        open.command(&blocked, &moving, &BrakeDuties::RELEASED),
+        BrakeDuties::RELEASED
+    );
+    assert_eq!(
+        closed.command(&blocked, &moving, &BrakeDuties::RELEASED),
+        BrakeDuties::RELEASED
+    );
     let none = controller(ControllerKind::None);
     assert_eq!(
         none.command(&near(Side::Left), &moving, &BrakeDuties::RELEASED),
         BrakeDuties::RELEASED
+    );
+}
+
+#[test]
+fn an_obstacle_beside_the_walker_blocks_turning_to_that_side_only() {
+    let strip = SideStrip {
+        rear_m: -0.1,
+        front_m: 0.695,
+        half_width_m: 0.41,
+        clearance_m: 0.2,
+    };
+    // A table edge 0.5 m to the right of the axle, along the walker: seen from a pose behind, as
+    // the walker approached it, then the walker stands beside it.
+    let edge = segment(Vector2::new(-0.2, -0.5), Vector2::new(0.6, -0.5));
+    let approach = Pose2::new(-1.5, 0.0, 0.0);
+    let local: Vec<_> = edge
+        .iter()
+        .map(|p| approach.inverse_transform_point(*p))
+        .collect();
+    let g = grid_with(&local, approach, 3);
+    let here = Pose2::IDENTITY;
+    assert!(side_blocked(&g, &here, Side::Right, &strip));
+    assert!(!side_blocked(&g, &here, Side::Left, &strip));
+    // Farther out than the clearance it does not block; a clearance of 0 disables the check.
+    let wide = SideStrip {
+        clearance_m: 0.05,
+        ..strip
+    };
+    assert!(!side_blocked(&g, &here, Side::Right, &wide));
+    let off = SideStrip {
+        clearance_m: 0.0,
+        ..strip
+    };
+    assert!(!side_blocked(&g, &here, Side::Right, &off));
+    // Turned around, the same edge is on the left.
+    let turned = Pose2::new(0.4, 0.0, std::f64::consts::PI);
+    assert!(side_blocked(&g, &turned, Side::Left, &strip));
+}
+
+#[test]
+fn the_users_own_turn_tips_a_close_choice_but_not_a_clear_one() {
+    let intent = UserIntent {
+        min_yaw_rate_rad_per_s: 0.15,
+        weight: 3.0,
+    };
+    let turning = |w: f64| Motion {
+        speed_m_per_s: 1.0,
+        yaw_rate_rad_per_s: w,
+    };
+    assert_eq!(intent.of(&turning(0.1)), None);
+    assert_eq!(intent.of(&turning(0.3)), Some((Side::Left, 3.0)));
+    assert_eq!(intent.of(&turning(-0.3)), Some((Side::Right, 3.0)));
+    assert_eq!(intent.of(&turning(f64::NAN)), None);
+    let off = UserIntent {
+        weight: 0.0,
+        ..intent
+    };
+    assert_eq!(off.of(&turning(0.5)), None);
+    let space = |l: f64, r: f64| OpenSpace {
+        sub_arcs: vec![],
+        left_m2: l,
+        right_m2: r,
+    };
+    // Right is a little more open, the user turns left: left (2 x 4 = 8 > 3).
+    let mut c = SideChooser::new(0.1);
+    assert_eq!(
+        c.choose_with_intent(&space(2.0, 3.0), intent.of(&turning(0.4))),
+        Side::Left
+    );
+    // Right is far more open (2 x 4 = 8 < 10): right, whatever the user does.
+    let mut c = SideChooser::new(0.1);
+    assert_eq!(
+        c.choose_with_intent(&space(2.0, 10.0), intent.of(&turning(0.4))),
+        Side::Right
     );
 }

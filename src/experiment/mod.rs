@@ -3,6 +3,7 @@
 //! Trials run in parallel on all cores; every trial is reproducible from its settings.
 
 pub mod corner;
+pub mod course;
 pub mod stats;
 
 use crate::config::{Calibration, RunConfig};
@@ -40,6 +41,7 @@ pub struct Trial {
 pub struct TrialResult {
     pub summary: ClosedLoopSummary,
     pub path: Vec<(f64, f64, f64)>,
+    pub collisions: Vec<crate::sim::contact::CollisionEvent>,
 }
 
 /// Runs one trial (no recording).
@@ -62,6 +64,7 @@ pub fn run_trial(trial: &Trial, calibration: &Calibration) -> Result<TrialResult
             .map(|p| (p.t, p.truth.x, p.truth.y))
             .collect(),
         summary: run.summary,
+        collisions: run.collisions,
     })
 }
 
@@ -112,4 +115,57 @@ pub fn individual(profile: &UserProfile, name: &str, individual_seed: u64) -> Us
     p.variation = 0.0;
     p.name = name.to_string();
     p
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{ControllerKind, LoadedConfig};
+
+    fn trial(seed: u64, controller: ControllerKind) -> Trial {
+        let loaded = LoadedConfig::builtin();
+        let mut config = loaded.run;
+        config.control.controller = controller;
+        Trial {
+            world: "corner-push".into(),
+            user: UserProfile::tester(),
+            floor: Floor::Clean,
+            seed,
+            duration_s: 2.0,
+            config,
+        }
+    }
+
+    #[test]
+    fn parallel_trials_come_back_in_order_and_reproduce() {
+        let cal = Calibration::builtin();
+        let trials = [
+            trial(1, ControllerKind::None),
+            trial(2, ControllerKind::OpenLoop),
+            trial(1, ControllerKind::None),
+        ];
+        let bar = indicatif::ProgressBar::hidden();
+        let results: Vec<TrialResult> = run_trials(&trials, &cal, 2, &bar)
+            .into_iter()
+            .map(|r| r.unwrap())
+            .collect();
+        assert_eq!(results[0].summary.controller, "none");
+        assert_eq!(results[1].summary.controller, "open-loop");
+        assert_eq!(results[1].summary.seed, 2);
+        // The same trial on another thread gives the same walk.
+        assert_eq!(results[0].path, results[2].path);
+        assert!(results[0].path.len() > 50);
+        assert_eq!(bar.position(), 3);
+    }
+
+    #[test]
+    fn an_individual_keeps_its_traits() {
+        let base = UserProfile::impaired();
+        let a = individual(&base, "A", 101);
+        let b = individual(&base, "B", 102);
+        assert_eq!(a.variation, 0.0);
+        assert_eq!(a, individual(&base, "A", 101));
+        assert_ne!(a.preferred_speed_m_per_s, b.preferred_speed_m_per_s);
+        assert_eq!(a.name, "A");
+    }
 }

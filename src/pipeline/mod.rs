@@ -18,8 +18,8 @@ pub use picture::{write_map_picture, MapScene};
 
 use crate::config::{Calibration, RunConfig};
 use crate::control::{
-    front_distance, open_space, ArcSettings, BrakeController, BrakeDuties, Corridor, Decision,
-    Motion, OpenSpace, SideChooser,
+    front_distance, open_space, side_blocked, ArcSettings, BrakeController, BrakeDuties, Corridor,
+    Decision, Motion, OpenSpace, SideChooser, SideStrip, UserIntent,
 };
 use crate::geometry::Pose2;
 use crate::localize::{build_localizer, Localizer, Observations, Odometer, OdometryRejection};
@@ -142,8 +142,10 @@ pub struct Pipeline {
     grid: OccupancyGrid,
     view: ViewRegion,
     corridor: Corridor,
+    strip: SideStrip,
     arc: ArcSettings,
     chooser: SideChooser,
+    intent: UserIntent,
     controller: BrakeController,
     motion: MotionEstimator,
     gravity: GravityFilter,
@@ -197,6 +199,12 @@ impl Pipeline {
             half_width_m: 0.5 * frame.width_m,
             length_m: c.seen_empty_range_m.max(c.d_max_m),
         };
+        let strip = SideStrip {
+            rear_m: -(frame.rear_overhang_m + 0.05),
+            front_m: frame.length_m - frame.rear_overhang_m,
+            half_width_m: 0.5 * frame.width_m + frame.rear_wheel_protrusion_m,
+            clearance_m: c.side_clearance_m,
+        };
         let arc = ArcSettings {
             half_width_rad: c.arc_half_width_deg.to_radians(),
             sub_arc_rad: c.sub_arc_deg.to_radians(),
@@ -210,8 +218,13 @@ impl Pipeline {
             grid,
             view,
             corridor,
+            strip,
             arc,
             chooser: SideChooser::new(c.side_hysteresis),
+            intent: UserIntent {
+                min_yaw_rate_rad_per_s: c.intent_min_yaw_rate_rad_per_s,
+                weight: c.intent_weight,
+            },
             controller: BrakeController::new(c, &calibration.walker, &calibration.brakes),
             motion: MotionEstimator::new(0.1),
             gravity: GravityFilter::new(&calibration.kinect.mount.walker_from_camera(), 1.0),
@@ -283,10 +296,13 @@ impl Pipeline {
         let camera = pose * self.view.camera;
         let front = front_distance(&self.grid, &pose, &self.corridor);
         open_space(&self.grid, &camera, &self.arc, &mut self.space);
-        let side = self.chooser.choose(&self.space);
+        let side = self
+            .chooser
+            .choose_with_intent(&self.space, self.intent.of(&motion));
         let decision = Decision {
             front_distance_m: front,
             side,
+            side_blocked: side_blocked(&self.grid, &pose, side, &self.strip),
         };
         report.decision = Some(decision);
         // Brake duties for that decision.

@@ -1,0 +1,272 @@
+//! The obstacle course (thesis ch. 6.4, Table 6.3): manual vs open loop vs closed loop with dead
+//! reckoning, simulated impaired users, collisions by category with exact confidence intervals
+//! and a significance test against the manual baseline.
+
+use super::stats::{poisson_interval, poisson_rate_test};
+use super::{individual, run_trials, Trial, TrialResult};
+use crate::config::{Calibration, ControllerKind, RunConfig};
+use crate::plot::{plot_map, Marker, PlotError, Series, PALETTE};
+use crate::sim::simulator::Floor;
+use crate::sim::user::UserProfile;
+use crate::sim::world::World;
+use plotters::style::RGBColor;
+use std::fmt::Write;
+use std::path::Path;
+
+/// A braking mode of the comparison.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    Manual,
+    OpenLoop,
+    ClosedLoop,
+    /// The closed loop with the thesis's unsigned radius in eq. 5.16/5.17 (right turns bang-bang).
+    ClosedLoopThesisBug,
+    /// The open loop with the thesis's choice rules: no side clearance, no user intent.
+    OpenLoopThesisRules,
+}
+
+impl Mode {
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Manual => "manual",
+            Mode::OpenLoop => "open-loop",
+            Mode::ClosedLoop => "closed-loop",
+            Mode::ClosedLoopThesisBug => "closed-loop, thesis's unsigned R",
+            Mode::OpenLoopThesisRules => "open-loop, thesis's side choice",
+        }
+    }
+
+    fn file_name(self) -> &'static str {
+        match self {
+            Mode::Manual => "manual",
+            Mode::OpenLoop => "open-loop",
+            Mode::ClosedLoop => "closed-loop",
+            Mode::ClosedLoopThesisBug => "closed-loop-thesis-bug",
+            Mode::OpenLoopThesisRules => "open-loop-thesis-rules",
+        }
+    }
+
+    fn configure(self, config: &mut RunConfig) {
+        let c = &mut config.control;
+        c.controller = match self {
+            Mode::Manual => ControllerKind::None,
+            Mode::OpenLoop | Mode::OpenLoopThesisRules => ControllerKind::OpenLoop,
+            Mode::ClosedLoop | Mode::ClosedLoopThesisBug => ControllerKind::ClosedLoop,
+        };
+        c.thesis_unsigned_radius = self == Mode::ClosedLoopThesisBug;
+        if self == Mode::OpenLoopThesisRules {
+            c.side_clearance_m = 0.0;
+            c.intent_weight = 0.0;
+        }
+    }
+
+    pub const ALL: [Mode; 5] = [
+        Mode::Manual,
+        Mode::OpenLoop,
+        Mode::ClosedLoop,
+        Mode::ClosedLoopThesisBug,
+        Mode::OpenLoopThesisRules,
+    ];
+}
+
+/// One mode's totals.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ModeRow {
+    pub mode: String,
+    pub trials: usize,
+    pub front: usize,
+    pub side: usize,
+    pub wheel: usize,
+    pub total: usize,
+    /// Exact 95% interval of the total (Poisson).
+    pub total_ci: (f64, f64),
+    /// Change of the total against manual, percent.
+    pub change_vs_manual_percent: f64,
+    /// Exact conditional test of equal collision rates against manual.
+    pub p_vs_manual: f64,
+    pub completed: usize,
+    pub mean_duration_s: f64,
+}
+
+/// The three simulated users: impaired individuals drawn once and held fixed.
+pub fn users() -> [UserProfile; 3] {
+    let base = UserProfile::impaired();
+    [
+        individual(&base, "impaired-A", 101),
+        individual(&base, "impaired-B", 102),
+        individual(&base, "impaired-C", 103),
+    ]
+}
+
+/// How many trials, from which seed, under which name.
+#[derive(Debug, Clone)]
+pub struct Protocol {
+    pub label: String,
+    pub trials_per_mode: usize,
+    pub first_seed: u64,
+    /// Overrides the users' brake compliance (0 = keeps steering for the route while braked,
+    /// 1 = lets the brakes steer); `None` keeps the impaired profile's 0.8.
+    pub compliance: Option<f64>,
+}
+
+/// Runs the protocol's trials per mode (user `i % 3`, seed `first_seed + i`, the same for every
+/// mode), and writes a picture per mode into `out`.
+pub fn run(
+    base: &RunConfig,
+    calibration: &Calibration,
+    protocol: &Protocol,
+    threads: usize,
+    out: &Path,
+    progress: &indicatif::ProgressBar,
+) -> Result<(Vec<ModeRow>, String), super::ExperimentError> {
+    let (trials, first_seed, label) = (
+        protocol.trials_per_mode,
+        protocol.first_seed,
+        protocol.label.as_str(),
+    );
+    let mut users = users();
+    if let Some(c) = protocol.compliance {
+        for u in &mut users {
+            u.brake_compliance = c.clamp(0.0, 1.0);
+        }
+    }
+    let mut all = Vec::new();
+    for mode in Mode::ALL {
+        for i in 0..trials {
+            let mut config = base.clone();
+            mode.configure(&mut config);
+            all.push(Trial {
+                world: "obstacle-course".into(),
+                user: users[i % 3].clone(),
+                floor: Floor::Clean,
+                seed: first_seed + i as u64,
+                duration_s: 150.0,
+                config,
+            });
+        }
+    }
+    let results: Vec<TrialResult> = run_trials(&all, calibration, threads, progress)
+        .into_iter()
+        .collect::<Result<_, _>>()?;
+    let mut rows: Vec<ModeRow> = Vec::new();
+    for (m, mode) in Mode::ALL.iter().enumerate() {
+        let rs = &results[m * trials..(m + 1) * trials];
+        let sum = |f: fn(&TrialResult) -> usize| rs.iter().map(f).sum::<usize>();
+        let total = sum(|r| r.summary.collisions());
+        rows.push(ModeRow {
+            mode: mode.name().into(),
+            trials,
+            front: sum(|r| r.summary.collisions_front),
+            side: sum(|r| r.summary.collisions_side),
+            wheel: sum(|r| r.summary.collisions_wheel),
+            total,
+            total_ci: poisson_interval(total as u64, 0.95),
+            change_vs_manual_percent: 0.0,
+            p_vs_manual: 1.0,
+            completed: rs.iter().filter(|r| r.summary.route_completed).count(),
+            mean_duration_s: rs.iter().map(|r| r.summary.duration_s).sum::<f64>()
+                / trials.max(1) as f64,
+        });
+        plot_mode(
+            &out.join(format!("course-{label}-{}.png", mode.file_name())),
+            mode.name(),
+            rs,
+        )?;
+    }
+    let manual = rows[0].total as f64;
+    for r in rows.iter_mut().skip(1) {
+        r.change_vs_manual_percent = if manual > 0.0 {
+            100.0 * (r.total as f64 - manual) / manual
+        } else {
+            f64::NAN
+        };
+        r.p_vs_manual =
+            poisson_rate_test(r.total as u64, trials as f64, manual as u64, trials as f64);
+    }
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "| mode | trials | front | side | rear wheel | total (95% CI) | vs manual | p (vs manual) | route completed | mean duration |\n|---|---|---|---|---|---|---|---|---|---|"
+    );
+    for r in &rows {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} ({:.1}-{:.1}) | {} | {} | {} | {:.0} s |",
+            r.mode,
+            r.trials,
+            r.front,
+            r.side,
+            r.wheel,
+            r.total,
+            r.total_ci.0,
+            r.total_ci.1,
+            if r.mode == "manual" {
+                "-".to_string()
+            } else {
+                format!("{:+.0}%", r.change_vs_manual_percent)
+            },
+            if r.mode == "manual" {
+                "-".to_string()
+            } else {
+                format!("{:.3}", r.p_vs_manual)
+            },
+            r.completed,
+            r.mean_duration_s
+        );
+    }
+    Ok((rows, md))
+}
+
+/// All of a mode's paths over the room, collisions as crosses (red wheel, orange side, purple front).
+fn plot_mode(file: &Path, mode: &str, rs: &[TrialResult]) -> Result<(), PlotError> {
+    use crate::sim::contact::CollisionCategory;
+    let world = World::builtin("obstacle-course").map_err(|e| PlotError {
+        file: file.display().to_string(),
+        message: e.to_string(),
+    })?;
+    let truth = world.occupancy(0.05, (0.05, 2.0)).map_err(|e| PlotError {
+        file: file.display().to_string(),
+        message: e.to_string(),
+    })?;
+    let mut occupied = Vec::new();
+    for iy in 0..truth.height {
+        for ix in 0..truth.width {
+            if truth.cells[iy * truth.width + ix] {
+                let c = truth.cell_centre(ix, iy);
+                occupied.push((c.x, c.y));
+            }
+        }
+    }
+    let paths: Vec<Vec<(f64, f64)>> = rs
+        .iter()
+        .map(|r| r.path.iter().map(|p| (p.1, p.2)).collect())
+        .collect();
+    let series: Vec<Series> = paths
+        .iter()
+        .map(|p| Series {
+            name: "",
+            points: p,
+            color: PALETTE[1],
+            width: 1,
+        })
+        .collect();
+    let markers: Vec<Marker> = rs
+        .iter()
+        .flat_map(|r| r.collisions.iter())
+        .map(|e| Marker {
+            x: e.x,
+            y: e.y,
+            color: match e.category {
+                CollisionCategory::Wheel => RGBColor(214, 39, 40),
+                CollisionCategory::Side => RGBColor(255, 127, 14),
+                CollisionCategory::Front => RGBColor(148, 103, 189),
+            },
+        })
+        .collect();
+    let total: usize = rs.iter().map(|r| r.summary.collisions()).sum();
+    let title = format!(
+        "obstacle course, {mode}: {} trials, {total} collisions",
+        rs.len()
+    );
+    plot_map(file, &title, &occupied, truth.cell_m, &series, &markers)
+}
