@@ -217,7 +217,7 @@ fn experiment_commands_write_their_tables_and_pictures() {
             .lines()
             .filter(|l| l.starts_with("| ") && !l.starts_with("| mode"))
             .count(),
-        5,
+        6,
         "{table}"
     );
     assert!(out.contains("thesis's unsigned R"), "{out}");
@@ -225,7 +225,7 @@ fn experiment_commands_write_their_tables_and_pictures() {
         &std::fs::read_to_string(dir.path().join("course-smoke.json")).unwrap(),
     )
     .unwrap();
-    assert_eq!(rows.as_array().unwrap().len(), 5);
+    assert_eq!(rows.as_array().unwrap().len(), 6);
     assert!(dir.path().join("course-smoke-manual.png").is_file());
     let out = rollator(&["experiment", "course", "--trials", "x", "--out", d]);
     assert!(!out.status.success());

@@ -183,10 +183,10 @@ pub struct ControlConfig {
     /// (from behind the rear wheels to the front): the turn would sweep into it. 0 = the
     /// thesis's behaviour (no check).
     pub side_clearance_m: f64,
-    /// The side the user already turns to (yaw rate beyond the threshold) has its open area
-    /// counted (1 + weight) times. 0 = the thesis's choice, from the map alone.
+    /// The side the user pushes for (handle-force difference, eq. 5.11, beyond the threshold)
+    /// has its open area counted (1 + weight) times. 0 = the thesis's choice, from the map alone.
     pub intent_weight: f64,
-    pub intent_min_yaw_rate_rad_per_s: f64,
+    pub intent_min_difference_n: f64,
     /// Reproduce the thesis's closed-loop bug: the unsigned radius fed into the negative-R branch
     /// of eq. 5.17, which makes right turns bang-bang (parameters.md). For experiments only.
     pub thesis_unsigned_radius: bool,
@@ -208,8 +208,8 @@ impl Default for ControlConfig {
             side_hysteresis: 0.1,
             min_speed_m_per_s: 0.05,
             side_clearance_m: 0.2,
-            intent_weight: 3.0,
-            intent_min_yaw_rate_rad_per_s: 0.15,
+            intent_weight: 0.0,
+            intent_min_difference_n: 4.0,
             thesis_unsigned_radius: false,
         }
     }
@@ -302,10 +302,10 @@ impl Validate for RunConfig {
             v.within("side_clearance_m", c.side_clearance_m, 0.0, 2.0);
             v.within("intent_weight", c.intent_weight, 0.0, 100.0);
             v.within(
-                "intent_min_yaw_rate_rad_per_s",
-                c.intent_min_yaw_rate_rad_per_s,
+                "intent_min_difference_n",
+                c.intent_min_difference_n,
                 0.0,
-                10.0,
+                100.0,
             );
         });
         v.section("evaluation", |v| {

@@ -346,23 +346,26 @@ impl SideChooser {
     }
 }
 
-/// The user's own turn, read from the walker's yaw rate: the walker only makes one direction
-/// easier than another, so when the map leaves a choice, the direction the user is already
-/// turning to is the one to make easier. The thesis's choice ignores the user (weight 0).
+/// The user's own turn, read from the handle forces (eq. 5.11: estimated from the measured motion
+/// and the brakes' own forces, so the brakes' turning is not mistaken for the user's): the walker
+/// only makes one direction easier than another, so when the map leaves a choice, the direction
+/// the user is pushing for is the one to make easier. The thesis's choice ignores the user
+/// (weight 0).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UserIntent {
-    /// Turning slower than this is going straight.
-    pub min_yaw_rate_rad_per_s: f64,
+    /// A handle-force difference smaller than this is going straight.
+    pub min_difference_n: f64,
     /// The intended side's open area counts (1 + weight) times.
     pub weight: f64,
 }
 
 impl UserIntent {
-    pub fn of(&self, motion: &super::Motion) -> Option<(Side, f64)> {
-        let w = motion.yaw_rate_rad_per_s;
-        if self.weight <= 0.0 || !w.is_finite() || w.abs() < self.min_yaw_rate_rad_per_s {
+    pub fn of(&self, hands: &super::HandleForces) -> Option<(Side, f64)> {
+        // Pushing the right handle harder turns left (eq. 5.2).
+        let d = hands.right_n - hands.left_n;
+        if self.weight <= 0.0 || !d.is_finite() || d.abs() < self.min_difference_n {
             return None;
         }
-        Some((if w > 0.0 { Side::Left } else { Side::Right }, self.weight))
+        Some((if d > 0.0 { Side::Left } else { Side::Right }, self.weight))
     }
 }

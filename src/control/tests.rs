@@ -445,37 +445,38 @@ fn an_obstacle_beside_the_walker_blocks_turning_to_that_side_only() {
 #[test]
 fn the_users_own_turn_tips_a_close_choice_but_not_a_clear_one() {
     let intent = UserIntent {
-        min_yaw_rate_rad_per_s: 0.15,
+        min_difference_n: 4.0,
         weight: 3.0,
     };
-    let turning = |w: f64| Motion {
-        speed_m_per_s: 1.0,
-        yaw_rate_rad_per_s: w,
+    let hands = |l: f64, r: f64| HandleForces {
+        left_n: l,
+        right_n: r,
     };
-    assert_eq!(intent.of(&turning(0.1)), None);
-    assert_eq!(intent.of(&turning(0.3)), Some((Side::Left, 3.0)));
-    assert_eq!(intent.of(&turning(-0.3)), Some((Side::Right, 3.0)));
-    assert_eq!(intent.of(&turning(f64::NAN)), None);
+    assert_eq!(intent.of(&hands(10.0, 12.0)), None);
+    // The right handle pushed harder: a left turn wanted (eq. 5.2).
+    assert_eq!(intent.of(&hands(10.0, 16.0)), Some((Side::Left, 3.0)));
+    assert_eq!(intent.of(&hands(16.0, 10.0)), Some((Side::Right, 3.0)));
+    assert_eq!(intent.of(&hands(f64::NAN, 10.0)), None);
     let off = UserIntent {
         weight: 0.0,
         ..intent
     };
-    assert_eq!(off.of(&turning(0.5)), None);
+    assert_eq!(off.of(&hands(0.0, 20.0)), None);
     let space = |l: f64, r: f64| OpenSpace {
         sub_arcs: vec![],
         left_m2: l,
         right_m2: r,
     };
-    // Right is a little more open, the user turns left: left (2 x 4 = 8 > 3).
+    // Right is a little more open, the user pushes for the left: left (2 x 4 = 8 > 3).
     let mut c = SideChooser::new(0.1);
     assert_eq!(
-        c.choose_with_intent(&space(2.0, 3.0), intent.of(&turning(0.4))),
+        c.choose_with_intent(&space(2.0, 3.0), intent.of(&hands(10.0, 16.0))),
         Side::Left
     );
     // Right is far more open (2 x 4 = 8 < 10): right, whatever the user does.
     let mut c = SideChooser::new(0.1);
     assert_eq!(
-        c.choose_with_intent(&space(2.0, 10.0), intent.of(&turning(0.4))),
+        c.choose_with_intent(&space(2.0, 10.0), intent.of(&hands(10.0, 16.0))),
         Side::Right
     );
 }

@@ -21,8 +21,10 @@ pub enum Mode {
     ClosedLoop,
     /// The closed loop with the thesis's unsigned radius in eq. 5.16/5.17 (right turns bang-bang).
     ClosedLoopThesisBug,
-    /// The open loop with the thesis's choice rules: no side clearance, no user intent.
+    /// The open loop with the thesis's choice rules: no side clearance.
     OpenLoopThesisRules,
+    /// The closed loop choosing, when the map leaves a choice, the side the user pushes for.
+    ClosedLoopUserIntent,
 }
 
 impl Mode {
@@ -33,6 +35,7 @@ impl Mode {
             Mode::ClosedLoop => "closed-loop",
             Mode::ClosedLoopThesisBug => "closed-loop, thesis's unsigned R",
             Mode::OpenLoopThesisRules => "open-loop, thesis's side choice",
+            Mode::ClosedLoopUserIntent => "closed-loop, user intent",
         }
     }
 
@@ -43,6 +46,7 @@ impl Mode {
             Mode::ClosedLoop => "closed-loop",
             Mode::ClosedLoopThesisBug => "closed-loop-thesis-bug",
             Mode::OpenLoopThesisRules => "open-loop-thesis-rules",
+            Mode::ClosedLoopUserIntent => "closed-loop-user-intent",
         }
     }
 
@@ -51,21 +55,26 @@ impl Mode {
         c.controller = match self {
             Mode::Manual => ControllerKind::None,
             Mode::OpenLoop | Mode::OpenLoopThesisRules => ControllerKind::OpenLoop,
-            Mode::ClosedLoop | Mode::ClosedLoopThesisBug => ControllerKind::ClosedLoop,
+            Mode::ClosedLoop | Mode::ClosedLoopThesisBug | Mode::ClosedLoopUserIntent => {
+                ControllerKind::ClosedLoop
+            }
         };
         c.thesis_unsigned_radius = self == Mode::ClosedLoopThesisBug;
         if self == Mode::OpenLoopThesisRules {
             c.side_clearance_m = 0.0;
-            c.intent_weight = 0.0;
+        }
+        if self == Mode::ClosedLoopUserIntent {
+            c.intent_weight = 3.0;
         }
     }
 
-    pub const ALL: [Mode; 5] = [
+    pub const ALL: [Mode; 6] = [
         Mode::Manual,
         Mode::OpenLoop,
         Mode::ClosedLoop,
         Mode::ClosedLoopThesisBug,
         Mode::OpenLoopThesisRules,
+        Mode::ClosedLoopUserIntent,
     ];
 }
 

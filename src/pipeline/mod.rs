@@ -222,7 +222,7 @@ impl Pipeline {
             arc,
             chooser: SideChooser::new(c.side_hysteresis),
             intent: UserIntent {
-                min_yaw_rate_rad_per_s: c.intent_min_yaw_rate_rad_per_s,
+                min_difference_n: c.intent_min_difference_n,
                 weight: c.intent_weight,
             },
             controller: BrakeController::new(c, &calibration.walker, &calibration.brakes),
@@ -296,9 +296,10 @@ impl Pipeline {
         let camera = pose * self.view.camera;
         let front = front_distance(&self.grid, &pose, &self.corridor);
         open_space(&self.grid, &camera, &self.arc, &mut self.space);
+        let hands = self.handle_forces(&motion);
         let side = self
             .chooser
-            .choose_with_intent(&self.space, self.intent.of(&motion));
+            .choose_with_intent(&self.space, self.intent.of(&hands));
         let decision = Decision {
             front_distance_m: front,
             side,
@@ -318,6 +319,16 @@ impl Pipeline {
         report.command.left = duties.left;
         report.command.right = duties.right;
         report
+    }
+
+    /// The user's handle forces explaining the measured motion under the applied brakes (eq. 5.11).
+    fn handle_forces(&self, motion: &Motion) -> crate::control::HandleForces {
+        let a = self.controller.actuator();
+        let applied = crate::control::BrakeForces {
+            left_n: a.force_for_duty(self.applied.left),
+            right_n: a.force_for_duty(self.applied.right),
+        };
+        self.controller.law().handle_forces(motion, &applied)
     }
 
     /// Call between frames: when no frame has been processed for longer than the staleness
