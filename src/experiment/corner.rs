@@ -94,8 +94,9 @@ pub struct ValueRow {
     pub trials: usize,
     pub collisions: usize,
     pub completed: usize,
-    /// Mean over trials of the closest the rear axle came to the front wall.
-    pub closest_axle_to_wall_m: f64,
+    /// Mean over trials of the front wall's distance from the rear axle where the walker's heading
+    /// first passes 10 degrees: how early the turn starts (Figs. 6.5-6.8).
+    pub turn_start_from_wall_m: f64,
     pub mean_duration_s: f64,
     pub seeds: Vec<u64>,
 }
@@ -141,7 +142,7 @@ pub fn run(
     let mut md = String::new();
     let _ = writeln!(
         md,
-        "| sweep | value | trials | collisions | route completed | closest axle-to-wall (mean) | mean duration |\n|---|---|---|---|---|---|---|"
+        "| sweep | value | trials | collisions | route completed in 15 s | turn starts (axle to wall, mean) | mean duration |\n|---|---|---|---|---|---|---|"
     );
     for sweep in &sweeps {
         let mut per_value = Vec::new();
@@ -154,9 +155,9 @@ pub fn run(
                 trials: rs.len(),
                 collisions: rs.iter().map(|r| r.summary.collisions()).sum(),
                 completed: rs.iter().filter(|r| r.summary.route_completed).count(),
-                closest_axle_to_wall_m: rs
+                turn_start_from_wall_m: rs
                     .iter()
-                    .map(|r| FRONT_WALL_X - r.path.iter().map(|p| p.1).fold(f64::MIN, f64::max))
+                    .map(|r| FRONT_WALL_X - turn_start_x(&r.path))
                     .sum::<f64>()
                     / rs.len().max(1) as f64,
                 mean_duration_s: rs.iter().map(|r| r.summary.duration_s).sum::<f64>()
@@ -175,7 +176,7 @@ pub fn run(
                 row.trials,
                 row.collisions,
                 row.completed,
-                row.closest_axle_to_wall_m,
+                row.turn_start_from_wall_m,
                 row.mean_duration_s
             );
             per_value.push((value, rs));
@@ -250,6 +251,25 @@ fn plot_sweep(
         .filter(|&(x, y)| (-0.5..=5.5).contains(&x) && (-1.5..=5.0).contains(&y))
         .collect();
     plot_map(file, &title, &near, truth.cell_m, &series, &[])
+}
+
+/// The x where the path's heading first exceeds 10 degrees (its last x if it never does).
+fn turn_start_x(path: &[(f64, f64, f64)]) -> f64 {
+    let mut last = match path.first() {
+        Some(p) => (p.1, p.2),
+        None => return f64::NAN,
+    };
+    for p in path {
+        let (dx, dy) = (p.1 - last.0, p.2 - last.1);
+        if dx.hypot(dy) < 0.02 {
+            continue;
+        }
+        if dy.atan2(dx).abs() > 10f64.to_radians() {
+            return last.0;
+        }
+        last = (p.1, p.2);
+    }
+    last.0
 }
 
 /// The mean of several paths at the same times (each truncated to the shortest).
