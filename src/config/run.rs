@@ -207,7 +207,7 @@ impl Default for ControlConfig {
             stale_after_s: 0.2,
             side_hysteresis: 0.1,
             min_speed_m_per_s: 0.05,
-            side_clearance_m: 0.2,
+            side_clearance_m: 0.0,
             intent_weight: 0.0,
             intent_min_difference_n: 4.0,
             thesis_unsigned_radius: false,

@@ -21,8 +21,8 @@ pub enum Mode {
     ClosedLoop,
     /// The closed loop with the thesis's unsigned radius in eq. 5.16/5.17 (right turns bang-bang).
     ClosedLoopThesisBug,
-    /// The open loop with the thesis's choice rules: no side clearance.
-    OpenLoopThesisRules,
+    /// The open loop refusing to turn toward an obstacle right beside the walker (0.2 m).
+    OpenLoopSideClearance,
     /// The closed loop choosing, when the map leaves a choice, the side the user pushes for.
     ClosedLoopUserIntent,
 }
@@ -34,7 +34,7 @@ impl Mode {
             Mode::OpenLoop => "open-loop",
             Mode::ClosedLoop => "closed-loop",
             Mode::ClosedLoopThesisBug => "closed-loop, thesis's unsigned R",
-            Mode::OpenLoopThesisRules => "open-loop, thesis's side choice",
+            Mode::OpenLoopSideClearance => "open-loop, side clearance 0.2 m",
             Mode::ClosedLoopUserIntent => "closed-loop, user intent",
         }
     }
@@ -45,7 +45,7 @@ impl Mode {
             Mode::OpenLoop => "open-loop",
             Mode::ClosedLoop => "closed-loop",
             Mode::ClosedLoopThesisBug => "closed-loop-thesis-bug",
-            Mode::OpenLoopThesisRules => "open-loop-thesis-rules",
+            Mode::OpenLoopSideClearance => "open-loop-side-clearance",
             Mode::ClosedLoopUserIntent => "closed-loop-user-intent",
         }
     }
@@ -54,14 +54,14 @@ impl Mode {
         let c = &mut config.control;
         c.controller = match self {
             Mode::Manual => ControllerKind::None,
-            Mode::OpenLoop | Mode::OpenLoopThesisRules => ControllerKind::OpenLoop,
+            Mode::OpenLoop | Mode::OpenLoopSideClearance => ControllerKind::OpenLoop,
             Mode::ClosedLoop | Mode::ClosedLoopThesisBug | Mode::ClosedLoopUserIntent => {
                 ControllerKind::ClosedLoop
             }
         };
         c.thesis_unsigned_radius = self == Mode::ClosedLoopThesisBug;
-        if self == Mode::OpenLoopThesisRules {
-            c.side_clearance_m = 0.0;
+        if self == Mode::OpenLoopSideClearance {
+            c.side_clearance_m = 0.2;
         }
         if self == Mode::ClosedLoopUserIntent {
             c.intent_weight = 3.0;
@@ -73,7 +73,7 @@ impl Mode {
         Mode::OpenLoop,
         Mode::ClosedLoop,
         Mode::ClosedLoopThesisBug,
-        Mode::OpenLoopThesisRules,
+        Mode::OpenLoopSideClearance,
         Mode::ClosedLoopUserIntent,
     ];
 }

@@ -533,11 +533,8 @@ impl SimUser {
         // Asymmetric braking is felt as the walker turning; a compliant user lets it.
         let asym = (feel.brake_left - feel.brake_right).abs();
         let follow = 1.0 - p.brake_compliance * (asym / 0.3).min(1.0);
-        // Yielding to the brakes gives up the route, not what the user sees: the steering away
-        // from a seen obstacle stays (unchanged when unbraked, follow = 1).
         let steer = follow
             * (p.steer_gain_n_per_rad * error + p.steer_damping_n_s_per_rad * yaw_rate_wanted)
-            + (1.0 - follow) * p.steer_gain_n_per_rad * avoid
             - p.steer_damping_n_s_per_rad * feel.yaw_rate;
         // Slow down for turns ahead and for what is seen in the way.
         let target = p.preferred_speed_m_per_s
