@@ -262,7 +262,7 @@ pub fn plot_layers(file: &Path, map: &MapLayers<'_>) -> Result<(), PlotError> {
                 .map(|m| Cross::new((m.x, m.y), 7, m.color.stroke_width(3))),
         )
         .map_err(|e| err(e.to_string()))?;
-    if !map.series.is_empty() {
+    if map.series.iter().any(|s| !s.name.is_empty()) {
         chart
             .configure_series_labels()
             .background_style(WHITE.mix(0.85))
