@@ -108,15 +108,7 @@ fn plot_paths(file: &std::path::Path, runs: &[ClosedLoopRun]) -> Result<()> {
         return Ok(());
     };
     let truth = first.sim.world().occupancy(0.05, (0.05, 2.0))?;
-    let mut occupied = Vec::new();
-    for iy in 0..truth.height {
-        for ix in 0..truth.width {
-            if truth.cells[iy * truth.width + ix] {
-                let c = truth.cell_centre(ix, iy);
-                occupied.push((c.x, c.y));
-            }
-        }
-    }
+    let occupied = truth.occupied_centres();
     let paths: Vec<Vec<(f64, f64)>> = runs
         .iter()
         .map(|r| r.track.iter().map(|p| (p.truth.x, p.truth.y)).collect())

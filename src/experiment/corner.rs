@@ -203,15 +203,7 @@ fn plot_sweep(
         file: file.display().to_string(),
         message: e.to_string(),
     })?;
-    let mut occupied = Vec::new();
-    for iy in 0..truth.height {
-        for ix in 0..truth.width {
-            if truth.cells[iy * truth.width + ix] {
-                let c = truth.cell_centre(ix, iy);
-                occupied.push((c.x, c.y));
-            }
-        }
-    }
+    let occupied = truth.occupied_centres();
     // (value index, path, is the mean path)
     type Drawn = (usize, Vec<(f64, f64)>, bool);
     let mut paths: Vec<Drawn> = Vec::new();

@@ -237,15 +237,7 @@ fn plot_mode(file: &Path, mode: &str, rs: &[TrialResult]) -> Result<(), PlotErro
         file: file.display().to_string(),
         message: e.to_string(),
     })?;
-    let mut occupied = Vec::new();
-    for iy in 0..truth.height {
-        for ix in 0..truth.width {
-            if truth.cells[iy * truth.width + ix] {
-                let c = truth.cell_centre(ix, iy);
-                occupied.push((c.x, c.y));
-            }
-        }
-    }
+    let occupied = truth.occupied_centres();
     let paths: Vec<Vec<(f64, f64)>> = rs
         .iter()
         .map(|r| r.path.iter().map(|p| (p.1, p.2)).collect())

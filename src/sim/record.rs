@@ -269,15 +269,7 @@ pub fn plot_run(
     use super::contact::CollisionCategory;
     use crate::plot::{plot_map, Marker, Series};
     use plotters::style::RGBColor;
-    let mut occupied = Vec::new();
-    for iy in 0..truth.height {
-        for ix in 0..truth.width {
-            if truth.cells[iy * truth.width + ix] {
-                let c = truth.cell_centre(ix, iy);
-                occupied.push((c.x, c.y));
-            }
-        }
-    }
+    let occupied = truth.occupied_centres();
     let markers: Vec<Marker> = collisions
         .iter()
         .map(|e| Marker {

@@ -139,6 +139,20 @@ impl OccupancyTruth {
         self.origin + Vector2::new(ix as f64 + 0.5, iy as f64 + 0.5) * self.cell_m
     }
 
+    /// The centres of the occupied cells, for drawing.
+    pub fn occupied_centres(&self) -> Vec<(f64, f64)> {
+        let mut out = Vec::new();
+        for iy in 0..self.height {
+            for ix in 0..self.width {
+                if self.cells[iy * self.width + ix] {
+                    let c = self.cell_centre(ix, iy);
+                    out.push((c.x, c.y));
+                }
+            }
+        }
+        out
+    }
+
     pub fn occupied_count(&self) -> usize {
         self.cells.iter().filter(|&&c| c).count()
     }
