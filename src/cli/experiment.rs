@@ -56,14 +56,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
         } => {
             std::fs::create_dir_all(out)
                 .with_context(|| format!("{}: cannot create", out.display()))?;
-            let bar = indicatif::ProgressBar::new(0);
-            bar.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "corner trials [{bar:40}] {pos}/{len} ({elapsed}, eta {eta})",
-                )
-                .expect("valid template")
-                .progress_chars("=> "),
-            );
+            let bar = trials_bar("corner");
             let (rows, md) = rollator::experiment::corner::run(
                 &loaded.run,
                 &loaded.calibration,
@@ -98,14 +91,13 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
         } => {
             std::fs::create_dir_all(out)
                 .with_context(|| format!("{}: cannot create", out.display()))?;
-            let bar = indicatif::ProgressBar::new(0);
-            bar.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "course trials [{bar:40}] {pos}/{len} ({elapsed}, eta {eta})",
-                )
-                .expect("valid template")
-                .progress_chars("=> "),
-            );
+            let bar = trials_bar("course");
+            if let Some(c) = compliance {
+                anyhow::ensure!(
+                    (0.0..=1.0).contains(c),
+                    "--compliance {c}: expected a number in [0, 1] (0 = keeps steering, 1 = lets the brakes steer)"
+                );
+            }
             let protocol = rollator::experiment::course::Protocol {
                 label: label.clone(),
                 trials_per_mode: *trials,
@@ -139,4 +131,17 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// A progress bar counting finished trials.
+fn trials_bar(what: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(&format!(
+            "{what} trials [{{bar:40}}] {{pos}}/{{len}} ({{elapsed}}, eta {{eta}})"
+        ))
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar
 }

@@ -9,7 +9,6 @@ use crate::plot::{plot_map, Marker, PlotError, Series, PALETTE};
 use crate::sim::simulator::Floor;
 use crate::sim::user::UserProfile;
 use crate::sim::world::World;
-use plotters::style::RGBColor;
 use std::fmt::Write;
 use std::path::Path;
 
@@ -228,7 +227,6 @@ pub fn run(
 
 /// All of a mode's paths over the room, collisions as crosses (red wheel, orange side, purple front).
 fn plot_mode(file: &Path, mode: &str, rs: &[TrialResult]) -> Result<(), PlotError> {
-    use crate::sim::contact::CollisionCategory;
     let world = World::builtin("obstacle-course").map_err(|e| PlotError {
         file: file.display().to_string(),
         message: e.to_string(),
@@ -254,15 +252,7 @@ fn plot_mode(file: &Path, mode: &str, rs: &[TrialResult]) -> Result<(), PlotErro
     let markers: Vec<Marker> = rs
         .iter()
         .flat_map(|r| r.collisions.iter())
-        .map(|e| Marker {
-            x: e.x,
-            y: e.y,
-            color: match e.category {
-                CollisionCategory::Wheel => RGBColor(214, 39, 40),
-                CollisionCategory::Side => RGBColor(255, 127, 14),
-                CollisionCategory::Front => RGBColor(148, 103, 189),
-            },
-        })
+        .map(crate::sim::record::collision_marker)
         .collect();
     let total: usize = rs.iter().map(|r| r.summary.collisions()).sum();
     let title = format!(

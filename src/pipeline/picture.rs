@@ -5,7 +5,7 @@ use crate::control::OpenSpace;
 use crate::geometry::Pose2;
 use crate::map::{CellState, OccupancyGrid, ViewRegion};
 use crate::plot::{plot_layers, CellLayer, Dot, MapLayers, Marker, Outline, PlotError, Series};
-use crate::sim::contact::{CollisionCategory, CollisionEvent};
+use crate::sim::contact::CollisionEvent;
 use nalgebra::Vector2;
 use plotters::style::RGBColor;
 use std::path::Path;
@@ -98,15 +98,7 @@ pub fn write_map_picture(file: &Path, scene: &MapScene<'_>) -> Result<(), PlotEr
     let markers: Vec<Marker> = scene
         .collisions
         .iter()
-        .map(|e| Marker {
-            x: e.x,
-            y: e.y,
-            color: match e.category {
-                CollisionCategory::Wheel => RGBColor(214, 39, 40),
-                CollisionCategory::Side => RGBColor(255, 127, 14),
-                CollisionCategory::Front => RGBColor(148, 103, 189),
-            },
-        })
+        .map(crate::sim::record::collision_marker)
         .collect();
     let mut series = vec![Series {
         name: "path (estimate, as mapped)",

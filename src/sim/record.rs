@@ -257,6 +257,21 @@ pub fn record(
     rec.finish(&sim)
 }
 
+/// A collision drawn on a map: red for a rear wheel, orange for a side, purple for the front.
+pub fn collision_marker(e: &CollisionEvent) -> crate::plot::Marker {
+    use super::contact::CollisionCategory;
+    use plotters::style::RGBColor;
+    crate::plot::Marker {
+        x: e.x,
+        y: e.y,
+        color: match e.category {
+            CollisionCategory::Wheel => RGBColor(214, 39, 40),
+            CollisionCategory::Side => RGBColor(255, 127, 14),
+            CollisionCategory::Front => RGBColor(148, 103, 189),
+        },
+    }
+}
+
 /// The walked path over the true occupancy, with a cross at every collision (red: wheel,
 /// orange: side, purple: front).
 pub fn plot_run(
@@ -266,22 +281,10 @@ pub fn plot_run(
     path: &[(f64, f64)],
     collisions: &[CollisionEvent],
 ) -> Result<(), RecordError> {
-    use super::contact::CollisionCategory;
     use crate::plot::{plot_map, Marker, Series};
     use plotters::style::RGBColor;
     let occupied = truth.occupied_centres();
-    let markers: Vec<Marker> = collisions
-        .iter()
-        .map(|e| Marker {
-            x: e.x,
-            y: e.y,
-            color: match e.category {
-                CollisionCategory::Wheel => RGBColor(214, 39, 40),
-                CollisionCategory::Side => RGBColor(255, 127, 14),
-                CollisionCategory::Front => RGBColor(148, 103, 189),
-            },
-        })
-        .collect();
+    let markers: Vec<Marker> = collisions.iter().map(collision_marker).collect();
     let title = format!(
         "{}: {} user, {} floor, seed {} ({} collisions)",
         settings.world,
