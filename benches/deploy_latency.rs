@@ -9,9 +9,8 @@ use rollator::config::LoadedConfig;
 use rollator::dataset::Dataset;
 use rollator::deploy::devices::DeviceWalker;
 use rollator::deploy::{run, DeployOptions, IoError, Sample, WalkerIo};
-use rollator::hw::board::Board;
 use rollator::hw::kinect::{fakenect::write_dump, Kinect, KinectOptions};
-use rollator::hw::sim_board::{pty_pair, spawn, PollReader};
+use rollator::hw::sim_board::board_on_pty;
 use rollator::pipeline::Pipeline;
 use rollator::sensors::BrakeCommand;
 use std::path::Path;
@@ -21,10 +20,31 @@ const FAKENECT: &str = "/usr/lib/x86_64-linux-gnu/fakenect/libfreenect.so";
 /// Times the recording is played back to back, so that criterion never runs out of frames.
 const REPEATS: usize = 40;
 
-/// Ends a `run` after a number of depth frames.
+/// Ends a `run` after a number of depth frames, and splits each frame's latency into its parts.
 struct Frames<'a> {
     io: &'a mut DeviceWalker,
     left: u64,
+    /// The last depth frame: (reached the laptop, handed to the loop).
+    depth: Option<(Instant, Instant)>,
+    parts: &'a mut Parts,
+}
+
+/// Each frame's latency in three parts, ms: waiting for the loop (the driver's queue and the
+/// loop's other work), the pipeline step, writing the command.
+#[derive(Default)]
+struct Parts {
+    queued: Vec<f64>,
+    step: Vec<f64>,
+    write: Vec<f64>,
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
 impl WalkerIo for Frames<'_> {
@@ -32,11 +52,21 @@ impl WalkerIo for Frames<'_> {
         let s = self.io.next_sample(timeout_s)?;
         if matches!(s, Some(Sample::Depth(_))) {
             self.left = self.left.saturating_sub(1);
+            let now = Instant::now();
+            self.depth = Some((self.io.arrived().unwrap_or(now), now));
         }
         Ok(s)
     }
     fn send_brakes(&mut self, command: &BrakeCommand) -> Result<(), IoError> {
-        self.io.send_brakes(command)
+        let called = Instant::now();
+        let sent = self.io.send_brakes(command);
+        // The first command after a depth frame is that frame's.
+        if let Some((arrived, handed)) = self.depth.take() {
+            self.parts.queued.push(ms(handed - arrived));
+            self.parts.step.push(ms(called - handed));
+            self.parts.write.push(ms(called.elapsed()));
+        }
+        sent
     }
     fn now(&self) -> f64 {
         self.io.now()
@@ -96,6 +126,8 @@ fn deploy_latency(c: &mut Criterion) {
         println!("deploy_latency skipped: {FAKENECT} missing (apt-get install libfreenect-bin)");
         return;
     }
+    // As `rollator deploy` on the devices does.
+    assert!(rollator::deploy::keep_freed_memory());
     let dir = tempfile::tempdir().unwrap();
     long_dump(dir.path()).unwrap();
     std::env::set_var("FAKENECT_PATH", dir.path().join("long"));
@@ -106,27 +138,12 @@ fn deploy_latency(c: &mut Criterion) {
     };
     let mut kinect = Kinect::open(Some(Path::new(FAKENECT)), 0, options).unwrap();
     kinect.start().unwrap();
-    let (master, slave) = pty_pair(0).unwrap();
-    let board_side = slave.try_clone().unwrap();
-    let (_board, _t) = spawn(
-        PollReader {
-            file: slave,
-            timeout_ms: 2,
-        },
-        board_side,
-    );
-    let host_side = master.try_clone().unwrap();
-    let board = Board::new(
-        PollReader {
-            file: master,
-            timeout_ms: 5,
-        },
-        host_side,
-    );
+    let (board, _board) = board_on_pty(5).unwrap();
     let loaded = LoadedConfig::builtin();
     let mut pipeline = Pipeline::new(&loaded.run, &loaded.calibration, Default::default()).unwrap();
     let mut walker = DeviceWalker::new(kinect, board);
     let mut medians = Vec::new();
+    let mut parts = Parts::default();
     let mut group = c.benchmark_group("deploy");
     group
         .sample_size(10)
@@ -137,6 +154,8 @@ fn deploy_latency(c: &mut Criterion) {
             let mut io = Frames {
                 io: &mut walker,
                 left: iters,
+                depth: None,
+                parts: &mut parts,
             };
             let mut status = |_: &str| {};
             let s = run(
@@ -161,6 +180,13 @@ fn deploy_latency(c: &mut Criterion) {
         "deploy latency: median of per-run medians {:.2} ms over {} runs",
         medians[medians.len() / 2],
         medians.len()
+    );
+    println!(
+        "  of which (medians over {} frames): queued {:.2} ms, pipeline step {:.2} ms, command write {:.3} ms",
+        parts.step.len(),
+        median(&mut parts.queued),
+        median(&mut parts.step),
+        median(&mut parts.write)
     );
 }
 

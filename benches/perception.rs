@@ -1,5 +1,6 @@
 //! Obstacle extraction speed on a full-resolution 640x480 frame (floor, a table and a wall),
-//! at full resolution and at the thesis's decimation of 10.
+//! at full resolution and at the thesis's decimation of 10; at full resolution also without
+//! merging each column's returns.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use nalgebra::Vector3;
@@ -70,14 +71,16 @@ fn bench(c: &mut Criterion) {
         pitch_down_rad: 0.0,
         ..mount
     };
-    for decimation in [1, 10] {
+    for (decimation, merge_m) in [(1, 0.02), (1, 0.0), (10, 0.02)] {
         let config = PerceptionConfig {
             decimation,
+            merge_m,
             ..PerceptionConfig::default()
         };
         let mut ex =
             ObstacleExtractor::new(&camera(), level.walker_from_camera(), &config).unwrap();
-        c.bench_function(&format!("extract 640x480 decimation {decimation}"), |b| {
+        let name = format!("extract 640x480 decimation {decimation}, merge_m {merge_m}");
+        c.bench_function(&name, |b| {
             b.iter(|| {
                 let s = ex.extract(black_box(&img), Some(&accel)).unwrap();
                 black_box(s.points.len())

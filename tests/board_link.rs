@@ -3,7 +3,7 @@
 
 use rollator::hw::board::{Board, BoardError, BoardEvent};
 use rollator::hw::protocol::ERROR_WATCHDOG_RELEASE;
-use rollator::hw::sim_board::{pty_pair, spawn, stop, PollReader};
+use rollator::hw::sim_board::{board_on_pty, pty_pair, stop, PollReader};
 use rollator::sensors::BrakeCommand;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
@@ -12,24 +12,7 @@ fn link() -> (
     Board,
     std::sync::Arc<rollator::hw::sim_board::SimBoardState>,
 ) {
-    let (master, slave) = pty_pair(0).expect("a pseudo-terminal");
-    let board_side = slave.try_clone().unwrap();
-    let (state, _thread) = spawn(
-        PollReader {
-            file: slave,
-            timeout_ms: 2,
-        },
-        board_side,
-    );
-    let host_write = master.try_clone().unwrap();
-    let host = Board::new(
-        PollReader {
-            file: master,
-            timeout_ms: 10,
-        },
-        host_write,
-    );
-    (host, state)
+    board_on_pty(10).expect("a pseudo-terminal")
 }
 
 #[test]

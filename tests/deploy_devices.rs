@@ -7,9 +7,8 @@ use rollator::config::LoadedConfig;
 use rollator::dataset::Dataset;
 use rollator::deploy::devices::DeviceWalker;
 use rollator::deploy::{run, DeployOptions};
-use rollator::hw::board::Board;
 use rollator::hw::kinect::{fakenect::write_dump, Kinect, KinectOptions};
-use rollator::hw::sim_board::{pty_pair, spawn, stop, PollReader};
+use rollator::hw::sim_board::{board_at_path, board_on_pty, stop};
 use rollator::pipeline::Pipeline;
 use std::path::Path;
 use std::sync::atomic::Ordering;
@@ -47,15 +46,7 @@ fn deploy_over_fakenect_and_a_pty_board_acts_on_every_frame_and_ends_released() 
     kinect.start().unwrap();
 
     // The board on the far end of a pty; its wheels turn slowly (one count per 10 ms each).
-    let (master, slave) = pty_pair(0).unwrap();
-    let board_writer = slave.try_clone().unwrap();
-    let (board_state, _t) = spawn(
-        PollReader {
-            file: slave,
-            timeout_ms: 2,
-        },
-        board_writer,
-    );
+    let (board, board_state) = board_on_pty(5).unwrap();
     let turning = board_state.clone();
     let wheels = std::thread::spawn(move || {
         for _ in 0..1500 {
@@ -64,14 +55,6 @@ fn deploy_over_fakenect_and_a_pty_board_acts_on_every_frame_and_ends_released() 
             std::thread::sleep(Duration::from_millis(10));
         }
     });
-    let host_writer = master.try_clone().unwrap();
-    let board = Board::new(
-        PollReader {
-            file: master,
-            timeout_ms: 5,
-        },
-        host_writer,
-    );
 
     let loaded = LoadedConfig::builtin();
     let mut pipeline = Pipeline::new(&loaded.run, &loaded.calibration, Default::default()).unwrap();
@@ -125,7 +108,6 @@ fn deploy_over_fakenect_and_a_pty_board_acts_on_every_frame_and_ends_released() 
 #[test]
 fn the_deploy_command_runs_on_the_devices_and_records_the_walk() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    use rollator::hw::sim_board::pty_path;
     if !Path::new(FAKENECT).exists() {
         println!("skipped: {FAKENECT} missing (apt-get install libfreenect-dev libfreenect-bin)");
         return;
@@ -138,16 +120,7 @@ fn the_deploy_command_runs_on_the_devices_and_records_the_walk() {
     let dir = tempfile::tempdir().unwrap();
     let dump = dir.path().join("dump");
     write_dump(&ds, &dump).unwrap();
-    let (master, slave) = pty_pair(0).unwrap();
-    let path = pty_path(&slave).unwrap();
-    let board_side = master.try_clone().unwrap();
-    let (board, _t) = spawn(
-        PollReader {
-            file: master,
-            timeout_ms: 2,
-        },
-        board_side,
-    );
+    let (board, path, slave) = board_at_path().unwrap();
     let walk = dir.path().join("walk");
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_rollator"))
         .args([

@@ -46,8 +46,13 @@ fn mount(pitch_down_rad: f64) -> Pose3 {
     .walker_from_camera()
 }
 
+/// Every pixel its own point (no merging): these tests count pixels.
 fn extractor(nominal: Pose3) -> ObstacleExtractor {
-    ObstacleExtractor::new(&kinect(), nominal, &PerceptionConfig::default()).unwrap()
+    let every_pixel = PerceptionConfig {
+        merge_m: 0.0,
+        ..PerceptionConfig::default()
+    };
+    ObstacleExtractor::new(&kinect(), nominal, &every_pixel).unwrap()
 }
 
 /// The accelerometer of a camera at rest: +g along up, in the camera frame.
@@ -222,6 +227,13 @@ fn wall_two_metres_ahead() {
     // the foot of the wall are below the band.
     assert_eq!(s.points.len(), 370 * 640, "{:?}", s.counts);
     assert_eq!(s.counts.out_of_band_high, 0);
+    // Merged (the default), each column's 370 returns are one point, at the same place.
+    let mut merging =
+        ObstacleExtractor::new(&kinect(), mount(0.0), &PerceptionConfig::default()).unwrap();
+    let m = merging.extract(&img, None).unwrap();
+    assert_eq!(m.points.len(), 640, "{:?}", m.counts);
+    assert_eq!((m.counts.obstacle, m.counts.merged), (370 * 640, 369 * 640));
+    assert!(m.points.iter().all(|p| (p.x - 2.41).abs() < 1e-4));
 }
 
 #[test]
@@ -259,6 +271,7 @@ fn table_top_survives_the_band_and_the_floor_does_not() {
         decimation: 1,
         min_height_m: 0.05,
         max_height_m: 0.7,
+        merge_m: 0.0,
     };
     let mut ex = ObstacleExtractor::new(&kinect(), mount(0.0), &low_band).unwrap();
     let s2 = ex.extract(&img, None).unwrap();
@@ -405,6 +418,7 @@ fn tum_fr2_desk_finds_the_desk_not_the_floor() {
             decimation: 1,
             min_height_m: 0.05,
             max_height_m: 0.3,
+            merge_m: 0.0,
         };
         let mut near_ex = ObstacleExtractor::new(&camera, pose, &near_floor_band).unwrap();
         let near = near_ex
@@ -419,6 +433,7 @@ fn tum_fr2_desk_finds_the_desk_not_the_floor() {
             decimation: 1,
             min_height_m: 0.65,
             max_height_m: 0.85,
+            merge_m: 0.0,
         };
         let mut desk_ex = ObstacleExtractor::new(&camera, pose, &desk_band).unwrap();
         let desk = desk_ex.extract_with_floor(&frame.image, &floor).unwrap();

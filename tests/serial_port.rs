@@ -5,23 +5,14 @@
 
 use rollator::hw::board::{BoardError, BoardEvent};
 use rollator::hw::serial::{open_board, SerialError};
-use rollator::hw::sim_board::{pty_pair, pty_path, spawn, stop, PollReader};
+use rollator::hw::sim_board::{board_at_path, stop};
 use rollator::sensors::BrakeCommand;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 #[test]
 fn a_board_opened_by_path_takes_commands_reports_counts_and_notices_a_cut_link() {
-    let (master, slave) = pty_pair(0).unwrap();
-    let path = pty_path(&slave).unwrap();
-    let board_side = master.try_clone().unwrap();
-    let (board, _t) = spawn(
-        PollReader {
-            file: master,
-            timeout_ms: 2,
-        },
-        board_side,
-    );
+    let (board, path, slave) = board_at_path().unwrap();
     board.left_count.store(40, Ordering::Relaxed);
     board.right_count.store(-3, Ordering::Relaxed);
     let mut host = open_board(path.to_str().unwrap()).unwrap();

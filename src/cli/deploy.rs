@@ -71,6 +71,10 @@ pub fn run_deploy(args: &DeployArgs, brake: bool) -> Result<()> {
         None => LoadedConfig::builtin(),
     };
     if !args.simulate {
+        // A real-time loop on the walker's laptop: no page faults for each frame's buffers.
+        if !rollator::deploy::keep_freed_memory() {
+            eprintln!("note: the allocator could not be told to keep freed memory; frames may be a little later");
+        }
         return devices::run_on_devices(args, &loaded, brake);
     }
     let floor = match args.floor {

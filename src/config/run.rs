@@ -55,6 +55,10 @@ pub struct PerceptionConfig {
     /// The height band above the floor that counts as obstacle.
     pub min_height_m: f64,
     pub max_height_m: f64,
+    /// Returns of one image column that land within this distance (metres, on the floor plane)
+    /// of the column's last kept point add nothing and are merged into it: a wall's column is one
+    /// point, not hundreds. 0 keeps every pixel.
+    pub merge_m: f64,
 }
 
 impl Default for PerceptionConfig {
@@ -63,6 +67,7 @@ impl Default for PerceptionConfig {
             decimation: 1,
             min_height_m: 0.05,
             max_height_m: 2.0,
+            merge_m: 0.02,
         }
     }
 }
@@ -215,6 +220,14 @@ impl Validate for RunConfig {
                 p.min_height_m,
                 "max_height_m",
                 p.max_height_m,
+            );
+            v.within("merge_m", p.merge_m, 0.0, 0.1);
+            // Farther would merge returns that belong to different cells of the map.
+            v.check(
+                p.merge_m <= 0.5 * self.map.cell_m,
+                "merge_m",
+                &format!("at most half of [map] cell_m ({} m)", self.map.cell_m),
+                p.merge_m,
             );
         });
         v.section("map", |v| {

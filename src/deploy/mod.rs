@@ -320,6 +320,30 @@ fn walk(
     result
 }
 
+/// Keeps freed memory in the process for the rest of the walk, so that the buffers of one frame
+/// are not handed back to the kernel and page-faulted in afresh for the next: a depth frame is
+/// 1.2 MB, 30 times a second, and faulting it in took about 1.3 ms of every frame's latency. The
+/// walk's memory is bounded, so holding on to its peak costs nothing. Process-wide (glibc's
+/// `mallopt`); `false` where it is not available or was refused.
+pub fn keep_freed_memory() -> bool {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        // Never trim the heaps, keep 64 MB spare at their top, and serve even large blocks
+        // from them (no mmap per block).
+        const KEEP: libc::c_int = 64 << 20;
+        // SAFETY: mallopt only sets allocator parameters; it is safe to call at any time.
+        unsafe {
+            libc::mallopt(libc::M_TRIM_THRESHOLD, libc::c_int::MAX) == 1
+                && libc::mallopt(libc::M_TOP_PAD, KEEP) == 1
+                && libc::mallopt(libc::M_MMAP_THRESHOLD, KEEP) == 1
+        }
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    {
+        false
+    }
+}
+
 fn record_sample(rec: &mut DatasetWriter, s: &Sample) -> Result<(), DatasetError> {
     match s {
         Sample::Encoder(r) => rec.write_encoder(r),

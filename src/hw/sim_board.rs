@@ -200,3 +200,48 @@ pub fn pty_path(end: &std::fs::File) -> std::io::Result<std::path::PathBuf> {
     use std::os::fd::AsRawFd;
     std::fs::read_link(format!("/proc/self/fd/{}", end.as_raw_fd()))
 }
+
+/// A host [`Board`](super::board::Board) linked to a simulated board over a fresh pty: what the
+/// deploy loop sees of a real board on a serial port. The host's reader waits at most
+/// `host_timeout_ms` at a time. The simulated board runs until [`stop`]ped.
+#[cfg(unix)]
+pub fn board_on_pty(
+    host_timeout_ms: i32,
+) -> std::io::Result<(super::board::Board, Arc<SimBoardState>)> {
+    let (master, slave) = pty_pair(0)?;
+    let board_writer = slave.try_clone()?;
+    let (state, _thread) = spawn(
+        PollReader {
+            file: slave,
+            timeout_ms: 2,
+        },
+        board_writer,
+    );
+    let host_writer = master.try_clone()?;
+    let host = super::board::Board::new(
+        PollReader {
+            file: master,
+            timeout_ms: host_timeout_ms,
+        },
+        host_writer,
+    );
+    Ok((host, state))
+}
+
+/// A simulated board behind a pty device path (`/dev/pts/N`), to be opened by name like a serial
+/// port. The returned file is the path's end, held open so that the device stays there until the
+/// opener has it; drop it then.
+#[cfg(target_os = "linux")]
+pub fn board_at_path() -> std::io::Result<(Arc<SimBoardState>, std::path::PathBuf, std::fs::File)> {
+    let (master, slave) = pty_pair(0)?;
+    let path = pty_path(&slave)?;
+    let board_writer = master.try_clone()?;
+    let (state, _thread) = spawn(
+        PollReader {
+            file: master,
+            timeout_ms: 2,
+        },
+        board_writer,
+    );
+    Ok((state, path, slave))
+}

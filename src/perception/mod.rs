@@ -62,14 +62,19 @@ pub struct ScanCounts {
     pub out_of_band_low: usize,
     /// Above `max_height_m`: ceiling, lamps, anything the walker passes under.
     pub out_of_band_high: usize,
-    /// Kept as obstacle points.
+    /// In the height band (obstacle returns): `merged` of them were merged into their column's
+    /// previous point, the rest are the scan's points.
     pub obstacle: usize,
+    /// In-band returns within `merge_m` of their column's last kept point, so not kept:
+    /// `points.len() == obstacle - merged`.
+    pub merged: usize,
 }
 
 /// The obstacles of one frame, in the walker frame.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ObstacleScan {
-    /// Walker-frame (x, y) of every point in the height band, metres.
+    /// Walker-frame (x, y) of the returns in the height band, metres; of the returns of one image
+    /// column that land within `merge_m` of each other, only the first (topmost).
     pub points: Vec<Vector2<f64>>,
     pub counts: ScanCounts,
     /// Where the camera orientation of this frame came from.
@@ -86,11 +91,15 @@ pub struct ObstacleExtractor {
     walker_from_camera_nominal: Pose3,
     min_height_m: f64,
     max_height_m: f64,
+    merge_m: f64,
     scan: ObstacleScan,
     /// Per-column terms R_i0 (u - cx) / fx of the current frame's rotation (x, y, z rows).
     col_x: Vec<f32>,
     col_y: Vec<f32>,
     col_z: Vec<f32>,
+    /// Per column, the walker-frame (x, y) of the last point kept this frame (NaN: none yet).
+    last_x: Vec<f32>,
+    last_y: Vec<f32>,
     accel_rejected: u64,
     accel_used: u64,
 }
@@ -119,6 +128,12 @@ impl ObstacleExtractor {
                 message: format!("need finite min < max, got [{lo}, {hi}]"),
             });
         }
+        if !(config.merge_m.is_finite() && config.merge_m >= 0.0) {
+            return Err(PerceptionError::Config {
+                name: "merge_m",
+                message: format!("need a finite distance >= 0, got {}", config.merge_m),
+            });
+        }
         let projector = DepthProjector::new(camera, config.decimation)?;
         let columns = projector.ray_x.len();
         let scan = ObstacleScan {
@@ -130,9 +145,12 @@ impl ObstacleExtractor {
             walker_from_camera_nominal,
             min_height_m: lo,
             max_height_m: hi,
+            merge_m: config.merge_m,
             col_x: Vec::with_capacity(columns),
             col_y: Vec::with_capacity(columns),
             col_z: Vec::with_capacity(columns),
+            last_x: Vec::with_capacity(columns),
+            last_y: Vec::with_capacity(columns),
             scan,
             accel_rejected: 0,
             accel_used: 0,
@@ -206,6 +224,13 @@ impl ObstacleExtractor {
             self.col_y.push(ry[0] * ax);
             self.col_z.push(rz[0] * ax);
         }
+        self.last_x.clear();
+        self.last_x.resize(pr.ray_x.len(), f32::NAN);
+        self.last_y.clear();
+        self.last_y.resize(pr.ray_x.len(), f32::NAN);
+        // Strictly within: 0 merges nothing (and NaN, no point kept yet, is never near).
+        let merge_sq = (self.merge_m * self.merge_m) as f32;
+        let (last_x, last_y) = (&mut self.last_x[..], &mut self.last_y[..]);
         let scan = &mut self.scan;
         scan.points.clear();
         scan.floor_source = floor.source;
@@ -219,7 +244,7 @@ impl ObstacleExtractor {
         for (&row_start, &ay) in pr.rows.iter().zip(&pr.ray_y) {
             let line = &image.metres[row_start..row_start + pr.width];
             let (bx, by, bz) = (rx[1] * ay + rx[2], ry[1] * ay + ry[2], rz[1] * ay + rz[2]);
-            let mut visit = |d: f32, kx: f32, ky: f32, kz: f32| {
+            let mut visit = |j: usize, d: f32, kx: f32, ky: f32, kz: f32| {
                 // One comparison pair rejects 0, negatives, NaN and out-of-range depths alike;
                 // the rare rejects are classified afterwards.
                 if d >= rmin && d <= rmax {
@@ -232,7 +257,13 @@ impl ObstacleExtractor {
                     } else {
                         let x = d * (kx + bx) + tx;
                         let y = d * (ky + by) + ty;
-                        scan.points.push(Vector2::new(x as f64, y as f64));
+                        let (dx, dy) = (x - last_x[j], y - last_y[j]);
+                        if dx * dx + dy * dy < merge_sq {
+                            c.merged += 1;
+                        } else {
+                            (last_x[j], last_y[j]) = (x, y);
+                            scan.points.push(Vector2::new(x as f64, y as f64));
+                        }
                     }
                 } else if d == 0.0 {
                     c.no_return += 1;
@@ -243,16 +274,18 @@ impl ObstacleExtractor {
                 }
             };
             if pr.decimation == 1 {
-                for (((&d, &kx), &ky), &kz) in line.iter().zip(cols.1).zip(cols.2).zip(cols.3) {
-                    visit(d, kx, ky, kz);
+                let columns = line.iter().zip(cols.1).zip(cols.2).zip(cols.3);
+                for (j, (((&d, &kx), &ky), &kz)) in columns.enumerate() {
+                    visit(j, d, kx, ky, kz);
                 }
             } else {
-                for (((&u, &kx), &ky), &kz) in cols.0.iter().zip(cols.1).zip(cols.2).zip(cols.3) {
-                    visit(line[u], kx, ky, kz);
+                let columns = cols.0.iter().zip(cols.1).zip(cols.2).zip(cols.3);
+                for (j, (((&u, &kx), &ky), &kz)) in columns.enumerate() {
+                    visit(j, line[u], kx, ky, kz);
                 }
             }
         }
-        c.obstacle = scan.points.len();
+        c.obstacle = scan.points.len() + c.merged;
         scan.counts = c;
         Ok(&self.scan)
     }

@@ -152,8 +152,19 @@ fn extractor_rejects_a_bad_band_and_counts_accel_use() {
         decimation: 1,
         min_height_m: 2.0,
         max_height_m: 0.05,
+        merge_m: 0.0,
     };
     assert!(ObstacleExtractor::new(&cam, nominal, &bad).is_err());
+    for merge_m in [-0.01, f64::NAN, f64::INFINITY] {
+        let bad = PerceptionConfig {
+            merge_m,
+            ..PerceptionConfig::default()
+        };
+        assert!(
+            ObstacleExtractor::new(&cam, nominal, &bad).is_err(),
+            "{merge_m}"
+        );
+    }
     let mut ex = ObstacleExtractor::new(&cam, nominal, &PerceptionConfig::default()).unwrap();
     let img = DepthImage::new(640, 480);
     let bump = AccelSample {
@@ -169,4 +180,98 @@ fn extractor_rejects_a_bad_band_and_counts_accel_use() {
     let s = ex.extract(&img, Some(&rest)).unwrap();
     assert_eq!(s.floor_source, FloorSource::Gravity);
     assert_eq!((ex.accel_rejected(), ex.accel_used()), (1, 1));
+}
+
+/// A depth image of a level camera 2 m in front of a wall, with a box 1.2 m away in front of
+/// its lower middle and, optionally, depth noise of `sigma_m`.
+fn wall_and_box(sigma_m: f32, seed: u64) -> DepthImage {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut img = DepthImage::new(640, 480);
+    for v in 0..480 {
+        for u in 0..640 {
+            let d = if (250..390).contains(&u) && v > 300 {
+                1.2
+            } else {
+                2.0
+            };
+            let noise = if sigma_m > 0.0 {
+                sigma_m * (rng.random::<f32>() - 0.5) * 3.46
+            } else {
+                0.0
+            };
+            img.metres[v * 640 + u] = d + noise;
+        }
+    }
+    img
+}
+
+fn extractor(merge_m: f64, decimation: u32) -> ObstacleExtractor {
+    let config = PerceptionConfig {
+        decimation,
+        merge_m,
+        ..PerceptionConfig::default()
+    };
+    ObstacleExtractor::new(
+        &camera(),
+        mount(0.0, 0.0, 0.0).walker_from_camera(),
+        &config,
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_wall_column_merges_into_one_point() {
+    // Level camera, vertical wall and box faces: each column's in-band returns share one
+    // floor position, so one point per column and surface is left.
+    let img = wall_and_box(0.0, 0);
+    let all = extractor(0.0, 1).extract(&img, None).unwrap().clone();
+    let merged = extractor(0.02, 1).extract(&img, None).unwrap().clone();
+    assert_eq!(all.counts.merged, 0);
+    assert_eq!(all.points.len(), all.counts.obstacle);
+    assert!(all.counts.obstacle > 100_000, "{:?}", all.counts);
+    // The box's columns see the box below and the wall above it: two points each.
+    assert_eq!(merged.points.len(), 640 + 140, "{:?}", merged.counts);
+    assert_eq!(merged.counts.obstacle, all.counts.obstacle);
+    assert_eq!(
+        merged.counts.merged,
+        merged.counts.obstacle - merged.points.len()
+    );
+    // Everything else about the frame is counted alike.
+    let strip = |c: ScanCounts| ScanCounts { merged: 0, ..c };
+    assert_eq!(strip(merged.counts), strip(all.counts));
+}
+
+#[test]
+fn merging_loses_no_return_farther_than_merge_m_from_a_kept_point_of_its_column() {
+    // Noisy depths (the Kinect's noise at 2 m is about 1 cm), decimated to keep the brute-force
+    // check short; invariant over merge distances and seeds.
+    for (merge_m, seed) in [(0.005, 1), (0.02, 2), (0.05, 3)] {
+        let img = wall_and_box(0.012, seed);
+        let mut ex_all = extractor(0.0, 4);
+        let all = ex_all.extract(&img, None).unwrap().clone();
+        let mut ex = extractor(merge_m, 4);
+        let merged = ex.extract(&img, None).unwrap().clone();
+        assert!(merged.points.len() < all.points.len(), "{merge_m}");
+        assert_eq!(merged.counts.obstacle, all.counts.obstacle);
+        assert_eq!(merged.points.len() + merged.counts.merged, all.points.len());
+        // The kept points are a subset, in order, of all points.
+        let mut kept = merged.points.iter().peekable();
+        for p in &all.points {
+            if kept.peek() == Some(&p) {
+                kept.next();
+            }
+        }
+        assert!(kept.next().is_none(), "kept points are not a subsequence");
+        // Every return lies within merge_m of a kept point (its column's, which is no closer
+        // than the nearest kept point overall).
+        let tol = merge_m + 1e-6;
+        for p in &all.points {
+            let near = merged.points.iter().any(|k| (k - p).norm() < tol);
+            assert!(
+                near,
+                "merge {merge_m}: {p:?} has no kept point within reach"
+            );
+        }
+    }
 }

@@ -37,6 +37,38 @@ pub fn raw_to_metres(raw: u16) -> f32 {
     (1.0 / inv) as f32
 }
 
+/// [`raw_to_metres`] for every 11-bit value, so that a frame's 307,200 pixels are looked up
+/// rather than divided (a division per pixel took 3 ms a frame in the driver's callback).
+#[derive(Clone)]
+pub struct DepthTable(Box<[f32; 2048]>);
+
+impl DepthTable {
+    pub fn new() -> Self {
+        let mut t = Box::new([0.0f32; 2048]);
+        for (raw, z) in t.iter_mut().enumerate() {
+            *z = raw_to_metres(raw as u16);
+        }
+        DepthTable(t)
+    }
+
+    /// The same as [`raw_to_metres`] (values beyond 11 bits are no return too).
+    pub fn metres(&self, raw: u16) -> f32 {
+        self.0.get(usize::from(raw)).copied().unwrap_or(0.0)
+    }
+}
+
+impl Default for DepthTable {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl std::fmt::Debug for DepthTable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("DepthTable")
+    }
+}
+
 /// The raw disparity nearest to depth `z` (metres), the inverse of [`raw_to_metres`]: 0.0,
 /// negative and non-finite depths give [`RAW_NO_RETURN`]; depths nearer than `raw_to_metres(0)`
 /// (about 0.30 m) clamp to 0 and farther than `raw_to_metres(RAW_MAX_VALID)` to `RAW_MAX_VALID`.
@@ -67,6 +99,18 @@ mod tests {
         assert_eq!(metres_to_raw(-1.0), RAW_NO_RETURN);
         assert_eq!(metres_to_raw(f32::NAN), RAW_NO_RETURN);
         assert_eq!(metres_to_raw(f32::INFINITY), RAW_NO_RETURN);
+    }
+
+    #[test]
+    fn the_table_is_the_formula_for_every_raw_value() {
+        let table = DepthTable::new();
+        for raw in 0..=u16::MAX {
+            assert_eq!(
+                table.metres(raw).to_bits(),
+                raw_to_metres(raw).to_bits(),
+                "{raw}"
+            );
+        }
     }
 
     #[test]

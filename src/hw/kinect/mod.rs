@@ -22,8 +22,8 @@ pub mod fakenect;
 mod ffi;
 
 pub use disparity::{
-    metres_to_raw, quantisation_step_m, raw_to_metres, DISPARITY_A, DISPARITY_B, RAW_MAX_VALID,
-    RAW_NO_RETURN,
+    metres_to_raw, quantisation_step_m, raw_to_metres, DepthTable, DISPARITY_A, DISPARITY_B,
+    RAW_MAX_VALID, RAW_NO_RETURN,
 };
 
 use crate::sensors::{AccelSample, DepthFrame, DepthImage, RgbFrame, RgbImage};
@@ -159,6 +159,7 @@ pub fn camera_to_mks(f: &Vector3<f64>) -> (f64, f64, f64) {
 struct Shared {
     epoch: Instant,
     depth_mode: DepthMode,
+    depth_table: DepthTable,
     capacity: usize,
     queue: Mutex<VecDeque<KinectFrame>>,
     ready: Condvar,
@@ -250,6 +251,8 @@ unsafe extern "C" fn depth_callback(dev: *mut FreenectDevice, data: *mut c_void,
         if data.is_null() {
             return;
         }
+        // Stamped on entry: the conversion below is part of the latency the walker sees.
+        let stamp = shared.frame_arrived(ts);
         // Read as bytes: the buffer need not be 2-byte aligned (fakenect 0.5.3 passes a pointer
         // just past the PGM header, an odd address).
         let bytes = std::slice::from_raw_parts(data as *const u8, WIDTH * HEIGHT * 2);
@@ -257,10 +260,9 @@ unsafe extern "C" fn depth_callback(dev: *mut FreenectDevice, data: *mut c_void,
             .chunks_exact(2)
             .map(|b| u16::from_ne_bytes([b[0], b[1]]));
         let metres: Vec<f32> = match shared.depth_mode {
-            DepthMode::Raw11Bit => px.map(raw_to_metres).collect(),
+            DepthMode::Raw11Bit => px.map(|raw| shared.depth_table.metres(raw)).collect(),
             DepthMode::RegisteredMm => px.map(|mm| f32::from(mm) * 1e-3).collect(),
         };
-        let stamp = shared.frame_arrived(ts);
         shared.push(KinectFrame::Depth(
             DepthFrame {
                 t: stamp.host_s,
@@ -351,6 +353,7 @@ impl Kinect {
         let shared = Arc::new(Shared {
             epoch: Instant::now(),
             depth_mode: options.depth.unwrap_or_default(),
+            depth_table: DepthTable::new(),
             capacity: options.capacity.max(1),
             queue: Mutex::new(VecDeque::new()),
             ready: Condvar::new(),
