@@ -209,14 +209,7 @@ pub fn board_on_pty(
     host_timeout_ms: i32,
 ) -> std::io::Result<(super::board::Board, Arc<SimBoardState>)> {
     let (master, slave) = pty_pair(0)?;
-    let board_writer = slave.try_clone()?;
-    let (state, _thread) = spawn(
-        PollReader {
-            file: slave,
-            timeout_ms: 2,
-        },
-        board_writer,
-    );
+    let state = spawn_on(slave)?;
     let host_writer = master.try_clone()?;
     let host = super::board::Board::new(
         PollReader {
@@ -235,13 +228,16 @@ pub fn board_on_pty(
 pub fn board_at_path() -> std::io::Result<(Arc<SimBoardState>, std::path::PathBuf, std::fs::File)> {
     let (master, slave) = pty_pair(0)?;
     let path = pty_path(&slave)?;
-    let board_writer = master.try_clone()?;
-    let (state, _thread) = spawn(
-        PollReader {
-            file: master,
-            timeout_ms: 2,
-        },
-        board_writer,
-    );
-    Ok((state, path, slave))
+    Ok((spawn_on(master)?, path, slave))
+}
+
+/// A simulated board on its end of a pty, reading in 2 ms waits.
+#[cfg(unix)]
+fn spawn_on(end: std::fs::File) -> std::io::Result<Arc<SimBoardState>> {
+    let writer = end.try_clone()?;
+    let reader = PollReader {
+        file: end,
+        timeout_ms: 2,
+    };
+    Ok(spawn(reader, writer).0)
 }
