@@ -29,7 +29,7 @@ fn bench(c: &mut Criterion) {
                 let mut config = loaded.run.clone();
                 config.control.controller = controller;
                 fast_trial_settings(&mut settings, &mut config);
-                let bar = indicatif::ProgressBar::hidden();
+                let bar = rollator::progress::Silent;
                 run_closed_loop(settings, &config, &loaded.calibration, None, &bar)
                     .expect("trial")
                     .summary

@@ -212,7 +212,7 @@ fn replay_fastslam2(c: &mut Criterion) {
                     &dataset,
                     &config,
                     &loaded.calibration,
-                    &indicatif::ProgressBar::hidden(),
+                    &rollator::progress::Silent,
                 )
                 .expect("replay");
                 assert!(r.pipeline.localizer().counts().observations_used > 0);

@@ -25,7 +25,7 @@ fn main() -> anyhow::Result<()> {
         &dataset,
         localizer.as_mut(),
         &odometry,
-        &indicatif::ProgressBar::hidden(),
+        &rollator::progress::Silent,
     )?;
     let m = metrics(
         walker_ground_truth(&dataset)?,

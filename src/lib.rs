@@ -27,5 +27,6 @@ pub mod map;
 pub mod perception;
 pub mod pipeline;
 pub mod plot;
+pub mod progress;
 pub mod sensors;
 pub mod sim;

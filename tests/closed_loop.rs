@@ -23,7 +23,7 @@ fn corner_run(
         15.0,
     );
     settings.render_rgb = false;
-    let bar = indicatif::ProgressBar::hidden();
+    let bar = rollator::progress::Silent;
     run_closed_loop(settings, &config, &loaded.calibration, None, &bar)
         .unwrap()
         .summary

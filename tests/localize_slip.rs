@@ -57,7 +57,7 @@ fn fastslam2_on_the_wall_tags_undoes_what_slip_does_to_dead_reckoning_and_its_ma
         &calibration,
         None,
         &[LocalizerKind::FastSlam2],
-        &indicatif::ProgressBar::hidden(),
+        &rollator::progress::Silent,
     )
     .unwrap();
     let world = World::builtin("obstacle-course").unwrap();

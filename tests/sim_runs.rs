@@ -77,7 +77,7 @@ fn same_seed_same_recording_bit_for_bit() {
     let mut s = SimSettings::new("corner", Floor::Dusty, UserProfile::impaired(), 7, 1.2);
     s.frame_rate_hz = 5.0;
     s.rgb_rate_hz = 5.0;
-    let bar = indicatif::ProgressBar::hidden();
+    let bar = rollator::progress::Silent;
     let a = dir.path().join("a");
     let b = dir.path().join("b");
     rollator::sim::record::record(&s, &cal, &a, false, &bar).unwrap();

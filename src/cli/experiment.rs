@@ -81,7 +81,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
                 *trials,
                 *threads,
                 out,
-                &bar,
+                &crate::cli::Bar(bar.clone()),
             )?;
             bar.finish_and_clear();
             let text = format!(
@@ -174,7 +174,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
                 &protocol,
                 *threads,
                 out,
-                &bar,
+                &crate::cli::Bar(bar.clone()),
             )?;
             bar.finish_and_clear();
             let text = format!(

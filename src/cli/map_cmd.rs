@@ -93,7 +93,7 @@ pub fn learn_map(dir: &Path, loaded: &LoadedConfig, kind: LocalizerKind) -> Resu
     let landmarks: Vec<(u32, LandmarkEstimate)> = if !dataset.depth_index().is_empty() {
         let calibration =
             crate::cli::run::dataset_calibration(&dataset, loaded.calibration.clone())?;
-        let r = replay(&dataset, &run, &calibration, &bar)?;
+        let r = replay(&dataset, &run, &calibration, &crate::cli::Bar(bar.clone()))?;
         r.pipeline.localizer().landmarks()
     } else {
         let (odometry, _) = resolve_odometry(&dataset, &loaded.calibration)?;
@@ -102,7 +102,7 @@ pub fn learn_map(dir: &Path, loaded: &LoadedConfig, kind: LocalizerKind) -> Resu
             ..LocalizerSetup::new(&run.localizer, &odometry, run.seed)
         };
         let mut l = build_localizer(kind, &setup)?;
-        run_localizer(&dataset, l.as_mut(), &odometry, &bar)?;
+        run_localizer(&dataset, l.as_mut(), &odometry, &crate::cli::Bar(bar.clone()))?;
         l.landmarks()
     };
     bar.finish_and_clear();

@@ -17,3 +17,18 @@ pub mod simulate;
 pub mod tags;
 pub mod traj;
 pub mod world;
+
+/// The library's progress reports on an indicatif bar.
+pub struct Bar(pub indicatif::ProgressBar);
+
+impl rollator::progress::Progress for Bar {
+    fn set_length(&self, total: u64) {
+        self.0.set_length(total);
+    }
+    fn set_position(&self, done: u64) {
+        self.0.set_position(done);
+    }
+    fn inc(&self, n: u64) {
+        self.0.inc(n);
+    }
+}

@@ -171,7 +171,7 @@ pub fn run_run(args: &RunArgs) -> Result<()> {
     let bar = progress_bar("running");
     let label = format!(", {} braking", config.control.controller.name());
     let run = if args.no_record {
-        run_closed_loop_with_shadows(settings, &config, &calibration, None, &shadows, &bar)?
+        run_closed_loop_with_shadows(settings, &config, &calibration, None, &shadows, &crate::cli::Bar(bar.clone()))?
     } else {
         let sim = Simulator::new(settings.clone(), &calibration)?;
         let mut rec = Recording::create(&sim, &calibration, &args.out, args.overwrite, &label)?;
@@ -182,7 +182,7 @@ pub fn run_run(args: &RunArgs) -> Result<()> {
             &calibration,
             Some(&mut rec),
             &shadows,
-            &bar,
+            &crate::cli::Bar(bar.clone()),
         )?;
         rec.finish(&run.sim)?;
         run
@@ -436,7 +436,7 @@ pub fn run_replay(args: &ReplayArgs) -> Result<()> {
         .expect("valid template")
         .progress_chars("=> "),
     );
-    let r = replay(&dataset, &config, &calibration, &bar)?;
+    let r = replay(&dataset, &config, &calibration, &crate::cli::Bar(bar.clone()))?;
     bar.finish_and_clear();
     write_commands(
         &args.out.join("brakes.txt"),

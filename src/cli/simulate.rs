@@ -149,7 +149,7 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
         &config.calibration,
         &args.out,
         args.overwrite,
-        &bar,
+        &crate::cli::Bar(bar.clone()),
     )?;
     bar.finish_and_clear();
     println!(

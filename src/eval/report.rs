@@ -207,7 +207,7 @@ pub fn run_localizer(
     dataset: &Dataset,
     localizer: &mut dyn Localizer,
     odometry: &OdometryCalibration,
-    progress: &indicatif::ProgressBar,
+    progress: &dyn crate::progress::Progress,
 ) -> Result<LocalizerRun, ReportError> {
     let gt = walker_ground_truth(dataset)?;
     let unusable = |message: String| ReportError::Unusable {

@@ -109,7 +109,7 @@ pub fn run(
     trials: u64,
     threads: usize,
     out: &Path,
-    progress: &indicatif::ProgressBar,
+    progress: &dyn crate::progress::Progress,
 ) -> Result<(Vec<ValueRow>, String), super::ExperimentError> {
     let sweeps = thesis_sweeps();
     let mut all = Vec::new();

@@ -154,7 +154,7 @@ pub fn run(
     protocol: &Protocol,
     threads: usize,
     out: &Path,
-    progress: &indicatif::ProgressBar,
+    progress: &dyn crate::progress::Progress,
 ) -> Result<(Vec<ModeRow>, String), super::ExperimentError> {
     let (trials, first_seed, label) = (
         protocol.trials_per_mode,

@@ -55,8 +55,7 @@ pub fn run_trial(trial: &Trial, calibration: &Calibration) -> Result<TrialResult
     );
     let mut config = trial.config.clone();
     fast_trial_settings(&mut settings, &mut config);
-    let bar = indicatif::ProgressBar::hidden();
-    let run = run_closed_loop(settings, &config, calibration, None, &bar)?;
+    let run = run_closed_loop(settings, &config, calibration, None, &crate::progress::Silent)?;
     Ok(TrialResult {
         path: run
             .track
@@ -74,7 +73,7 @@ pub fn run_trials(
     trials: &[Trial],
     calibration: &Calibration,
     threads: usize,
-    progress: &indicatif::ProgressBar,
+    progress: &dyn crate::progress::Progress,
 ) -> Vec<Result<TrialResult, ClosedLoopError>> {
     let threads = if threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
@@ -144,7 +143,7 @@ mod tests {
             trial(2, ControllerKind::OpenLoop),
             trial(1, ControllerKind::None),
         ];
-        let bar = indicatif::ProgressBar::hidden();
+        let bar = crate::progress::Counter::default();
         let results: Vec<TrialResult> = run_trials(&trials, &cal, 2, &bar)
             .into_iter()
             .map(|r| r.unwrap())
@@ -155,7 +154,7 @@ mod tests {
         // The same trial on another thread gives the same walk.
         assert_eq!(results[0].path, results[2].path);
         assert!(results[0].path.len() > 50);
-        assert_eq!(bar.position(), 3);
+        assert_eq!((bar.total(), bar.done()), (3, 3));
     }
 
     #[test]

@@ -22,7 +22,7 @@ pub fn localizer_run(
     calibration: &Calibration,
     kind: LocalizerKind,
     distance_to_truth: Option<&dyn Fn(Vector2<f64>) -> Option<f64>>,
-    progress: &indicatif::ProgressBar,
+    progress: &dyn crate::progress::Progress,
 ) -> Result<(LocalizerRun, super::Pipeline), ReplayError> {
     let mut config = config.clone();
     config.localizer.kind = kind;

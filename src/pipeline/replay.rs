@@ -54,7 +54,7 @@ pub fn replay(
     dataset: &Dataset,
     config: &RunConfig,
     calibration: &Calibration,
-    progress: &indicatif::ProgressBar,
+    progress: &dyn crate::progress::Progress,
 ) -> Result<Replay, ReplayError> {
     if dataset.depth_index().is_empty() {
         return Err(ReplayError::NoDepth(dataset.dir().display().to_string()));

@@ -106,7 +106,7 @@ pub fn run_closed_loop(
     config: &RunConfig,
     calibration: &Calibration,
     recording: Option<&mut Recording>,
-    progress: &indicatif::ProgressBar,
+    progress: &dyn crate::progress::Progress,
 ) -> Result<ClosedLoopRun, ClosedLoopError> {
     run_closed_loop_with_shadows(settings, config, calibration, recording, &[], progress)
 }
@@ -119,7 +119,7 @@ pub fn run_closed_loop_with_shadows(
     calibration: &Calibration,
     mut recording: Option<&mut Recording>,
     shadows: &[crate::config::LocalizerKind],
-    progress: &indicatif::ProgressBar,
+    progress: &dyn crate::progress::Progress,
 ) -> Result<ClosedLoopRun, ClosedLoopError> {
     if !settings.render_depth {
         return Err(ClosedLoopError::NoDepth);
@@ -167,7 +167,7 @@ fn run_with(
     calibration: &Calibration,
     recording: &mut Option<&mut Recording>,
     shadows: &mut [ShadowRun],
-    progress: &indicatif::ProgressBar,
+    progress: &dyn crate::progress::Progress,
 ) -> Result<Outcome, ClosedLoopError> {
     let wall = Instant::now();
     let start = sim.walker().pose();

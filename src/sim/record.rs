@@ -238,7 +238,7 @@ pub fn record(
     calibration: &Calibration,
     out: &Path,
     overwrite: bool,
-    progress: &indicatif::ProgressBar,
+    progress: &dyn crate::progress::Progress,
 ) -> Result<RecordSummary, RecordError> {
     let mut sim = Simulator::new(settings.clone(), calibration)?;
     let mut rec = Recording::create(&sim, calibration, out, overwrite, "")?;
