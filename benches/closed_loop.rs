@@ -4,7 +4,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use rollator::config::{ControllerKind, LoadedConfig};
-use rollator::pipeline::simulated::{fast_trial_settings, run_closed_loop};
+use rollator::runs::closed_loop::{fast_trial_settings, run_closed_loop};
 use rollator::sim::simulator::{Floor, SimSettings};
 use rollator::sim::user::UserProfile;
 

@@ -208,7 +208,7 @@ fn replay_fastslam2(c: &mut Criterion) {
         format!("corner-dusty ({seconds} s of data), fastslam2 mapping"),
         |b| {
             b.iter(|| {
-                let r = rollator::pipeline::replay::replay(
+                let r = rollator::runs::replay::replay(
                     &dataset,
                     &config,
                     &loaded.calibration,

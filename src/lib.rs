@@ -28,5 +28,6 @@ pub mod perception;
 pub mod pipeline;
 pub mod plot;
 pub mod progress;
+pub mod runs;
 pub mod sensors;
 pub mod sim;

@@ -4,14 +4,14 @@ mod common;
 
 use common::{ok, rollator};
 use rollator::config::{ControllerKind, LoadedConfig};
-use rollator::pipeline::simulated::run_closed_loop;
+use rollator::runs::closed_loop::run_closed_loop;
 use rollator::sim::simulator::{Floor, SimSettings};
 use rollator::sim::user::UserProfile;
 
 fn corner_run(
     controller: ControllerKind,
     seed: u64,
-) -> rollator::pipeline::simulated::ClosedLoopSummary {
+) -> rollator::runs::closed_loop::ClosedLoopSummary {
     let loaded = LoadedConfig::builtin();
     let mut config = loaded.run.clone();
     config.control.controller = controller;

@@ -80,8 +80,8 @@ fn same_seed_same_recording_bit_for_bit() {
     let bar = rollator::progress::Silent;
     let a = dir.path().join("a");
     let b = dir.path().join("b");
-    rollator::sim::record::record(&s, &cal, &a, false, &bar).unwrap();
-    rollator::sim::record::record(&s, &cal, &b, false, &bar).unwrap();
+    rollator::runs::record::record(&s, &cal, &a, false, &bar).unwrap();
+    rollator::runs::record::record(&s, &cal, &b, false, &bar).unwrap();
     let (fa, fb) = (files(&a), files(&b));
     assert_eq!(fa.len(), fb.len());
     for ((na, da), (nb, db)) in fa.iter().zip(&fb) {
@@ -91,7 +91,7 @@ fn same_seed_same_recording_bit_for_bit() {
     // Another seed changes the noise (and the user).
     s.seed = 8;
     let c = dir.path().join("c");
-    rollator::sim::record::record(&s, &cal, &c, false, &bar).unwrap();
+    rollator::runs::record::record(&s, &cal, &c, false, &bar).unwrap();
     let fc = files(&c);
     let depth = |f: &[(String, Vec<u8>)]| {
         f.iter()

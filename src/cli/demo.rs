@@ -6,7 +6,7 @@ use crate::cli::run::{print_summary, write_run_outputs};
 use crate::cli::simulate::user_profile;
 use anyhow::{Context, Result};
 use rollator::config::{ControllerKind, LoadedConfig};
-use rollator::pipeline::simulated::{fast_trial_settings, run_closed_loop, ClosedLoopRun};
+use rollator::runs::closed_loop::{fast_trial_settings, run_closed_loop, ClosedLoopRun};
 use rollator::sim::simulator::{Floor, SimSettings};
 use std::path::PathBuf;
 
@@ -79,7 +79,7 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
         let dir = args.out.join(controller.name());
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("{}: cannot create", dir.display()))?;
-        rollator::sim::record::write_collisions(&dir.join("collisions.txt"), &run.collisions)?;
+        rollator::runs::record::write_collisions(&dir.join("collisions.txt"), &run.collisions)?;
         write_run_outputs(&dir, &run)?;
         print_summary(&run.summary);
         done.push(run);

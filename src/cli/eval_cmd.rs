@@ -11,8 +11,8 @@ use rollator::eval::report::{
 };
 use rollator::landmarks::MeasurementNoise;
 use rollator::localize::{build_localizer, LocalizerSetup};
-use rollator::pipeline::evaluate::{localizer_run, DRAGGED_TOLERANCE_M};
-use rollator::pipeline::{write_dragged_picture, DraggedScene};
+use rollator::runs::evaluate::{localizer_run, DRAGGED_TOLERANCE_M};
+use rollator::runs::{write_dragged_picture, DraggedScene};
 use rollator::sim::world::OccupancyTruth;
 use std::path::PathBuf;
 

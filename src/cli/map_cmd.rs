@@ -7,7 +7,7 @@ use rollator::dataset::Dataset;
 use rollator::eval::report::{resolve_odometry, run_localizer};
 use rollator::landmarks::MeasurementNoise;
 use rollator::localize::{build_localizer, LandmarkEstimate, LocalizerSetup};
-use rollator::pipeline::replay::replay;
+use rollator::runs::replay::replay;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, clap::Args)]

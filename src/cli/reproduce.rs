@@ -6,7 +6,7 @@ use crate::cli::simulate::settings_from_dataset_toml;
 use crate::cli::traj::AlignArg;
 use anyhow::{Context, Result};
 use rollator::config::LoadedConfig;
-use rollator::sim::record::record;
+use rollator::runs::record::record;
 use std::path::PathBuf;
 
 /// The shipped recording the demo reproduces.

@@ -5,13 +5,13 @@ use crate::cli::simulate::{user_profile, FloorArg};
 use anyhow::{anyhow, bail, Context, Result};
 use rollator::config::{Calibration, ControllerKind, LoadedConfig, LocalizerKind, RunConfig};
 use rollator::dataset::Dataset;
-use rollator::pipeline::evaluate::DRAGGED_TOLERANCE_M;
-use rollator::pipeline::replay::{replay, write_commands};
-use rollator::pipeline::simulated::{
+use rollator::runs::evaluate::DRAGGED_TOLERANCE_M;
+use rollator::runs::replay::{replay, write_commands};
+use rollator::runs::closed_loop::{
     run_closed_loop_with_shadows, ClosedLoopRun, ClosedLoopSummary,
 };
-use rollator::pipeline::{write_dragged_picture, write_map_picture, DraggedScene, MapScene};
-use rollator::sim::record::Recording;
+use rollator::runs::{write_dragged_picture, write_map_picture, DraggedScene, MapScene};
+use rollator::runs::record::Recording;
 use rollator::sim::simulator::{Floor, SimSettings, Simulator};
 use rollator::sim::world::World;
 use std::path::{Path, PathBuf};
@@ -189,7 +189,7 @@ pub fn run_run(args: &RunArgs) -> Result<()> {
     };
     bar.finish_and_clear();
     if args.no_record {
-        rollator::sim::record::write_collisions(&args.out.join("collisions.txt"), &run.collisions)?;
+        rollator::runs::record::write_collisions(&args.out.join("collisions.txt"), &run.collisions)?;
     }
     write_run_outputs(&args.out, &run)?;
     print_summary(&run.summary);

@@ -3,7 +3,7 @@
 use anyhow::{bail, Context, Result};
 use rollator::config::{LoadedConfig, Validate};
 use rollator::sim::kinect::MAX_DEPTH_DECIMATION;
-use rollator::sim::record::record;
+use rollator::runs::record::record;
 use rollator::sim::simulator::{Floor, SimSettings};
 use rollator::sim::user::UserProfile;
 use std::path::{Path, PathBuf};

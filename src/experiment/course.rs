@@ -282,7 +282,7 @@ fn plot_mode(file: &Path, mode: &str, rs: &[TrialResult]) -> Result<(), PlotErro
     let markers: Vec<Marker> = rs
         .iter()
         .flat_map(|r| r.collisions.iter())
-        .map(crate::sim::record::collision_marker)
+        .map(crate::runs::record::collision_marker)
         .collect();
     let total: usize = rs.iter().map(|r| r.summary.collisions()).sum();
     let title = format!(

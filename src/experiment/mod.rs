@@ -7,7 +7,7 @@ pub mod course;
 pub mod stats;
 
 use crate::config::{Calibration, RunConfig};
-use crate::pipeline::simulated::{
+use crate::runs::closed_loop::{
     fast_trial_settings, run_closed_loop, ClosedLoopError, ClosedLoopSummary,
 };
 use crate::sim::simulator::{Floor, SimSettings};

@@ -6,16 +6,11 @@
 //! depth frame per step (with the newest accelerometer sample), and returns the brake command to
 //! send. The same code runs over a recording, in the simulator and on the walker.
 
-pub mod evaluate;
 mod gravity;
 mod motion;
-mod picture;
-pub mod replay;
-pub mod simulated;
 
 pub use gravity::GravityFilter;
 pub use motion::MotionEstimator;
-pub use picture::{write_dragged_picture, write_map_picture, DraggedScene, MapScene};
 
 use crate::config::{Calibration, RunConfig};
 use crate::control::{

@@ -14,7 +14,6 @@ pub mod encoders;
 pub mod floor;
 pub mod kinect;
 pub mod kinematic;
-pub mod record;
 pub mod scene;
 pub mod simulator;
 pub mod user;

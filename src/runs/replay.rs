@@ -1,7 +1,7 @@
 //! The pipeline run open loop over a recording: the commands it would have sent, logged, and
 //! compared with the ones recorded (if the recording braked).
 
-use super::{FaultCounts, FrameInput, Pipeline, PipelineError};
+use crate::pipeline::{FaultCounts, FrameInput, Pipeline, PipelineError};
 use crate::config::{Calibration, RunConfig};
 use crate::dataset::{Dataset, DatasetError, ReadOptions, Record};
 use crate::geometry::{pose2_from_pose3, Pose2};

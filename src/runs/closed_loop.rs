@@ -1,12 +1,12 @@
 //! The pipeline closed around the simulator: the simulated Kinect and encoders feed it, its
 //! brake commands act on the simulated brakes, and the simulated user feels them.
 
-use super::{FaultCounts, FrameInput, Pipeline, PipelineError, StepReport};
+use crate::pipeline::{FaultCounts, FrameInput, Pipeline, PipelineError, StepReport};
 use crate::config::{Calibration, RunConfig};
 use crate::geometry::Pose2;
 use crate::sensors::{AccelSample, BrakeCommand, DepthFrame};
 use crate::sim::contact::{CollisionCategory, CollisionEvent};
-use crate::sim::record::{RecordError, Recording};
+use crate::runs::record::{RecordError, Recording};
 use crate::sim::simulator::{SimError, SimSample, SimSettings, Simulator};
 use serde::Serialize;
 use std::time::Instant;

@@ -98,7 +98,7 @@ pub fn write_map_picture(file: &Path, scene: &MapScene<'_>) -> Result<(), PlotEr
     let markers: Vec<Marker> = scene
         .collisions
         .iter()
-        .map(crate::sim::record::collision_marker)
+        .map(crate::runs::record::collision_marker)
         .collect();
     let mut series = vec![Series {
         name: "path (estimate, as mapped)",

@@ -1,9 +1,9 @@
 //! Recording a simulated run as a dataset (the foundation's format), with what only a simulator
 //! knows: the world's true occupancy, every collision, and the exact settings to reproduce it.
 
-use super::contact::CollisionEvent;
-use super::simulator::{SimError, SimSample, SimSettings, Simulator};
-use super::world::OccupancyTruth;
+use crate::sim::contact::CollisionEvent;
+use crate::sim::simulator::{SimError, SimSample, SimSettings, Simulator};
+use crate::sim::world::OccupancyTruth;
 use crate::config::{Calibration, OdometryCalibration};
 use crate::dataset::{
     DatasetConfig, DatasetError, DatasetWriter, GroundTruthBody, ImageSize, WriterOptions,
@@ -208,7 +208,7 @@ impl Recording {
         write_collisions(&self.out.join("collisions.txt"), sim.collisions())?;
         summary.count_collisions(sim.collisions());
         summary.duration_s = sim.time();
-        summary.route_completed = sim.user().phase() == super::user::UserPhase::Arrived;
+        summary.route_completed = sim.user().phase() == crate::sim::user::UserPhase::Arrived;
         plot_run(
             &self.out.join("path.png"),
             &self.settings,
@@ -224,9 +224,9 @@ impl RecordSummary {
     fn count_collisions(&mut self, events: &[CollisionEvent]) {
         for e in events {
             match e.category {
-                super::contact::CollisionCategory::Front => self.collisions_front += 1,
-                super::contact::CollisionCategory::Side => self.collisions_side += 1,
-                super::contact::CollisionCategory::Wheel => self.collisions_wheel += 1,
+                crate::sim::contact::CollisionCategory::Front => self.collisions_front += 1,
+                crate::sim::contact::CollisionCategory::Side => self.collisions_side += 1,
+                crate::sim::contact::CollisionCategory::Wheel => self.collisions_wheel += 1,
             }
         }
     }
@@ -259,7 +259,7 @@ pub fn record(
 
 /// A collision drawn on a map: red for a rear wheel, orange for a side, purple for the front.
 pub fn collision_marker(e: &CollisionEvent) -> crate::plot::Marker {
-    use super::contact::CollisionCategory;
+    use crate::sim::contact::CollisionCategory;
     use plotters::style::RGBColor;
     crate::plot::Marker {
         x: e.x,
@@ -277,7 +277,7 @@ pub fn collision_marker(e: &CollisionEvent) -> crate::plot::Marker {
 pub fn plot_run(
     file: &Path,
     settings: &SimSettings,
-    truth: &super::world::OccupancyTruth,
+    truth: &crate::sim::world::OccupancyTruth,
     path: &[(f64, f64)],
     collisions: &[CollisionEvent],
 ) -> Result<(), RecordError> {
@@ -309,7 +309,7 @@ pub fn plot_run(
 
 fn floor_name(s: &SimSettings) -> &'static str {
     match s.floor {
-        super::simulator::Floor::Clean => "clean",
-        super::simulator::Floor::Dusty => "dusty",
+        crate::sim::simulator::Floor::Clean => "clean",
+        crate::sim::simulator::Floor::Dusty => "dusty",
     }
 }

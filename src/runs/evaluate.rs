@@ -23,7 +23,7 @@ pub fn localizer_run(
     kind: LocalizerKind,
     distance_to_truth: Option<&dyn Fn(Vector2<f64>) -> Option<f64>>,
     progress: &dyn crate::progress::Progress,
-) -> Result<(LocalizerRun, super::Pipeline), ReplayError> {
+) -> Result<(LocalizerRun, crate::pipeline::Pipeline), ReplayError> {
     let mut config = config.clone();
     config.localizer.kind = kind;
     let r = replay(dataset, &config, calibration, progress)?;
