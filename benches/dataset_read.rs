@@ -6,7 +6,7 @@ use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use nalgebra::Vector3;
 use rollator::dataset::{Dataset, DatasetConfig, DatasetWriter, ReadOptions, Record};
 use rollator::sensors::{
-    AccelSample, BrakeCommand, DepthFrame, DepthImage, EncoderReading, RgbFrame, RgbImage,
+    AccelSample, BrakeCommand, DepthFrame, DepthImage, EncoderReading, RgbFrame, RgbImage, Sample,
 };
 use std::hint::black_box;
 use std::path::Path;
@@ -89,7 +89,7 @@ fn bench(c: &mut Criterion) {
             b.iter(|| {
                 let mut n = 0usize;
                 for r in ds.records() {
-                    if let Record::Depth(d) = r.unwrap() {
+                    if let Record::Sample(Sample::Depth(d)) = r.unwrap() {
                         n += black_box(d.image.metres.len());
                     }
                 }

@@ -8,11 +8,12 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use rollator::config::LoadedConfig;
 use rollator::dataset::Dataset;
 use rollator::deploy::devices::DeviceWalker;
-use rollator::deploy::{run, DeployOptions, IoError, Sample, WalkerIo};
+use rollator::deploy::{run, DeployOptions};
 use rollator::hw::kinect::{fakenect::write_dump, Kinect, KinectOptions};
 use rollator::hw::sim_board::board_on_pty;
 use rollator::pipeline::Pipeline;
 use rollator::sensors::BrakeCommand;
+use rollator::sensors::{CommandSink, Sample, SampleSource, SourceError as IoError};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -47,7 +48,7 @@ fn median(v: &mut [f64]) -> f64 {
     v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
-impl WalkerIo for Frames<'_> {
+impl SampleSource for Frames<'_> {
     fn next_sample(&mut self, timeout_s: f64) -> Result<Option<Sample>, IoError> {
         let s = self.io.next_sample(timeout_s)?;
         if matches!(s, Some(Sample::Depth(_))) {
@@ -57,6 +58,18 @@ impl WalkerIo for Frames<'_> {
         }
         Ok(s)
     }
+    fn now(&self) -> f64 {
+        self.io.now()
+    }
+    fn finished(&self) -> bool {
+        self.left == 0
+    }
+    fn arrived(&self) -> Option<Instant> {
+        self.io.arrived()
+    }
+}
+
+impl CommandSink for Frames<'_> {
     fn send_brakes(&mut self, command: &BrakeCommand) -> Result<(), IoError> {
         let called = Instant::now();
         let sent = self.io.send_brakes(command);
@@ -67,15 +80,6 @@ impl WalkerIo for Frames<'_> {
             self.parts.write.push(ms(called.elapsed()));
         }
         sent
-    }
-    fn now(&self) -> f64 {
-        self.io.now()
-    }
-    fn finished(&self) -> bool {
-        self.left == 0
-    }
-    fn arrived(&self) -> Option<Instant> {
-        self.io.arrived()
     }
 }
 
@@ -164,14 +168,15 @@ fn deploy_latency(c: &mut Criterion) {
                 DeployOptions {
                     brake: true,
                     record: None,
+                    tags: None,
                     status: &mut status,
                 },
             )
             .unwrap();
-            assert!(s.ended_by.is_none(), "the dump ran out: {s:?}");
-            medians.push(s.latency_ms_median);
-            Duration::from_secs_f64(s.latency_ms_mean * 1e-3 * s.frames as f64)
-                .mul_f64(iters as f64 / s.frames.max(1) as f64)
+            assert!(s.walk.ended_by.is_none(), "the dump ran out: {s:?}");
+            medians.push(s.walk.latency_ms_median);
+            Duration::from_secs_f64(s.walk.latency_ms_mean * 1e-3 * s.walk.frames as f64)
+                .mul_f64(iters as f64 / s.walk.frames.max(1) as f64)
         })
     });
     group.finish();

@@ -1,6 +1,7 @@
 //! Reads a real TUM RGB-D excerpt (fr2/desk, Kinect v1) unmodified: see its PROVENANCE.txt.
 
 use rollator::dataset::{associate, Dataset, DatasetConfig, Record, DEFAULT_MAX_DIFFERENCE};
+use rollator::sensors::Sample;
 use std::path::{Path, PathBuf};
 
 fn data_dir() -> Option<PathBuf> {
@@ -52,8 +53,8 @@ fn reads_the_fr2_desk_excerpt() {
     let kinds: Vec<&str> = records
         .iter()
         .map(|r| match r {
-            Record::Depth(_) => "d",
-            Record::Rgb(_) => "c",
+            Record::Sample(Sample::Depth(_)) => "d",
+            Record::Sample(Sample::Rgb(_)) => "c",
             _ => "?",
         })
         .collect();
@@ -61,11 +62,11 @@ fn reads_the_fr2_desk_excerpt() {
 
     for r in &records {
         match r {
-            Record::Rgb(f) => {
+            Record::Sample(Sample::Rgb(f)) => {
                 assert_eq!((f.image.width, f.image.height), (640, 480));
                 assert_eq!(f.image.data.len(), 640 * 480 * 3);
             }
-            Record::Depth(f) => {
+            Record::Sample(Sample::Depth(f)) => {
                 let name = format!("depth/{:.6}.png", f.t);
                 let (w, h, raw) = raw_depth(&dir.join(&name));
                 assert_eq!((f.image.width, f.image.height), (w, h));

@@ -71,6 +71,7 @@ fn deploy_over_fakenect_and_a_pty_board_acts_on_every_frame_and_ends_released() 
         DeployOptions {
             brake: true,
             record: Some(&mut rec),
+            tags: None,
             status: &mut status,
         },
     )
@@ -78,11 +79,14 @@ fn deploy_over_fakenect_and_a_pty_board_acts_on_every_frame_and_ends_released() 
     let stats = rec.finish().unwrap();
     println!("{s:?}; recorded {stats:?}");
     // Every frame of the recording reached the pipeline; the walk ended when the dump did.
-    assert_eq!(s.frames as usize, ds.depth_index().len(), "{s:?}");
+    assert_eq!(s.walk.frames as usize, ds.depth_index().len(), "{s:?}");
     // Everything that came in was recorded, in order.
     assert_eq!((s.record_dropped, s.record_refused), (0, 0), "{s:?}");
     assert!(
-        s.ended_by.as_deref().is_some_and(|e| e.contains("Kinect")),
+        s.walk
+            .ended_by
+            .as_deref()
+            .is_some_and(|e| e.contains("Kinect")),
         "{s:?}"
     );
     assert!(
@@ -92,7 +96,7 @@ fn deploy_over_fakenect_and_a_pty_board_acts_on_every_frame_and_ends_released() 
     // Frame arrival to brake command on the wire is measured for every frame (the figure itself
     // comes from benches/deploy_latency.rs, not from a timed test).
     assert!(
-        s.latency_ms_median > 0.0 && s.latency_ms_max >= s.latency_ms_median,
+        s.walk.latency_ms_median > 0.0 && s.walk.latency_ms_max >= s.walk.latency_ms_median,
         "{s:?}"
     );
     // The walk ended with the brakes released on the board.

@@ -10,8 +10,8 @@ use rollator::config::{
     Calibration, ControllerKind, FastSlamMode, LoadedConfig, LocalizerKind, RunConfig,
 };
 use rollator::eval::map_quality::map_quality;
-use rollator::runs::evaluate::DRAGGED_TOLERANCE_M;
 use rollator::runs::closed_loop::{run_closed_loop_with_shadows, TrackPoint};
+use rollator::runs::evaluate::DRAGGED_TOLERANCE_M;
 use rollator::sim::simulator::{Floor, SimSettings};
 use rollator::sim::user::UserProfile;
 use rollator::sim::world::{occupancy, World};

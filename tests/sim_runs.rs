@@ -2,7 +2,8 @@
 
 use rollator::config::Calibration;
 use rollator::dataset::Dataset;
-use rollator::sim::simulator::{Floor, SimSample, SimSettings, Simulator};
+use rollator::sensors::Sample;
+use rollator::sim::simulator::{Floor, SimSettings, Simulator};
 use rollator::sim::user::{UserPhase, UserProfile};
 use std::path::Path;
 
@@ -14,11 +15,7 @@ fn walk(user: UserProfile, seed: u64) -> (usize, bool) {
     let mut sim = Simulator::new(s, &Calibration::builtin()).unwrap();
     let mut out = Vec::new();
     sim.advance(f64::INFINITY, &mut out).unwrap();
-    let collisions = out
-        .iter()
-        .filter(|s| matches!(s, SimSample::Collision(_)))
-        .count();
-    assert_eq!(collisions, sim.collisions().len());
+    let collisions = sim.collisions().len();
     (collisions, sim.user().phase() == UserPhase::Arrived)
 }
 
@@ -209,7 +206,7 @@ fn depth_decimation_renders_only_the_grid_and_changes_nothing_else() {
     let mut frames = 0;
     for (a, b) in full.iter().zip(&sparse) {
         match (a, b) {
-            (SimSample::Depth(a), SimSample::Depth(b)) => {
+            (Sample::Depth(a), Sample::Depth(b)) => {
                 frames += 1;
                 let (w, h) = (a.image.width, a.image.height);
                 assert_eq!((b.image.width, b.image.height), (w, h));

@@ -59,7 +59,13 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
                 )));
                 let calibration = &loaded.calibration;
                 scope.spawn(move || {
-                    let run = run_closed_loop(settings, &config, calibration, None, &crate::cli::Bar(bar.clone()));
+                    let run = run_closed_loop(
+                        settings,
+                        &config,
+                        calibration,
+                        None,
+                        &crate::cli::Bar(bar.clone()),
+                    );
                     bar.finish_and_clear();
                     run.map_err(anyhow::Error::from)
                 })

@@ -5,11 +5,13 @@ use crate::cli::simulate::{user_profile, FloorArg};
 use anyhow::{bail, Context, Result};
 use rollator::config::LoadedConfig;
 use rollator::dataset::{DatasetConfig, DatasetWriter};
-use rollator::deploy::simulated::{Faults, SimulatedWalker};
-use rollator::deploy::{run, DeployOptions, DeploySummary, WalkerIo};
+use rollator::deploy::{run, DeployOptions, DeploySummary};
 use rollator::geometry::Pose2;
 use rollator::pipeline::Pipeline;
+use rollator::pipeline::{Handoff, TagStage};
+use rollator::sensors::WalkerIo;
 use rollator::sim::simulator::{Floor, SimSettings, Simulator};
+use rollator::sim::source::SimSource;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -94,7 +96,8 @@ pub fn run_deploy(args: &DeployArgs, brake: bool) -> Result<()> {
     let sim = Simulator::new(settings, &loaded.calibration)?;
     let start = sim.walker().pose();
     let mut pipeline = Pipeline::new(&loaded.run, &loaded.calibration, start)?;
-    let mut io = SimulatedWalker::new(sim, Faults::default());
+    let mut io = SimSource::new(sim);
+    let tags = TagStage::for_config(&loaded.run, &loaded.calibration, Handoff::NextFrame)?;
     let mut writer = recorder(
         args,
         brake,
@@ -103,7 +106,7 @@ pub fn run_deploy(args: &DeployArgs, brake: bool) -> Result<()> {
             args.world, args.user, args.seed
         ),
     )?;
-    let summary = walk(&mut io, &mut pipeline, brake, writer.as_mut())?;
+    let summary = walk(&mut io, &mut pipeline, brake, writer.as_mut(), tags)?;
     finish(args, writer, &summary)
 }
 
@@ -136,6 +139,7 @@ fn walk(
     pipeline: &mut Pipeline,
     brake: bool,
     record: Option<&mut DatasetWriter>,
+    tags: Option<TagStage>,
 ) -> Result<DeploySummary> {
     let bar = indicatif::ProgressBar::new_spinner();
     let mut status = |line: &str| bar.set_message(line.to_string());
@@ -145,6 +149,7 @@ fn walk(
         DeployOptions {
             brake,
             record,
+            tags,
             status: &mut status,
         },
     )?;
@@ -167,11 +172,11 @@ fn finish(args: &DeployArgs, writer: Option<DatasetWriter>, summary: &DeploySumm
     }
     println!(
         "{} frames ({} braking), {} watchdog releases; latency frame -> command {:.2} ms median, {:.2} ms max",
-        summary.frames,
-        summary.braking_frames,
-        summary.releases_by_watchdog,
-        summary.latency_ms_median,
-        summary.latency_ms_max
+        summary.walk.frames,
+        summary.walk.braking_frames,
+        summary.walk.releases_by_watchdog,
+        summary.walk.latency_ms_median,
+        summary.walk.latency_ms_max
     );
     if summary.record_dropped + summary.record_refused > 0 {
         println!(
@@ -179,7 +184,7 @@ fn finish(args: &DeployArgs, writer: Option<DatasetWriter>, summary: &DeploySumm
             summary.record_dropped, summary.record_refused
         );
     }
-    if let Some(why) = &summary.ended_by {
+    if let Some(why) = &summary.walk.ended_by {
         println!("the walk ended early: {why} (brakes released)");
     }
     Ok(())
@@ -244,7 +249,8 @@ mod devices {
             &loaded.calibration,
             args.start.unwrap_or(Pose2::IDENTITY),
         )?;
-        let summary = walk(&mut io, &mut pipeline, brake, writer.as_mut());
+        let tags = TagStage::for_config(&loaded.run, &loaded.calibration, Handoff::WhenReady)?;
+        let summary = walk(&mut io, &mut pipeline, brake, writer.as_mut(), tags);
         stop.store(true, Ordering::Relaxed);
         let _ = watcher.join();
         let summary = summary?;

@@ -120,8 +120,14 @@ pub fn run_eval(args: &EvalArgs) -> Result<()> {
             let scored = field
                 .is_some()
                 .then_some(&distance as &dyn Fn(Vector2<f64>) -> Option<f64>);
-            let (run, pipeline) =
-                localizer_run(&dataset, &config.run, &calibration, kind, scored, &crate::cli::Bar(bar.clone()))?;
+            let (run, pipeline) = localizer_run(
+                &dataset,
+                &config.run,
+                &calibration,
+                kind,
+                scored,
+                &crate::cli::Bar(bar.clone()),
+            )?;
             if truth.is_some() {
                 let file = out.join(format!("map-{}.png", kind.name()));
                 let estimate: Vec<(f64, f64)> = run
@@ -157,7 +163,12 @@ pub fn run_eval(args: &EvalArgs) -> Result<()> {
                 ..LocalizerSetup::new(&config.run.localizer, &odometry, config.run.seed)
             };
             let mut localizer = build_localizer(kind, &setup)?;
-            run_localizer(&dataset, localizer.as_mut(), &odometry, &crate::cli::Bar(bar.clone()))?
+            run_localizer(
+                &dataset,
+                localizer.as_mut(),
+                &odometry,
+                &crate::cli::Bar(bar.clone()),
+            )?
         };
         bar.finish_and_clear();
         let tum = out.join(format!("{}.tum", kind.name()));

@@ -102,7 +102,12 @@ pub fn learn_map(dir: &Path, loaded: &LoadedConfig, kind: LocalizerKind) -> Resu
             ..LocalizerSetup::new(&run.localizer, &odometry, run.seed)
         };
         let mut l = build_localizer(kind, &setup)?;
-        run_localizer(&dataset, l.as_mut(), &odometry, &crate::cli::Bar(bar.clone()))?;
+        run_localizer(
+            &dataset,
+            l.as_mut(),
+            &odometry,
+            &crate::cli::Bar(bar.clone()),
+        )?;
         l.landmarks()
     };
     bar.finish_and_clear();

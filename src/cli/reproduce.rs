@@ -46,7 +46,13 @@ pub fn run_reproduce(args: &ReproduceArgs) -> Result<()> {
         .progress_chars("=> "),
     );
     let recording = args.out.join("recording");
-    let summary = record(&settings, &config.calibration, &recording, true, &crate::cli::Bar(bar.clone()))?;
+    let summary = record(
+        &settings,
+        &config.calibration,
+        &recording,
+        true,
+        &crate::cli::Bar(bar.clone()),
+    )?;
     bar.finish_and_clear();
     println!(
         "recorded  {}: {:.1} s, {:.1} m, {} depth + {} RGB frames; collisions {} front, {} side, {} wheel",

@@ -5,13 +5,11 @@ use crate::cli::simulate::{user_profile, FloorArg};
 use anyhow::{anyhow, bail, Context, Result};
 use rollator::config::{Calibration, ControllerKind, LoadedConfig, LocalizerKind, RunConfig};
 use rollator::dataset::Dataset;
+use rollator::runs::closed_loop::{run_closed_loop_with_shadows, ClosedLoopRun, ClosedLoopSummary};
 use rollator::runs::evaluate::DRAGGED_TOLERANCE_M;
-use rollator::runs::replay::{replay, write_commands};
-use rollator::runs::closed_loop::{
-    run_closed_loop_with_shadows, ClosedLoopRun, ClosedLoopSummary,
-};
-use rollator::runs::{write_dragged_picture, write_map_picture, DraggedScene, MapScene};
 use rollator::runs::record::Recording;
+use rollator::runs::replay::{replay, write_commands};
+use rollator::runs::{write_dragged_picture, write_map_picture, DraggedScene, MapScene};
 use rollator::sim::simulator::{Floor, SimSettings, Simulator};
 use rollator::sim::world::World;
 use std::path::{Path, PathBuf};
@@ -171,7 +169,14 @@ pub fn run_run(args: &RunArgs) -> Result<()> {
     let bar = progress_bar("running");
     let label = format!(", {} braking", config.control.controller.name());
     let run = if args.no_record {
-        run_closed_loop_with_shadows(settings, &config, &calibration, None, &shadows, &crate::cli::Bar(bar.clone()))?
+        run_closed_loop_with_shadows(
+            settings,
+            &config,
+            &calibration,
+            None,
+            &shadows,
+            &crate::cli::Bar(bar.clone()),
+        )?
     } else {
         let sim = Simulator::new(settings.clone(), &calibration)?;
         let mut rec = Recording::create(&sim, &calibration, &args.out, args.overwrite, &label)?;
@@ -189,7 +194,10 @@ pub fn run_run(args: &RunArgs) -> Result<()> {
     };
     bar.finish_and_clear();
     if args.no_record {
-        rollator::runs::record::write_collisions(&args.out.join("collisions.txt"), &run.collisions)?;
+        rollator::runs::record::write_collisions(
+            &args.out.join("collisions.txt"),
+            &run.collisions,
+        )?;
     }
     write_run_outputs(&args.out, &run)?;
     print_summary(&run.summary);
@@ -436,7 +444,12 @@ pub fn run_replay(args: &ReplayArgs) -> Result<()> {
         .expect("valid template")
         .progress_chars("=> "),
     );
-    let r = replay(&dataset, &config, &calibration, &crate::cli::Bar(bar.clone()))?;
+    let r = replay(
+        &dataset,
+        &config,
+        &calibration,
+        &crate::cli::Bar(bar.clone()),
+    )?;
     bar.finish_and_clear();
     write_commands(
         &args.out.join("brakes.txt"),

@@ -2,8 +2,8 @@
 
 use anyhow::{bail, Context, Result};
 use rollator::config::{LoadedConfig, Validate};
-use rollator::sim::kinect::MAX_DEPTH_DECIMATION;
 use rollator::runs::record::record;
+use rollator::sim::kinect::MAX_DEPTH_DECIMATION;
 use rollator::sim::simulator::{Floor, SimSettings};
 use rollator::sim::user::UserProfile;
 use std::path::{Path, PathBuf};

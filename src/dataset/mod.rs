@@ -10,6 +10,7 @@ mod config;
 mod error;
 mod image;
 mod reader;
+mod source;
 mod text;
 pub mod tum;
 mod validate;
@@ -23,6 +24,7 @@ pub use config::{
 pub use error::DatasetError;
 pub use image::{decode_depth, decode_rgb, read_png_header, PngHeader};
 pub use reader::{Dataset, DepthRef, ReadOptions, Record, Records, RgbRef, Stream, StreamSummary};
+pub use source::DatasetSource;
 pub use text::ImageEntry;
 pub use tum::{
     parse_tum_trajectory, read_tum_trajectory, tum_line, write_tum_trajectory, Trajectory,

@@ -11,7 +11,7 @@ use super::tum::{read_tum_trajectory, Trajectory};
 use crate::config::{line_of_key, parse_toml, ConfigError};
 use crate::sensors::{
     AccelSample, BrakeCommand, DepthFrame, EncoderReading, GroundTruthPose, LandmarkObservation,
-    RgbFrame, Time, VelocitySample,
+    RgbFrame, Sample, Time, VelocitySample,
 };
 use std::path::{Path, PathBuf};
 
@@ -105,49 +105,38 @@ impl DepthRef {
     }
 }
 
-/// One sample of any stream.
+/// One line of any stream: a sensor sample, or what only a recording holds (an image not yet
+/// decoded, a brake command that was sent).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Record {
-    Rgb(RgbFrame),
-    Depth(DepthFrame),
+    Sample(Sample),
     /// An rgb image, when [`ReadOptions::decode_images`] is off.
     RgbRef(RgbRef),
     /// A depth image, when [`ReadOptions::decode_images`] is off.
     DepthRef(DepthRef),
-    Encoder(EncoderReading),
-    Velocity(VelocitySample),
-    Accel(AccelSample),
     Brake(BrakeCommand),
-    Landmark(LandmarkObservation),
-    GroundTruth(GroundTruthPose),
 }
 
 impl Record {
     pub fn t(&self) -> Time {
         match self {
-            Record::Rgb(f) => f.t,
-            Record::Depth(f) => f.t,
+            Record::Sample(s) => s.t(),
             Record::RgbRef(r) => r.t,
             Record::DepthRef(r) => r.t,
-            Record::Encoder(r) => r.t,
-            Record::Velocity(r) => r.t,
-            Record::Accel(r) => r.t,
             Record::Brake(r) => r.t,
-            Record::Landmark(r) => r.t,
-            Record::GroundTruth(r) => r.t,
         }
     }
 
     pub fn stream(&self) -> Stream {
         match self {
-            Record::Rgb(_) | Record::RgbRef(_) => Stream::Rgb,
-            Record::Depth(_) | Record::DepthRef(_) => Stream::Depth,
-            Record::Encoder(_) => Stream::Encoders,
-            Record::Velocity(_) => Stream::Velocity,
-            Record::Accel(_) => Stream::Accelerometer,
+            Record::Sample(Sample::Rgb(_)) | Record::RgbRef(_) => Stream::Rgb,
+            Record::Sample(Sample::Depth(_)) | Record::DepthRef(_) => Stream::Depth,
+            Record::Sample(Sample::Encoder(_)) => Stream::Encoders,
+            Record::Sample(Sample::Velocity(_)) => Stream::Velocity,
+            Record::Sample(Sample::Accel(_)) => Stream::Accelerometer,
             Record::Brake(_) => Stream::Brakes,
-            Record::Landmark(_) => Stream::Landmarks,
-            Record::GroundTruth(_) => Stream::GroundTruth,
+            Record::Sample(Sample::Landmark(_)) => Stream::Landmarks,
+            Record::Sample(Sample::GroundTruth(_)) => Stream::GroundTruth,
         }
     }
 }
@@ -591,28 +580,28 @@ impl Iterator for Records<'_> {
         let ds = self.ds;
         let decode = self.options.decode_images;
         Some(match Stream::ALL[k] {
-            Stream::Encoders => Ok(Record::Encoder(ds.encoders[i])),
-            Stream::Velocity => Ok(Record::Velocity(ds.velocity[i])),
-            Stream::Accelerometer => Ok(Record::Accel(ds.accel[i])),
-            Stream::Landmarks => Ok(Record::Landmark(ds.landmarks[i])),
+            Stream::Encoders => Ok(Record::Sample(Sample::Encoder(ds.encoders[i]))),
+            Stream::Velocity => Ok(Record::Sample(Sample::Velocity(ds.velocity[i]))),
+            Stream::Accelerometer => Ok(Record::Sample(Sample::Accel(ds.accel[i]))),
+            Stream::Landmarks => Ok(Record::Sample(Sample::Landmark(ds.landmarks[i]))),
             Stream::Brakes => Ok(Record::Brake(ds.brakes[i])),
             Stream::GroundTruth => {
                 let g = ds.ground_truth.as_ref()?;
-                Ok(Record::GroundTruth(GroundTruthPose {
+                Ok(Record::Sample(Sample::GroundTruth(GroundTruthPose {
                     t: g.stamps[i],
                     pose: g.poses[i],
-                }))
+                })))
             }
             Stream::Depth => ds.depth_ref(i).and_then(|r| {
                 if decode {
-                    r.load().map(Record::Depth)
+                    r.load().map(|f| Record::Sample(Sample::Depth(f)))
                 } else {
                     Ok(Record::DepthRef(r))
                 }
             }),
             Stream::Rgb => ds.rgb_ref(i).and_then(|r| {
                 if decode {
-                    r.load().map(Record::Rgb)
+                    r.load().map(|f| Record::Sample(Sample::Rgb(f)))
                 } else {
                     Ok(Record::RgbRef(r))
                 }

@@ -70,7 +70,7 @@ fn write_sample(dir: &Path) -> (Vec<Record>, WriteStats) {
             right: 1000 - 3 * k as i64,
         };
         w.write_encoder(&e).unwrap();
-        recs.push(Record::Encoder(e));
+        recs.push(Record::Sample(Sample::Encoder(e)));
     }
     // Awkward decimals and a negative turn rate, to check they come back bit for bit.
     for (k, (v, omega)) in [(0.5, -0.1), (0.123456789, 0.3), (-0.2, 1e-7)]
@@ -83,7 +83,7 @@ fn write_sample(dir: &Path) -> (Vec<Record>, WriteStats) {
             omega_rad_per_s: omega,
         };
         w.write_velocity(&s).unwrap();
-        recs.push(Record::Velocity(s));
+        recs.push(Record::Sample(Sample::Velocity(s)));
     }
     for k in 0..2 {
         let t = 100.0 + 0.02 * k as f64;
@@ -93,20 +93,20 @@ fn write_sample(dir: &Path) -> (Vec<Record>, WriteStats) {
         };
         let n = w.write_depth(&d).unwrap();
         assert!(n > 0);
-        recs.push(Record::Depth(d));
+        recs.push(Record::Sample(Sample::Depth(d)));
         let r = RgbFrame {
             t: t + 0.005,
             image: rgb_image(8, 6, k),
         };
         w.write_rgb(&r).unwrap();
-        recs.push(Record::Rgb(r));
+        recs.push(Record::Sample(Sample::Rgb(r)));
     }
     let a = AccelSample {
         t: 100.001,
         specific_force: Vector3::new(0.1, -9.81, 0.25),
     };
     w.write_accel(&a).unwrap();
-    recs.push(Record::Accel(a));
+    recs.push(Record::Sample(Sample::Accel(a)));
     let b = BrakeCommand {
         t: 100.01,
         left: 0.2,
@@ -122,14 +122,14 @@ fn write_sample(dir: &Path) -> (Vec<Record>, WriteStats) {
             bearing: -0.3,
         };
         w.write_landmark(&o).unwrap();
-        recs.push(Record::Landmark(o));
+        recs.push(Record::Sample(Sample::Landmark(o)));
     }
     let g = GroundTruthPose {
         t: 100.0,
         pose: pose3_from_pose2(&Pose2::new(1.0, 2.0, 0.5)),
     };
     w.write_ground_truth(&g).unwrap();
-    recs.push(Record::GroundTruth(g));
+    recs.push(Record::Sample(Sample::GroundTruth(g)));
     let stats = w.finish().unwrap();
     (recs, stats)
 }
@@ -205,7 +205,7 @@ fn round_trip_every_stream() {
 /// Equal up to the precision of the file format.
 fn same(a: &Record, b: &Record) -> bool {
     match (a, b) {
-        (Record::Depth(x), Record::Depth(y)) => {
+        (Record::Sample(Sample::Depth(x)), Record::Sample(Sample::Depth(y))) => {
             x.image.width == y.image.width
                 && x.image.metres.iter().zip(&y.image.metres).all(|(p, q)| {
                     if q.is_nan() || *q == 0.0 {
@@ -215,17 +215,19 @@ fn same(a: &Record, b: &Record) -> bool {
                     }
                 })
         }
-        (Record::Rgb(x), Record::Rgb(y)) => x.image == y.image,
-        (Record::Encoder(x), Record::Encoder(y)) => x == y,
-        (Record::Velocity(x), Record::Velocity(y)) => x == y,
-        (Record::Accel(x), Record::Accel(y)) => x.specific_force == y.specific_force,
+        (Record::Sample(Sample::Rgb(x)), Record::Sample(Sample::Rgb(y))) => x.image == y.image,
+        (Record::Sample(Sample::Encoder(x)), Record::Sample(Sample::Encoder(y))) => x == y,
+        (Record::Sample(Sample::Velocity(x)), Record::Sample(Sample::Velocity(y))) => x == y,
+        (Record::Sample(Sample::Accel(x)), Record::Sample(Sample::Accel(y))) => {
+            x.specific_force == y.specific_force
+        }
         (Record::Brake(x), Record::Brake(y)) => {
             (x.left - y.left).abs() <= 0.5 / 255.0 && (x.right - y.right).abs() <= 0.5 / 255.0
         }
-        (Record::Landmark(x), Record::Landmark(y)) => {
+        (Record::Sample(Sample::Landmark(x)), Record::Sample(Sample::Landmark(y))) => {
             x.id == y.id && x.range == y.range && x.bearing == y.bearing
         }
-        (Record::GroundTruth(x), Record::GroundTruth(y)) => {
+        (Record::Sample(Sample::GroundTruth(x)), Record::Sample(Sample::GroundTruth(y))) => {
             (x.pose.translation.vector - y.pose.translation.vector).norm() < 1e-8
                 && x.pose.rotation.angle_to(&y.pose.rotation) < 1e-8
         }
@@ -249,9 +251,10 @@ fn streaming_without_images_yields_references_that_load() {
             _ => None,
         })
         .unwrap();
-    assert!(!recs
-        .iter()
-        .any(|r| matches!(r, Record::Depth(_) | Record::Rgb(_))));
+    assert!(!recs.iter().any(|r| matches!(
+        r,
+        Record::Sample(Sample::Depth(_)) | Record::Sample(Sample::Rgb(_))
+    )));
     assert_eq!(depth_ref.load().unwrap(), ds.load_depth(0).unwrap());
     let only_enc = ReadOptions {
         velocity: false,

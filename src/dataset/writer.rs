@@ -8,7 +8,7 @@ use super::tum::tum_line;
 use crate::config::{Validate, Validator};
 use crate::sensors::{
     AccelSample, BrakeCommand, DepthFrame, EncoderReading, GroundTruthPose, LandmarkObservation,
-    RgbFrame, Time, VelocitySample,
+    RgbFrame, Sample, Time, VelocitySample,
 };
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -280,6 +280,19 @@ impl DatasetWriter {
         std::fs::create_dir_all(&d)
             .map_err(|e| DatasetError::file(&d, format!("cannot create: {e}")))?;
         Ok(d)
+    }
+
+    /// Writes one sample to its stream.
+    pub fn write_sample(&mut self, sample: &Sample) -> Result<(), DatasetError> {
+        match sample {
+            Sample::Encoder(r) => self.write_encoder(r),
+            Sample::Velocity(v) => self.write_velocity(v),
+            Sample::Accel(a) => self.write_accel(a),
+            Sample::Depth(f) => self.write_depth(f).map(|_| ()),
+            Sample::Rgb(f) => self.write_rgb(f),
+            Sample::Landmark(l) => self.write_landmark(l),
+            Sample::GroundTruth(g) => self.write_ground_truth(g),
+        }
     }
 
     /// Writes `rgb/<t>.png` (8-bit RGB) and its line in `rgb.txt`.

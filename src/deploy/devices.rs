@@ -2,10 +2,10 @@
 //! Samples are stamped on one clock, the time they reach the laptop, so that the pipeline's
 //! staleness rule measures what matters: how old a frame is when it is acted on.
 
-use super::{IoError, Sample, WalkerIo};
 use crate::hw::board::{Board, BoardEvent};
 use crate::hw::kinect::{Kinect, KinectError, KinectFrame};
-use crate::sensors::BrakeCommand;
+use crate::sensors::{BrakeCommand, CommandSink, Sample, SampleSource, SourceError as IoError};
+
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -56,7 +56,7 @@ impl DeviceWalker {
     }
 }
 
-impl WalkerIo for DeviceWalker {
+impl SampleSource for DeviceWalker {
     fn next_sample(&mut self, timeout_s: f64) -> Result<Option<Sample>, IoError> {
         // The board's reports first: they are small and the odometry must precede the frame.
         loop {
@@ -124,15 +124,6 @@ impl WalkerIo for DeviceWalker {
         }
     }
 
-    fn send_brakes(&mut self, command: &BrakeCommand) -> Result<(), IoError> {
-        self.board
-            .send_brakes(command)
-            .map_err(|e| IoError::DeviceGone {
-                device: "board",
-                reason: e.to_string(),
-            })
-    }
-
     fn now(&self) -> f64 {
         self.epoch.elapsed().as_secs_f64()
     }
@@ -146,6 +137,17 @@ impl WalkerIo for DeviceWalker {
 
     fn arrived(&self) -> Option<Instant> {
         self.arrived
+    }
+}
+
+impl CommandSink for DeviceWalker {
+    fn send_brakes(&mut self, command: &BrakeCommand) -> Result<(), IoError> {
+        self.board
+            .send_brakes(command)
+            .map_err(|e| IoError::DeviceGone {
+                device: "board",
+                reason: e.to_string(),
+            })
     }
 }
 

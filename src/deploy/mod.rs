@@ -1,70 +1,25 @@
-//! The walker's main loop, the same for the real walker and the simulator: samples from a
-//! [`WalkerIo`] go through the pipeline, and its brake commands go back out. Everything that came
-//! in and went out can be recorded as a dataset, so any walk can be replayed and evaluated later.
+//! The walker's main loop on the devices: [`crate::pipeline::drive`] with the recording on its
+//! own thread and a status line. The same loop runs against the simulator
+//! ([`crate::sim::source::SimSource`]) for `rollator deploy --simulate`.
 //!
-//! The loop owns the fail-safe at the device boundary:
-//! - a source error releases both brakes and ends the walk;
-//! - a stretch without frames releases them through the pipeline's watchdog;
-//! - leaving the loop, for any reason, sends a release.
+//! The fail-safe at the device boundary is the loop's: a device error releases both brakes and
+//! ends the walk, a stretch without frames releases them through the pipeline's watchdog, and
+//! leaving the loop, for any reason, sends a release.
 
 #[cfg(feature = "kinect")]
 pub mod devices;
-pub mod simulated;
 
 use crate::dataset::{DatasetError, DatasetWriter};
-use crate::pipeline::{FrameInput, Pipeline};
-use crate::sensors::{AccelSample, BrakeCommand, DepthFrame, EncoderReading, RgbFrame};
+use crate::pipeline::{
+    drive, DriveOptions, DriveSummary, Flow, Observer, Pipeline, StepView, TagStage,
+};
+use crate::sensors::{BrakeCommand, Sample, WalkerIo};
 use serde::Serialize;
+use std::sync::mpsc::{SyncSender, TrySendError};
 use std::time::Instant;
-
-/// One sample from the walker's sensors.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Sample {
-    Encoder(EncoderReading),
-    Accel(AccelSample),
-    Depth(DepthFrame),
-    Rgb(RgbFrame),
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum IoError {
-    #[error("the {device} is gone: {reason}")]
-    DeviceGone {
-        device: &'static str,
-        reason: String,
-    },
-    #[error("{0}")]
-    Other(String),
-}
-
-/// The walker's devices: sensors in, brake commands out, on one clock (seconds).
-pub trait WalkerIo {
-    /// The next sample, waiting at most `timeout_s`; `Ok(None)` when none came in time.
-    fn next_sample(&mut self, timeout_s: f64) -> Result<Option<Sample>, IoError>;
-    /// Sends a brake command to the board.
-    fn send_brakes(&mut self, command: &BrakeCommand) -> Result<(), IoError>;
-    /// Now, on the samples' clock.
-    fn now(&self) -> f64;
-    /// Whether the walk is over (a simulated walk's end; a real walker runs until stopped).
-    fn finished(&self) -> bool {
-        false
-    }
-    /// When the sample last returned by `next_sample` reached the laptop, if known (the latency
-    /// is measured from then); `None`: when it was returned.
-    fn arrived(&self) -> Option<Instant> {
-        None
-    }
-    /// Whether the samples come at the world's pace (the devices), so that a recorder that falls
-    /// behind must lose samples rather than hold the walker up; a simulator waits instead.
-    fn real_time(&self) -> bool {
-        true
-    }
-}
 
 #[derive(Debug, thiserror::Error)]
 pub enum DeployError {
-    #[error(transparent)]
-    Io(#[from] IoError),
     #[error("recording: {0}")]
     Record(#[from] DatasetError),
 }
@@ -72,20 +27,12 @@ pub enum DeployError {
 /// What a walk did.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct DeploySummary {
-    pub frames: u64,
-    pub braking_frames: u64,
-    pub releases_by_watchdog: u64,
-    /// Wall-clock time from a depth frame's arrival at the laptop (for the Kinect: its callback)
-    /// to its brake command being written to the board, ms.
-    pub latency_ms_median: f64,
-    pub latency_ms_mean: f64,
-    pub latency_ms_max: f64,
+    #[serde(flatten)]
+    pub walk: DriveSummary,
     /// Samples and commands left out of the recording because the recorder fell behind.
     pub record_dropped: u64,
     /// Samples the recording refused (time going backwards, values out of range), counted.
     pub record_refused: u64,
-    /// Why the walk ended early, if it did (a device error).
-    pub ended_by: Option<String>,
 }
 
 /// How the loop runs.
@@ -94,6 +41,8 @@ pub struct DeployOptions<'a> {
     pub brake: bool,
     /// Records every sample and every command sent.
     pub record: Option<&'a mut DatasetWriter>,
+    /// The tag detector, when the localizer uses landmarks.
+    pub tags: Option<TagStage>,
     /// Called about once a second with a one-line status.
     pub status: &'a mut dyn FnMut(&str),
 }
@@ -123,8 +72,10 @@ pub fn run(
     let DeployOptions {
         brake,
         record,
+        tags,
         status,
     } = options;
+    let real_time = io.real_time();
     std::thread::scope(|scope| {
         let recorder = record.map(|rec| {
             let (tx, rx) = std::sync::mpsc::sync_channel::<Recorded>(RECORD_QUEUE);
@@ -134,7 +85,7 @@ pub fn run(
                 let mut refused = 0;
                 for item in rx {
                     let written = match item {
-                        Recorded::Sample(s) => record_sample(rec, &s),
+                        Recorded::Sample(s) => rec.write_sample(&s),
                         Recorded::Brake(c) => rec.write_brake(&c),
                     };
                     match written {
@@ -153,8 +104,28 @@ pub fn run(
             Some((tx, h)) => (Some(tx), Some(h)),
             None => (None, None),
         };
-        let mut summary = DeploySummary::default();
-        let walked = walk(io, pipeline, brake, tx, status, &mut summary);
+        let mut queue = RecorderQueue {
+            tx,
+            real_time,
+            dropped: 0,
+        };
+        let mut line = StatusLine::new(status);
+        let mut observers: Vec<&mut dyn Observer> = vec![&mut line];
+        if queue.tx.is_some() {
+            observers.push(&mut queue);
+        }
+        let walk = drive(
+            io,
+            pipeline,
+            DriveOptions {
+                brake,
+                tags,
+                observers,
+                release_at_end: true,
+            },
+        );
+        let dropped = queue.dropped;
+        drop(queue);
         let recorded = match handle {
             Some(h) => h.join().unwrap_or_else(|_| {
                 Err(DatasetError::file(
@@ -164,160 +135,96 @@ pub fn run(
             }),
             None => Ok(0),
         };
-        walked?;
-        summary.record_refused = recorded?;
-        Ok(summary)
+        Ok(DeploySummary {
+            walk,
+            record_dropped: dropped,
+            record_refused: recorded?,
+        })
     })
 }
 
-/// The loop itself; the recorder (if any) gets every sample and command through `tx`.
-fn walk(
-    io: &mut dyn WalkerIo,
-    pipeline: &mut Pipeline,
-    brake: bool,
-    tx: Option<std::sync::mpsc::SyncSender<Recorded>>,
-    status: &mut dyn FnMut(&str),
-    summary: &mut DeploySummary,
-) -> Result<(), DeployError> {
-    let mut encoders: Vec<EncoderReading> = Vec::new();
-    let mut accel: Option<AccelSample> = None;
-    let mut rgb: Option<RgbFrame> = None;
-    let mut latencies: Vec<f64> = Vec::new();
-    let mut last_status = Instant::now();
-    let mut frames_since_status = 0u64;
-    let mut last_command = BrakeCommand::released(io.now());
-    // Hands an item to the recorder; `false` when the recorder has stopped (its error is
-    // returned when it is joined).
-    let real_time = io.real_time();
-    let to_recorder = |item: Recorded, summary: &mut DeploySummary| -> bool {
-        let Some(tx) = &tx else { return true };
-        if !real_time {
-            return tx.send(item).is_ok();
+/// Hands every sample and command to the recorder thread; stops the walk when the recorder has
+/// stopped (its error is returned when it is joined).
+struct RecorderQueue {
+    tx: Option<SyncSender<Recorded>>,
+    real_time: bool,
+    dropped: u64,
+}
+
+impl RecorderQueue {
+    fn send(&mut self, item: Recorded) -> Flow {
+        let Some(tx) = &self.tx else {
+            return Flow::Continue;
+        };
+        if !self.real_time {
+            return if tx.send(item).is_ok() {
+                Flow::Continue
+            } else {
+                Flow::Stop
+            };
         }
         match tx.try_send(item) {
-            Ok(()) => true,
-            Err(std::sync::mpsc::TrySendError::Full(_)) => {
-                summary.record_dropped += 1;
-                true
+            Ok(()) => Flow::Continue,
+            Err(TrySendError::Full(_)) => {
+                self.dropped += 1;
+                Flow::Continue
             }
-            Err(std::sync::mpsc::TrySendError::Disconnected(_)) => false,
+            Err(TrySendError::Disconnected(_)) => Flow::Stop,
         }
-    };
-    let result: Result<(), DeployError> = loop {
-        if io.finished() {
-            break Ok(());
+    }
+}
+
+impl Observer for RecorderQueue {
+    fn sample(&mut self, sample: &Sample) -> Flow {
+        self.send(Recorded::Sample(sample.clone()))
+    }
+    fn command(&mut self, command: &BrakeCommand) -> Flow {
+        self.send(Recorded::Brake(*command))
+    }
+}
+
+/// A one-line status about once a second.
+struct StatusLine<'a> {
+    status: &'a mut dyn FnMut(&str),
+    since: Instant,
+    frames: u64,
+}
+
+impl<'a> StatusLine<'a> {
+    fn new(status: &'a mut dyn FnMut(&str)) -> Self {
+        StatusLine {
+            status,
+            since: Instant::now(),
+            frames: 0,
         }
-        let sample = match io.next_sample(0.05) {
-            Ok(s) => s,
-            Err(e) => {
-                // A device gone ends the walk (brakes released below); it is reported, not fatal.
-                summary.ended_by = Some(e.to_string());
-                break Ok(());
-            }
-        };
-        // When the sample reached the laptop (a frame may have waited in the driver's queue).
-        let arrived = io.arrived().unwrap_or_else(Instant::now);
-        let mut recorder_alive = true;
-        match sample {
-            Some(Sample::Encoder(r)) => {
-                encoders.push(r);
-                recorder_alive = to_recorder(Recorded::Sample(Sample::Encoder(r)), summary);
-            }
-            Some(Sample::Accel(a)) => {
-                accel = Some(a);
-                recorder_alive = to_recorder(Recorded::Sample(Sample::Accel(a)), summary);
-            }
-            Some(Sample::Rgb(f)) => {
-                if tx.is_some() {
-                    recorder_alive = to_recorder(Recorded::Sample(Sample::Rgb(f.clone())), summary);
-                }
-                rgb = Some(f);
-            }
-            Some(Sample::Depth(depth)) => {
-                let upto = encoders.partition_point(|r| r.t <= depth.t);
-                let report = pipeline.step(&FrameInput {
-                    now: io.now(),
-                    depth: &depth,
-                    encoders: &encoders[..upto],
-                    accel: accel.as_ref(),
-                    rgb: rgb.as_ref().filter(|f| f.t <= depth.t),
-                    landmarks: &[],
-                });
-                encoders.drain(..upto);
-                if rgb.as_ref().is_some_and(|f| f.t <= depth.t) {
-                    rgb = None;
-                }
-                // Stamped when sent (the recording's brakes.txt is in sending order; a frame may
-                // have waited in the driver's queue behind a watchdog release).
-                let command = if brake {
-                    BrakeCommand {
-                        t: io.now(),
-                        ..report.command
-                    }
-                } else {
-                    BrakeCommand::released(io.now())
-                };
-                if let Err(e) = io.send_brakes(&command) {
-                    summary.ended_by = Some(e.to_string());
-                    break Ok(());
-                }
-                latencies.push(arrived.elapsed().as_secs_f64() * 1e3);
-                recorder_alive = to_recorder(Recorded::Brake(command), summary)
-                    && to_recorder(Recorded::Sample(Sample::Depth(depth)), summary);
-                summary.frames += 1;
-                frames_since_status += 1;
-                if command.left.max(command.right) > 0.05 {
-                    summary.braking_frames += 1;
-                }
-                last_command = command;
-            }
-            None => {}
-        }
-        if !recorder_alive {
-            break Ok(());
-        }
-        if let Some(release) = pipeline.watchdog(io.now()) {
-            summary.releases_by_watchdog += 1;
-            if let Err(e) = io.send_brakes(&release) {
-                summary.ended_by = Some(e.to_string());
-                break Ok(());
-            }
-            if !to_recorder(Recorded::Brake(release), summary) {
-                break Ok(());
-            }
-            last_command = release;
-        }
-        let since = last_status.elapsed().as_secs_f64();
+    }
+}
+
+impl Observer for StatusLine<'_> {
+    fn step(&mut self, step: &StepView<'_>) -> Flow {
+        self.frames += 1;
+        let since = self.since.elapsed().as_secs_f64();
         if since >= 1.0 {
-            let pose = pipeline.localizer().estimate().pose;
-            status(&format!(
+            let localizer = step.pipeline.localizer();
+            let pose = localizer.estimate().pose;
+            let c = step.command;
+            (self.status)(&format!(
                 "t {:7.1} s | {:4.1} frames/s | latency {:5.2} ms | brakes L {:3.0}% R {:3.0}% | {} at ({:.2}, {:.2}, {:.0} deg)",
-                io.now(),
-                frames_since_status as f64 / since,
-                latencies.last().copied().unwrap_or(0.0),
-                100.0 * last_command.left,
-                100.0 * last_command.right,
-                pipeline.localizer().name(),
+                step.now,
+                self.frames as f64 / since,
+                step.latency_ms,
+                100.0 * c.left,
+                100.0 * c.right,
+                localizer.name(),
                 pose.x,
                 pose.y,
                 pose.heading.to_degrees()
             ));
-            last_status = Instant::now();
-            frames_since_status = 0;
+            self.since = Instant::now();
+            self.frames = 0;
         }
-    };
-    // Whatever ended the walk, the brakes end released.
-    let release = BrakeCommand::released(io.now());
-    if io.send_brakes(&release).is_ok() {
-        to_recorder(Recorded::Brake(release), summary);
+        Flow::Continue
     }
-    latencies.sort_by(f64::total_cmp);
-    summary.latency_ms_median = latencies.get(latencies.len() / 2).copied().unwrap_or(0.0);
-    summary.latency_ms_max = latencies.last().copied().unwrap_or(0.0);
-    if !latencies.is_empty() {
-        summary.latency_ms_mean = latencies.iter().sum::<f64>() / latencies.len() as f64;
-    }
-    result
 }
 
 /// Keeps freed memory in the process for the rest of the walk, so that the buffers of one frame
@@ -341,15 +248,6 @@ pub fn keep_freed_memory() -> bool {
     #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
     {
         false
-    }
-}
-
-fn record_sample(rec: &mut DatasetWriter, s: &Sample) -> Result<(), DatasetError> {
-    match s {
-        Sample::Encoder(r) => rec.write_encoder(r),
-        Sample::Accel(a) => rec.write_accel(a),
-        Sample::Depth(f) => rec.write_depth(f).map(|_| ()),
-        Sample::Rgb(f) => rec.write_rgb(f),
     }
 }
 

@@ -1,11 +1,13 @@
-use super::simulated::{Faults, SimulatedWalker};
 use super::*;
 use crate::config::{ControllerKind, LoadedConfig};
+use crate::pipeline::{drive, DriveOptions, Flow, Observer};
+use crate::sensors::SampleSource;
 use crate::sim::simulator::{Floor, SimSettings, Simulator};
+use crate::sim::source::{Faults, SimSource};
 use crate::sim::user::UserProfile;
 
 /// The thesis's corner test walker pushed at the wall: the open loop brakes.
-fn walker(faults: Faults, duration_s: f64) -> (SimulatedWalker, Pipeline) {
+fn walker(faults: Faults, duration_s: f64) -> (SimSource, Pipeline) {
     let loaded = LoadedConfig::builtin();
     let mut config = loaded.run.clone();
     config.control.controller = ControllerKind::OpenLoop;
@@ -23,7 +25,7 @@ fn walker(faults: Faults, duration_s: f64) -> (SimulatedWalker, Pipeline) {
     let sim = Simulator::new(settings, &loaded.calibration).unwrap();
     let start = sim.walker().pose();
     let pipeline = Pipeline::new(&config, &loaded.calibration, start).unwrap();
-    (SimulatedWalker::new(sim, faults), pipeline)
+    (SimSource::with_faults(sim, faults), pipeline)
 }
 
 fn quiet() -> impl FnMut(&str) {
@@ -40,16 +42,20 @@ fn a_simulated_walk_brakes_and_ends_released() {
         DeployOptions {
             brake: true,
             record: None,
+            tags: None,
             status: &mut status,
         },
     )
     .unwrap();
-    assert!(s.frames > 200, "{s:?}");
-    assert!(s.braking_frames > 10, "the corner walk should brake: {s:?}");
-    assert!(s.ended_by.is_none());
+    assert!(s.walk.frames > 200, "{s:?}");
+    assert!(
+        s.walk.braking_frames > 10,
+        "the corner walk should brake: {s:?}"
+    );
+    assert!(s.walk.ended_by.is_none());
     assert_eq!(io.applied().left.max(io.applied().right), 0.0);
     assert!(
-        s.latency_ms_median > 0.0 && s.latency_ms_median < 50.0,
+        s.walk.latency_ms_median > 0.0 && s.walk.latency_ms_median < 50.0,
         "{s:?}"
     );
 }
@@ -67,15 +73,16 @@ fn record_only_never_brakes_and_records_every_frame() {
         DeployOptions {
             brake: false,
             record: Some(&mut rec),
+            tags: None,
             status: &mut status,
         },
     )
     .unwrap();
     let stats = rec.finish().unwrap();
-    assert_eq!(s.braking_frames, 0);
-    assert_eq!(stats.depth as u64, s.frames, "{stats:?}");
+    assert_eq!(s.walk.braking_frames, 0);
+    assert_eq!(stats.depth as u64, s.walk.frames, "{stats:?}");
     let ds = crate::dataset::Dataset::open(dir.path()).unwrap();
-    assert_eq!(ds.depth_index().len() as u64, s.frames);
+    assert_eq!(ds.depth_index().len() as u64, s.walk.frames);
     assert!(ds
         .brake_commands()
         .iter()
@@ -93,32 +100,31 @@ fn when_the_kinect_stalls_the_brakes_release_within_the_staleness_limit() {
         },
         7.0,
     );
-    let mut engaged_before = false;
-    let mut released_at = None;
-    // Run the loop in pieces by hand: the same calls as `run`, observing the brakes as it goes.
-    let mut encoders = Vec::new();
-    while !io.finished() {
-        match io.next_sample(0.05).unwrap() {
-            Some(Sample::Encoder(r)) => encoders.push(r),
-            Some(Sample::Depth(d)) => {
-                let upto = encoders.partition_point(|r: &EncoderReading| r.t <= d.t);
-                let r = pipeline.step(&FrameInput::depth(io.now(), &d, &encoders[..upto], None));
-                encoders.drain(..upto);
-                io.send_brakes(&r.command).unwrap();
-            }
-            _ => {}
+    /// Every command sent, with the simulated time it was sent at.
+    struct Sent<'a>(&'a mut Vec<(f64, BrakeCommand)>, f64);
+    impl Observer for Sent<'_> {
+        fn sample(&mut self, sample: &Sample) -> Flow {
+            self.1 = self.1.max(sample.t());
+            Flow::Continue
         }
-        if let Some(c) = pipeline.watchdog(io.now()) {
-            io.send_brakes(&c).unwrap();
-        }
-        let a = io.applied();
-        if io.now() < stop && a.left.max(a.right) > 0.05 {
-            engaged_before = true;
-        }
-        if io.now() >= stop && released_at.is_none() && a.left.max(a.right) == 0.0 {
-            released_at = Some(io.now());
+        fn command(&mut self, c: &BrakeCommand) -> Flow {
+            self.0.push((self.1.max(c.t), *c));
+            Flow::Continue
         }
     }
+    let mut sent = Vec::new();
+    let mut log = Sent(&mut sent, 0.0);
+    let options = DriveOptions {
+        observers: vec![&mut log],
+        ..DriveOptions::braking()
+    };
+    drive(&mut io, &mut pipeline, options);
+    let level = |c: &BrakeCommand| c.left.max(c.right);
+    let engaged_before = sent.iter().any(|(t, c)| *t < stop && level(c) > 0.05);
+    let released_at = sent
+        .iter()
+        .find(|(t, c)| *t >= stop && level(c) == 0.0)
+        .map(|(t, _)| *t);
     assert!(
         engaged_before,
         "the walk should have been braking when the Kinect stalled"
@@ -148,11 +154,12 @@ fn a_device_that_disappears_ends_the_walk_with_the_error_and_the_brakes_released
         DeployOptions {
             brake: true,
             record: None,
+            tags: None,
             status: &mut status,
         },
     )
     .unwrap();
-    let e = s.ended_by.expect("the walk says why it ended");
+    let e = s.walk.ended_by.expect("the walk says why it ended");
     assert!(e.contains("board is gone"), "{e}");
     // The release could not reach a board that is gone; the simulated brakes keep the last
     // command that did reach them, which the board's own 150 ms watchdog then releases

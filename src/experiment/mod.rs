@@ -55,7 +55,13 @@ pub fn run_trial(trial: &Trial, calibration: &Calibration) -> Result<TrialResult
     );
     let mut config = trial.config.clone();
     fast_trial_settings(&mut settings, &mut config);
-    let run = run_closed_loop(settings, &config, calibration, None, &crate::progress::Silent)?;
+    let run = run_closed_loop(
+        settings,
+        &config,
+        calibration,
+        None,
+        &crate::progress::Silent,
+    )?;
     Ok(TrialResult {
         path: run
             .track

@@ -6,11 +6,17 @@
 //! depth frame per step (with the newest accelerometer sample), and returns the brake command to
 //! send. The same code runs over a recording, in the simulator and on the walker.
 
+mod assemble;
+pub mod drive;
 mod gravity;
 mod motion;
+pub mod tags;
 
+pub use assemble::FrameAssembler;
+pub use drive::{drive, DriveOptions, DriveSummary, Flow, Observer, StepView};
 pub use gravity::GravityFilter;
 pub use motion::MotionEstimator;
+pub use tags::{DetectionStats, Handoff, TagStage};
 
 use crate::config::{Calibration, RunConfig};
 use crate::control::{
@@ -18,14 +24,14 @@ use crate::control::{
     Decision, Motion, OpenSpace, SideChooser, SideStrip, UserIntent,
 };
 use crate::geometry::Pose2;
-use crate::landmarks::{MeasurementNoise, TagFrontEnd};
+use crate::landmarks::MeasurementNoise;
 use crate::localize::{
     build_localizer, Localizer, LocalizerSetup, Observations, Odometer, OdometryRejection,
 };
 use crate::map::{GridError, OccupancyGrid, ViewRegion};
 use crate::perception::{ObstacleExtractor, PerceptionError};
 use crate::sensors::{
-    AccelSample, BrakeCommand, DepthFrame, EncoderReading, LandmarkObservation, RgbFrame, Time,
+    AccelSample, BrakeCommand, DepthFrame, EncoderReading, LandmarkObservation, Time,
 };
 use nalgebra::Vector2;
 
@@ -115,16 +121,14 @@ impl FaultCounts {
 }
 
 /// One step's input: a depth frame, the encoder readings that arrived since the previous step,
-/// the newest accelerometer sample, and the time the step runs at (for staleness). Optionally
-/// the newest RGB frame (for the AprilTag front-end, when the localizer uses landmarks) and
-/// landmark observations made elsewhere (a recording's `landmarks.txt`, a detection thread).
+/// the newest accelerometer sample, the time the step runs at (for staleness), and the landmark
+/// observations made since the previous step (the tag detector's, a recording's `landmarks.txt`).
 #[derive(Debug, Clone, Copy)]
 pub struct FrameInput<'a> {
     pub now: Time,
     pub depth: &'a DepthFrame,
     pub encoders: &'a [EncoderReading],
     pub accel: Option<&'a AccelSample>,
-    pub rgb: Option<&'a RgbFrame>,
     pub landmarks: &'a [LandmarkObservation],
 }
 
@@ -141,7 +145,6 @@ impl<'a> FrameInput<'a> {
             depth,
             encoders,
             accel,
-            rgb: None,
             landmarks: &[],
         }
     }
@@ -166,8 +169,6 @@ pub struct StepReport {
 
 /// The braking pipeline with its state: localizer, map, side choice and the brakes' last command.
 pub struct Pipeline {
-    /// The AprilTag front-end, when the localizer uses landmarks.
-    tags: Option<TagFrontEnd>,
     extractor: ObstacleExtractor,
     odometer: Odometer,
     localizer: Box<dyn Localizer>,
@@ -189,9 +190,8 @@ pub struct Pipeline {
     last_command_t: Option<Time>,
     faults: FaultCounts,
     steps: u64,
-    /// Wall-clock seconds spent in the localizer (predict and correct) and the tag front-end.
+    /// Wall-clock seconds spent in the localizer (predict and correct).
     localizer_seconds: f64,
-    detection_seconds: f64,
 }
 
 impl Pipeline {
@@ -213,12 +213,6 @@ impl Pipeline {
             ..LocalizerSetup::new(&config.localizer, &odometry, config.seed)
         };
         let mut localizer = build_localizer(config.localizer.kind, &setup)?;
-        // The tag detector only for a localizer that uses landmarks (it is the costliest step).
-        let tags = if config.localizer.kind.uses_landmarks() {
-            Some(TagFrontEnd::new(&config.landmarks, &calibration.kinect)?)
-        } else {
-            None
-        };
         localizer.reset(start, 0.0);
         let grid = OccupancyGrid::new(&config.map, start.translation())?;
         let mount = &calibration.kinect.mount;
@@ -253,7 +247,6 @@ impl Pipeline {
             min_range_m: depth.min_range_m,
         };
         Ok(Pipeline {
-            tags,
             extractor,
             odometer: Odometer::new(odometry),
             localizer,
@@ -279,7 +272,6 @@ impl Pipeline {
             faults: FaultCounts::default(),
             steps: 0,
             localizer_seconds: 0.0,
-            detection_seconds: 0.0,
         })
     }
 
@@ -314,7 +306,6 @@ impl Pipeline {
             .accel
             .and_then(|a| self.gravity.update(a, &motion))
             .or_else(|| self.gravity.current());
-        let landmarks = self.landmarks_of(input);
         let scan = match self.extractor.extract(&input.depth.image, gravity.as_ref()) {
             Ok(scan) => scan,
             Err(e) => return self.release(report, Fault::InvalidFrame(e.to_string()), input.now),
@@ -331,7 +322,7 @@ impl Pipeline {
         let correction = self.localizer.correct(&Observations {
             t,
             obstacle_points: &scan.points,
-            landmarks: &landmarks,
+            landmarks: input.landmarks,
             map: Some(&self.grid),
         });
         self.localizer_seconds += clock.elapsed().as_secs_f64();
@@ -371,23 +362,6 @@ impl Pipeline {
         report
     }
 
-    /// The landmarks for this step: those given with the frame, and the tags the front-end finds
-    /// in its colour frame (ranges refined by the depth frame).
-    fn landmarks_of(&mut self, input: &FrameInput<'_>) -> Vec<LandmarkObservation> {
-        let mut all = input.landmarks.to_vec();
-        if let (Some(front_end), Some(rgb)) = (self.tags.as_mut(), input.rgb) {
-            let clock = std::time::Instant::now();
-            all.extend(front_end.observe(rgb, Some(input.depth)).observations);
-            self.detection_seconds += clock.elapsed().as_secs_f64();
-        }
-        all
-    }
-
-    /// What the tag front-end has accepted and rejected so far, by reason.
-    pub fn tag_counts(&self) -> Option<crate::landmarks::RejectionCounts> {
-        self.tags.as_ref().map(|t| *t.counts())
-    }
-
     /// The user's handle forces explaining the measured motion under the applied brakes (eq. 5.11).
     fn handle_forces(&self, motion: &Motion) -> crate::control::HandleForces {
         let a = self.controller.actuator();
@@ -405,6 +379,11 @@ impl Pipeline {
             left: command.left,
             right: command.right,
         };
+    }
+
+    /// The brakes were released outside the pipeline (the loop's final release).
+    pub fn release_brakes(&mut self) {
+        self.applied = BrakeDuties::RELEASED;
     }
 
     /// Call between frames: when no frame has been processed for longer than the staleness
@@ -500,11 +479,6 @@ impl Pipeline {
     /// Wall-clock seconds spent in the localizer so far (for evaluation, never for decisions).
     pub fn localizer_seconds(&self) -> f64 {
         self.localizer_seconds
-    }
-
-    /// Wall-clock seconds spent detecting AprilTags so far.
-    pub fn detection_seconds(&self) -> f64 {
-        self.detection_seconds
     }
 
     pub fn grid(&self) -> &OccupancyGrid {

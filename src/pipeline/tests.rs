@@ -88,7 +88,6 @@ fn braking(controller: ControllerKind) -> (Pipeline, Drive, StepReport) {
             right: 0,
         }],
         accel: None,
-        rgb: None,
         landmarks: &[],
     });
     for _ in 0..40 {
@@ -205,7 +204,6 @@ fn every_bad_input_releases_both_brakes_and_is_counted() {
             depth: &frame,
             encoders: &enc,
             accel: None,
-            rgb: None,
             landmarks: &[],
         });
         assert_eq!((r.command.left, r.command.right), (0.0, 0.0), "{name}");

@@ -1,13 +1,20 @@
-//! The pipeline closed around the simulator: the simulated Kinect and encoders feed it, its
-//! brake commands act on the simulated brakes, and the simulated user feels them.
+//! The pipeline closed around the simulator: the simulated Kinect and encoders feed it through
+//! the one loop ([`crate::pipeline::drive`]), its brake commands act on the simulated brakes, and
+//! the simulated user feels them. What only a simulated run keeps (the true path, shadow
+//! localizers, the map at the strongest braking, the recording) is observed beside the loop.
 
-use crate::pipeline::{FaultCounts, FrameInput, Pipeline, PipelineError, StepReport};
-use crate::config::{Calibration, RunConfig};
+use crate::config::{Calibration, LocalizerKind, RunConfig};
 use crate::geometry::Pose2;
-use crate::sensors::{AccelSample, BrakeCommand, DepthFrame};
-use crate::sim::contact::{CollisionCategory, CollisionEvent};
+use crate::pipeline::{
+    drive, DriveOptions, FaultCounts, Flow, Handoff, Observer, Pipeline, PipelineError, StepReport,
+    StepView, TagStage,
+};
+use crate::progress::Progress;
 use crate::runs::record::{RecordError, Recording};
-use crate::sim::simulator::{SimError, SimSample, SimSettings, Simulator};
+use crate::sensors::{BrakeCommand, Sample};
+use crate::sim::contact::{CollisionCategory, CollisionEvent};
+use crate::sim::simulator::{SimError, SimSettings, Simulator};
+use crate::sim::source::SimSource;
 use serde::Serialize;
 use std::time::Instant;
 
@@ -19,13 +26,13 @@ pub enum ClosedLoopError {
     Pipeline(#[from] PipelineError),
     #[error(transparent)]
     Record(#[from] RecordError),
+    #[error("tag detector: {0}")]
+    Tags(#[from] crate::landmarks::LandmarkError),
+    #[error("the simulated walk stopped: {0}")]
+    Stopped(String),
     #[error("a closed-loop run needs the simulated depth camera (render_depth is off)")]
     NoDepth,
 }
-
-/// How often the loop hands the simulator's samples to the pipeline: the latency from a frame
-/// to its brake command is at most this (the real walker's is a few milliseconds).
-pub const SLICE_S: f64 = 0.005;
 
 /// The run's outcome, for summaries and experiments.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -80,6 +87,8 @@ pub struct ClosedLoopRun {
     /// Pipelines run alongside with other localizers on the same sensor data (their commands
     /// are not sent): for comparing localizers on one run.
     pub shadows: Vec<ShadowRun>,
+    /// The tag detector's counts, when it ran.
+    pub tags: Option<crate::landmarks::RejectionCounts>,
 }
 
 /// A pipeline that saw every frame of a run but did not drive the brakes.
@@ -106,7 +115,7 @@ pub fn run_closed_loop(
     config: &RunConfig,
     calibration: &Calibration,
     recording: Option<&mut Recording>,
-    progress: &dyn crate::progress::Progress,
+    progress: &dyn Progress,
 ) -> Result<ClosedLoopRun, ClosedLoopError> {
     run_closed_loop_with_shadows(settings, config, calibration, recording, &[], progress)
 }
@@ -117,169 +126,66 @@ pub fn run_closed_loop_with_shadows(
     settings: SimSettings,
     config: &RunConfig,
     calibration: &Calibration,
-    mut recording: Option<&mut Recording>,
-    shadows: &[crate::config::LocalizerKind],
-    progress: &dyn crate::progress::Progress,
+    recording: Option<&mut Recording>,
+    shadows: &[LocalizerKind],
+    progress: &dyn Progress,
 ) -> Result<ClosedLoopRun, ClosedLoopError> {
     if !settings.render_depth {
         return Err(ClosedLoopError::NoDepth);
     }
-    let mut sim = Simulator::new(settings, calibration)?;
+    let duration = settings.duration_s;
+    let sim = Simulator::new(settings, calibration)?;
     let start = sim.walker().pose();
-    let mut shadow_runs = Vec::new();
+    let mut pipeline = Pipeline::new(config, calibration, start)?;
+    let mut others = Shadows(Vec::new());
     for kind in shadows {
         let mut c = config.clone();
         c.localizer.kind = *kind;
-        shadow_runs.push(ShadowRun {
+        others.0.push(ShadowRun {
             pipeline: Pipeline::new(&c, calibration, start)?,
             track: Vec::new(),
         });
     }
-    run_with(
-        &mut sim,
-        config,
-        calibration,
-        &mut recording,
-        &mut shadow_runs,
-        progress,
-    )
-    .map(|(pipeline, track, summary, strongest)| ClosedLoopRun {
-        collisions: sim.collisions().to_vec(),
-        sim,
-        pipeline,
-        track,
-        summary,
-        strongest,
-        shadows: shadow_runs,
-    })
-}
-
-type Outcome = (
-    Pipeline,
-    Vec<TrackPoint>,
-    ClosedLoopSummary,
-    Option<Snapshot>,
-);
-
-fn run_with(
-    sim: &mut Simulator,
-    config: &RunConfig,
-    calibration: &Calibration,
-    recording: &mut Option<&mut Recording>,
-    shadows: &mut [ShadowRun],
-    progress: &dyn crate::progress::Progress,
-) -> Result<Outcome, ClosedLoopError> {
-    let wall = Instant::now();
-    let start = sim.walker().pose();
-    let mut pipeline = Pipeline::new(config, calibration, start)?;
-    let duration = sim.settings().duration_s;
+    let wants_tags =
+        config.localizer.kind.uses_landmarks() || shadows.iter().any(|k| k.uses_landmarks());
+    let tags = if wants_tags {
+        Some(TagStage::start(
+            &config.landmarks,
+            &calibration.kinect,
+            Handoff::NextFrame,
+        )?)
+    } else {
+        None
+    };
     progress.set_length((duration * 10.0).ceil() as u64);
-    let mut samples = Vec::new();
-    let mut encoders = Vec::new();
-    let mut accel: Option<AccelSample> = None;
-    let mut frame: Option<DepthFrame> = None;
-    let mut rgb: Option<crate::sensors::RgbFrame> = None;
-    let mut track = Vec::new();
-    let mut distance = 0.0;
-    let mut last_truth: Option<Pose2> = None;
-    let (mut step_total, mut step_max, mut braking_steps) = (0.0f64, 0.0f64, 0u64);
-    let mut strongest: Option<Snapshot> = None;
-    let mut slice_end = 0.0;
-    while !sim.finished() {
-        slice_end += SLICE_S;
-        sim.advance(slice_end, &mut samples)?;
-        for s in samples.drain(..) {
-            if let Some(rec) = recording.as_deref_mut() {
-                rec.write(&s)?;
-            }
-            match s {
-                SimSample::Encoder(r) => encoders.push(r),
-                SimSample::Accel(a) => accel = Some(a),
-                SimSample::Depth(f) => frame = Some(f),
-                SimSample::GroundTruth(g) => {
-                    let p = crate::geometry::pose2_from_pose3(&g.pose);
-                    if let Some(l) = last_truth {
-                        distance += (p.translation() - l.translation()).norm();
-                    }
-                    last_truth = Some(p);
-                }
-                // Colour frames go to the tag front-end, if the localizer uses landmarks.
-                SimSample::Rgb(f) => rgb = Some(f),
-                SimSample::Collision(_) => {}
-            }
-        }
-        let command = if let Some(depth) = frame.take() {
-            // Readings up to the frame's instant go with it; later ones wait for the next frame
-            // (so a replay of the recording groups them identically).
-            let upto =
-                encoders.partition_point(|r: &crate::sensors::EncoderReading| r.t <= depth.t);
-            let input = FrameInput {
-                now: sim.time(),
-                depth: &depth,
-                encoders: &encoders[..upto],
-                accel: accel.as_ref(),
-                rgb: rgb.as_ref().filter(|f| f.t <= depth.t),
-                landmarks: &[],
-            };
-            let t0 = Instant::now();
-            let report = pipeline.step(&input);
-            let ms = t0.elapsed().as_secs_f64() * 1e3;
-            for shadow in shadows.iter_mut() {
-                let r = shadow.pipeline.step(&input);
-                shadow.pipeline.assume_applied(&report.command);
-                shadow.track.push(TrackPoint {
-                    t: depth.t,
-                    truth: sim.walker().pose(),
-                    estimate: r.pose,
-                    command: r.command,
-                });
-            }
-            if rgb.as_ref().is_some_and(|f| f.t <= depth.t) {
-                rgb = None;
-            }
-            step_total += ms;
-            step_max = step_max.max(ms);
-            encoders.drain(..upto);
-            let c = report.command;
-            let level = c.left.max(c.right);
-            if level > 0.05 {
-                braking_steps += 1;
-            }
-            let strongest_level = strongest
-                .as_ref()
-                .map_or(0.05, |s| s.report.command.left.max(s.report.command.right));
-            if level > strongest_level {
-                strongest = Some(Snapshot {
-                    report: report.clone(),
-                    grid: pipeline.grid().clone(),
-                    space: pipeline.open_space().clone(),
-                    track_len: track.len(),
-                });
-            }
-            track.push(TrackPoint {
-                t: depth.t,
-                truth: sim.walker().pose(),
-                estimate: report.pose,
-                command: c,
-            });
-            Some(c)
-        } else {
-            let released = pipeline.watchdog(sim.time());
-            if let Some(c) = &released {
-                for shadow in shadows.iter_mut() {
-                    shadow.pipeline.assume_applied(c);
-                }
-            }
-            released
-        };
-        if let Some(c) = command {
-            sim.set_brake_command(c);
-            if let Some(rec) = recording.as_deref_mut() {
-                rec.write_brake(&c)?;
-            }
-        }
-        progress.set_position((sim.time() * 10.0) as u64);
+    let mut io = SimSource::new(sim);
+    let mut watch = Watch {
+        progress: Some(progress),
+        ..Watch::default()
+    };
+    let wall = Instant::now();
+    let mut observers: Vec<&mut dyn Observer> = vec![&mut watch, &mut others];
+    let mut recording = recording;
+    if let Some(rec) = recording.as_deref_mut() {
+        observers.push(rec);
     }
+    let walk = drive(
+        &mut io,
+        &mut pipeline,
+        DriveOptions {
+            brake: true,
+            tags,
+            observers,
+            release_at_end: false,
+        },
+    );
+    if let Some(e) = recording.as_deref_mut().and_then(Recording::take_error) {
+        return Err(e.into());
+    }
+    if let Some(why) = walk.ended_by {
+        return Err(ClosedLoopError::Stopped(why));
+    }
+    let sim = io.into_simulator();
     let mut summary = ClosedLoopSummary {
         world: sim.settings().world.clone(),
         user: sim.settings().user.name.clone(),
@@ -288,19 +194,15 @@ fn run_with(
         seed: sim.settings().seed,
         duration_s: sim.time(),
         route_completed: sim.user().phase() == crate::sim::user::UserPhase::Arrived,
-        distance_m: distance,
+        distance_m: watch.distance,
         collisions_front: 0,
         collisions_side: 0,
         collisions_wheel: 0,
         steps: pipeline.steps(),
-        braking_steps,
+        braking_steps: walk.braking_frames,
         faults: pipeline.faults(),
-        step_ms_mean: if pipeline.steps() > 0 {
-            step_total / pipeline.steps() as f64
-        } else {
-            0.0
-        },
-        step_ms_max: step_max,
+        step_ms_mean: walk.step_ms_mean,
+        step_ms_max: walk.step_ms_max,
         real_time_factor: sim.time() / wall.elapsed().as_secs_f64().max(1e-9),
     };
     for e in sim.collisions() {
@@ -310,7 +212,93 @@ fn run_with(
             CollisionCategory::Wheel => summary.collisions_wheel += 1,
         }
     }
-    Ok((pipeline, track, summary, strongest))
+    Ok(ClosedLoopRun {
+        collisions: sim.collisions().to_vec(),
+        sim,
+        pipeline,
+        track: watch.track,
+        summary,
+        strongest: watch.strongest,
+        shadows: others.0,
+        tags: walk.tags,
+    })
+}
+
+/// What a simulated run keeps beside the loop: the track of truth and estimate, the distance
+/// walked, the map at the strongest braking, the progress.
+#[derive(Default)]
+struct Watch<'a> {
+    progress: Option<&'a dyn Progress>,
+    track: Vec<TrackPoint>,
+    distance: f64,
+    last_truth: Option<Pose2>,
+    strongest: Option<Snapshot>,
+}
+
+impl Observer for Watch<'_> {
+    fn sample(&mut self, sample: &Sample) -> Flow {
+        if let Sample::GroundTruth(g) = sample {
+            let p = crate::geometry::pose2_from_pose3(&g.pose);
+            if let Some(l) = self.last_truth {
+                self.distance += (p.translation() - l.translation()).norm();
+            }
+            self.last_truth = Some(p);
+        }
+        Flow::Continue
+    }
+
+    fn step(&mut self, step: &StepView<'_>) -> Flow {
+        let c = *step.command;
+        let level = c.left.max(c.right);
+        let strongest_level = self
+            .strongest
+            .as_ref()
+            .map_or(0.05, |s| s.report.command.left.max(s.report.command.right));
+        if level > strongest_level {
+            self.strongest = Some(Snapshot {
+                report: step.report.clone(),
+                grid: step.pipeline.grid().clone(),
+                space: step.pipeline.open_space().clone(),
+                track_len: self.track.len(),
+            });
+        }
+        self.track.push(TrackPoint {
+            t: step.input.depth.t,
+            truth: step.truth.unwrap_or_default(),
+            estimate: step.report.pose,
+            command: c,
+        });
+        if let Some(p) = self.progress {
+            p.set_position((step.now * 10.0) as u64);
+        }
+        Flow::Continue
+    }
+}
+
+/// Shadow pipelines: each steps on the same input and is told the brakes actually applied.
+struct Shadows(Vec<ShadowRun>);
+
+impl Observer for Shadows {
+    fn step(&mut self, step: &StepView<'_>) -> Flow {
+        for shadow in &mut self.0 {
+            let r = shadow.pipeline.step(step.input);
+            shadow.pipeline.assume_applied(step.command);
+            shadow.track.push(TrackPoint {
+                t: step.input.depth.t,
+                truth: step.truth.unwrap_or_default(),
+                estimate: r.pose,
+                command: r.command,
+            });
+        }
+        Flow::Continue
+    }
+
+    fn command(&mut self, command: &BrakeCommand) -> Flow {
+        for shadow in &mut self.0 {
+            shadow.pipeline.assume_applied(command);
+        }
+        Flow::Continue
+    }
 }
 
 /// The depth decimation trials run at: the simulator renders only the pixels the perception

@@ -1,14 +1,15 @@
 //! Recording a simulated run as a dataset (the foundation's format), with what only a simulator
 //! knows: the world's true occupancy, every collision, and the exact settings to reproduce it.
 
-use crate::sim::contact::CollisionEvent;
-use crate::sim::simulator::{SimError, SimSample, SimSettings, Simulator};
-use crate::sim::world::OccupancyTruth;
 use crate::config::{Calibration, OdometryCalibration};
 use crate::dataset::{
     DatasetConfig, DatasetError, DatasetWriter, GroundTruthBody, ImageSize, WriterOptions,
 };
-use crate::sensors::BrakeCommand;
+use crate::pipeline::{Flow, Observer};
+use crate::sensors::{BrakeCommand, Sample};
+use crate::sim::contact::CollisionEvent;
+use crate::sim::simulator::{SimError, SimSettings, Simulator};
+use crate::sim::world::OccupancyTruth;
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -96,6 +97,8 @@ pub struct Recording {
     summary: RecordSummary,
     last_xy: Option<(f64, f64)>,
     path: Vec<(f64, f64)>,
+    /// The first error, when the recording is written by the loop as an observer.
+    error: Option<RecordError>,
 }
 
 impl Recording {
@@ -158,26 +161,27 @@ impl Recording {
             summary: RecordSummary::default(),
             last_xy: None,
             path: Vec::new(),
+            error: None,
         })
     }
 
     /// Writes one sample to its stream (collisions are written at the end).
-    pub fn write(&mut self, s: &SimSample) -> Result<(), RecordError> {
+    pub fn write(&mut self, s: &Sample) -> Result<(), RecordError> {
         match s {
-            SimSample::Encoder(r) => {
+            Sample::Encoder(r) => {
                 self.writer.write_encoder(r)?;
                 self.summary.encoder_readings += 1;
             }
-            SimSample::Depth(f) => {
+            Sample::Depth(f) => {
                 self.writer.write_depth(f)?;
                 self.summary.depth_frames += 1;
             }
-            SimSample::Rgb(f) => {
+            Sample::Rgb(f) => {
                 self.writer.write_rgb(f)?;
                 self.summary.rgb_frames += 1;
             }
-            SimSample::Accel(a) => self.writer.write_accel(a)?,
-            SimSample::GroundTruth(g) => {
+            Sample::Accel(a) => self.writer.write_accel(a)?,
+            Sample::GroundTruth(g) => {
                 let p = g.pose.translation.vector;
                 if let Some((x, y)) = self.last_xy {
                     self.summary.distance_m += (p.x - x).hypot(p.y - y);
@@ -186,7 +190,7 @@ impl Recording {
                 self.path.push((p.x, p.y));
                 self.writer.write_ground_truth(g)?;
             }
-            SimSample::Collision(_) => {}
+            Sample::Velocity(_) | Sample::Landmark(_) => {}
         }
         Ok(())
     }
@@ -194,6 +198,21 @@ impl Recording {
     /// Logs a brake command sent to the walker.
     pub fn write_brake(&mut self, b: &BrakeCommand) -> Result<(), RecordError> {
         Ok(self.writer.write_brake(b)?)
+    }
+
+    /// The error that stopped the recording, if one did while it observed a loop.
+    pub fn take_error(&mut self) -> Option<RecordError> {
+        self.error.take()
+    }
+
+    fn keep(&mut self, written: Result<(), RecordError>) -> Flow {
+        match written {
+            Ok(()) => Flow::Continue,
+            Err(e) => {
+                self.error.get_or_insert(e);
+                Flow::Stop
+            }
+        }
     }
 
     /// The true occupancy of the recorded world.
@@ -217,6 +236,18 @@ impl Recording {
             sim.collisions(),
         )?;
         Ok(summary)
+    }
+}
+
+/// The recording as the loop's observer: every sample and every command sent.
+impl Observer for Recording {
+    fn sample(&mut self, sample: &Sample) -> Flow {
+        let written = self.write(sample);
+        self.keep(written)
+    }
+    fn command(&mut self, command: &BrakeCommand) -> Flow {
+        let written = self.write_brake(command);
+        self.keep(written)
     }
 }
 

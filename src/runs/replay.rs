@@ -1,13 +1,15 @@
-//! The pipeline run open loop over a recording: the commands it would have sent, logged, and
-//! compared with the ones recorded (if the recording braked).
+//! The pipeline run open loop over a recording, through the one loop: the commands it would have
+//! sent, logged, and compared with the ones recorded (if the recording braked).
 
-use crate::pipeline::{FaultCounts, FrameInput, Pipeline, PipelineError};
 use crate::config::{Calibration, RunConfig};
-use crate::dataset::{Dataset, DatasetError, ReadOptions, Record};
+use crate::dataset::{Dataset, DatasetError, DatasetSource, ReadOptions};
 use crate::geometry::{pose2_from_pose3, Pose2};
-use crate::sensors::{
-    AccelSample, BrakeCommand, DepthFrame, EncoderReading, LandmarkObservation, RgbFrame, Time,
+use crate::pipeline::{
+    drive, DriveOptions, FaultCounts, Flow, Handoff, Observer, Pipeline, PipelineError, StepView,
+    TagStage,
 };
+use crate::progress::Progress;
+use crate::sensors::{BrakeCommand, CommandLog, Paired, Sample, Time};
 use serde::Serialize;
 use std::io::Write;
 use std::path::Path;
@@ -20,6 +22,8 @@ pub enum ReplayError {
     Pipeline(#[from] PipelineError),
     #[error("{file}: {message}")]
     Write { file: String, message: String },
+    #[error("tag detector: {0}")]
+    Tags(#[from] crate::landmarks::LandmarkError),
     #[error("{0}: holds no depth frames, so there is nothing to brake on")]
     NoDepth(String),
 }
@@ -47,118 +51,90 @@ pub struct Replay {
     /// Ground truth, if recorded.
     pub truth: Vec<(Time, Pose2)>,
     pub summary: ReplaySummary,
+    /// The tag detector's counts, when it ran.
+    pub tags: Option<crate::landmarks::RejectionCounts>,
 }
 
-/// Replays `dataset` through the pipeline of `config` (the walker of `calibration`).
+/// Replays `dataset` through the pipeline of `config` (the walker of `calibration`), starting
+/// where the walker's ground truth starts (if it was recorded for the walker's body).
 pub fn replay(
     dataset: &Dataset,
     config: &RunConfig,
     calibration: &Calibration,
-    progress: &dyn crate::progress::Progress,
+    progress: &dyn Progress,
+) -> Result<Replay, ReplayError> {
+    let pipeline = Pipeline::new(config, calibration, replay_start(dataset))?;
+    let tags = TagStage::for_config(config, calibration, Handoff::NextFrame)?;
+    replay_pipeline(
+        dataset,
+        pipeline,
+        tags,
+        config.control.controller.name(),
+        progress,
+    )
+}
+
+/// Where a replay starts: the first pose of the walker's ground truth, else the origin.
+pub fn replay_start(dataset: &Dataset) -> Pose2 {
+    crate::eval::report::walker_ground_truth(dataset)
+        .ok()
+        .and_then(|t| t.poses.first().map(pose2_from_pose3))
+        .unwrap_or_default()
+}
+
+/// Replays `dataset` through a pipeline built by the caller (any localizer), with the tag
+/// detector `tags` if the localizer uses landmarks; `controller` names the braking law for the
+/// summary.
+pub fn replay_pipeline(
+    dataset: &Dataset,
+    mut pipeline: Pipeline,
+    tags: Option<TagStage>,
+    controller: &str,
+    progress: &dyn Progress,
 ) -> Result<Replay, ReplayError> {
     if dataset.depth_index().is_empty() {
         return Err(ReplayError::NoDepth(dataset.dir().display().to_string()));
     }
-    // Start where the walker's ground truth starts, if it was recorded for the walker's body.
-    let start = crate::eval::report::walker_ground_truth(dataset)
-        .ok()
-        .and_then(|t| t.poses.first())
-        .map(pose2_from_pose3)
-        .unwrap_or_default();
-    let mut pipeline = Pipeline::new(config, calibration, start)?;
     // Colour frames only for a localizer that looks for tags; recorded landmarks always.
     let options = ReadOptions {
-        rgb: config.localizer.kind.uses_landmarks(),
+        rgb: tags.is_some(),
         landmarks: true,
         brakes: false,
         ..ReadOptions::default()
     };
     progress.set_length(dataset.depth_index().len() as u64);
-    let mut encoders: Vec<EncoderReading> = Vec::new();
-    let mut accel: Option<AccelSample> = None;
-    let mut pending: Option<DepthFrame> = None;
-    let mut rgb: Option<RgbFrame> = None;
-    let mut landmarks: Vec<LandmarkObservation> = Vec::new();
-    let mut commands = Vec::new();
-    let mut estimate = Vec::new();
-    let mut truth = Vec::new();
-    let mut braking = 0u64;
-    let mut run_step = |frame: DepthFrame,
-                        encoders: &mut Vec<EncoderReading>,
-                        accel: &Option<AccelSample>,
-                        rgb: &mut Option<RgbFrame>,
-                        landmarks: &mut Vec<LandmarkObservation>,
-                        pipeline: &mut Pipeline| {
-        let report = pipeline.step(&FrameInput {
-            now: frame.t,
-            depth: &frame,
-            encoders,
-            accel: accel.as_ref(),
-            rgb: rgb.as_ref(),
-            landmarks,
-        });
-        encoders.clear();
-        landmarks.clear();
-        // A colour frame is used once.
-        *rgb = None;
-        if report.command.left.max(report.command.right) > 0.05 {
-            braking += 1;
-        }
-        commands.push(report.command);
-        estimate.push((frame.t, report.pose));
-        progress.inc(1);
+    let mut io = Paired {
+        source: DatasetSource::new(dataset, options),
+        sink: CommandLog::default(),
     };
-    for record in dataset.records_with(options) {
-        let record = record?;
-        // A frame is processed once the accelerometer sample of its instant (or anything later)
-        // has been read, as the walker would.
-        if let Some(f) = &pending {
-            let same_accel = matches!(&record, Record::Accel(a) if a.t == f.t);
-            if same_accel || record.t() > f.t {
-                if let Record::Accel(a) = &record {
-                    if a.t == f.t {
-                        accel = Some(*a);
-                    }
-                }
-                let f = pending.take().unwrap_or_else(|| unreachable!());
-                run_step(
-                    f,
-                    &mut encoders,
-                    &accel,
-                    &mut rgb,
-                    &mut landmarks,
-                    &mut pipeline,
-                );
-            }
-        }
-        match record {
-            Record::Encoder(r) => encoders.push(r),
-            Record::Accel(a) => accel = Some(a),
-            Record::Depth(f) => pending = Some(f),
-            Record::Rgb(f) => rgb = Some(f),
-            Record::Landmark(l) => landmarks.push(l),
-            Record::GroundTruth(g) => truth.push((g.t, pose2_from_pose3(&g.pose))),
-            _ => {}
-        }
+    let mut path = Paths {
+        progress,
+        estimate: Vec::new(),
+        truth: Vec::new(),
+        braking: 0,
+    };
+    let walk = drive(
+        &mut io,
+        &mut pipeline,
+        DriveOptions {
+            brake: true,
+            tags,
+            observers: vec![&mut path],
+            release_at_end: false,
+        },
+    );
+    if let Some(e) = io.source.take_error() {
+        return Err(e.into());
     }
-    if let Some(f) = pending.take() {
-        run_step(
-            f,
-            &mut encoders,
-            &accel,
-            &mut rgb,
-            &mut landmarks,
-            &mut pipeline,
-        );
-    }
+    let commands = io.sink.commands;
     let steps = dataset.config().brake_pwm_steps as f64;
     let (compared, differing) = compare(&commands, dataset.brake_commands(), steps);
     let summary = ReplaySummary {
         dataset: dataset.dir().display().to_string(),
-        controller: config.control.controller.name().into(),
+        controller: controller.into(),
         localizer: pipeline.localizer().name().into(),
         frames: pipeline.steps(),
-        braking_frames: braking,
+        braking_frames: path.braking,
         faults: pipeline.faults(),
         recorded_compared: compared,
         recorded_differing: differing,
@@ -166,10 +142,37 @@ pub fn replay(
     Ok(Replay {
         pipeline,
         commands,
-        estimate,
-        truth,
+        estimate: path.estimate,
+        truth: path.truth,
         summary,
+        tags: walk.tags,
     })
+}
+
+/// The estimated and true paths of a replay, and its progress.
+struct Paths<'a> {
+    progress: &'a dyn Progress,
+    estimate: Vec<(Time, Pose2)>,
+    truth: Vec<(Time, Pose2)>,
+    braking: u64,
+}
+
+impl Observer for Paths<'_> {
+    fn sample(&mut self, sample: &Sample) -> Flow {
+        if let Sample::GroundTruth(g) = sample {
+            self.truth.push((g.t, pose2_from_pose3(&g.pose)));
+        }
+        Flow::Continue
+    }
+
+    fn step(&mut self, step: &StepView<'_>) -> Flow {
+        if step.command.left.max(step.command.right) > 0.05 {
+            self.braking += 1;
+        }
+        self.estimate.push((step.input.depth.t, step.report.pose));
+        self.progress.inc(1);
+        Flow::Continue
+    }
 }
 
 /// Pairs replayed and recorded commands at the same instant (within 0.5 ms) and counts those

@@ -129,3 +129,131 @@ pub struct GroundTruthPose {
     pub t: Time,
     pub pose: Pose3,
 }
+
+/// One timestamped sample from the walker's sensors, as a source yields it: the devices, the
+/// simulator or a recording. The one type every source, recorder and loop speaks.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Sample {
+    Encoder(EncoderReading),
+    /// Velocity odometry (landmark datasets record it instead of encoder counts).
+    Velocity(VelocitySample),
+    Accel(AccelSample),
+    Depth(DepthFrame),
+    Rgb(RgbFrame),
+    /// A landmark seen elsewhere (a recording's `landmarks.txt`).
+    Landmark(LandmarkObservation),
+    /// Where the walker truly was (a simulator or a motion-capture system knows it).
+    GroundTruth(GroundTruthPose),
+}
+
+impl Sample {
+    pub fn t(&self) -> Time {
+        match self {
+            Sample::Encoder(s) => s.t,
+            Sample::Velocity(s) => s.t,
+            Sample::Accel(s) => s.t,
+            Sample::Depth(s) => s.t,
+            Sample::Rgb(s) => s.t,
+            Sample::Landmark(s) => s.t,
+            Sample::GroundTruth(s) => s.t,
+        }
+    }
+}
+
+/// Why a source or sink stopped working.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SourceError {
+    #[error("the {device} is gone: {reason}")]
+    DeviceGone {
+        device: &'static str,
+        reason: String,
+    },
+    #[error("{0}")]
+    Other(String),
+}
+
+/// Samples in: the devices, the simulator, a recording. All on one clock (seconds).
+pub trait SampleSource {
+    /// The next sample, waiting at most `timeout_s`. `Ok(None)`: none came in time, or (for a
+    /// source that delivers in batches, like the simulator's time slices) the batch is over.
+    fn next_sample(&mut self, timeout_s: f64) -> Result<Option<Sample>, SourceError>;
+    /// Now, on the samples' clock.
+    fn now(&self) -> Time;
+    /// Whether the source is exhausted (a simulated walk's end, a recording's last line; a real
+    /// walker runs until stopped).
+    fn finished(&self) -> bool {
+        false
+    }
+    /// When the sample last returned reached the laptop, if known (latency is measured from
+    /// then); `None`: when it was returned.
+    fn arrived(&self) -> Option<std::time::Instant> {
+        None
+    }
+    /// Whether samples come at the world's pace (the devices). A real-time source has its frames
+    /// acted on as they arrive and its recorder may drop rather than hold the walker up; the
+    /// others (simulator, recording) are deterministic: a frame is acted on once everything of
+    /// its instant has been read, and a recorder is waited for.
+    fn real_time(&self) -> bool {
+        true
+    }
+    /// The walker's true pose now, where the source knows it (a simulator), for evaluation only.
+    fn truth(&self) -> Option<crate::geometry::Pose2> {
+        None
+    }
+}
+
+/// Brake commands out: the board, the simulated brakes, a log.
+pub trait CommandSink {
+    fn send_brakes(&mut self, command: &BrakeCommand) -> Result<(), SourceError>;
+}
+
+/// Both halves of a walker: samples in, brake commands out.
+pub trait WalkerIo: SampleSource + CommandSink {}
+
+impl<T: SampleSource + CommandSink + ?Sized> WalkerIo for T {}
+
+/// A source and a separate sink as one walker (a recording replayed into a command log).
+pub struct Paired<S, K> {
+    pub source: S,
+    pub sink: K,
+}
+
+impl<S: SampleSource, K> SampleSource for Paired<S, K> {
+    fn next_sample(&mut self, timeout_s: f64) -> Result<Option<Sample>, SourceError> {
+        self.source.next_sample(timeout_s)
+    }
+    fn now(&self) -> Time {
+        self.source.now()
+    }
+    fn finished(&self) -> bool {
+        self.source.finished()
+    }
+    fn arrived(&self) -> Option<std::time::Instant> {
+        self.source.arrived()
+    }
+    fn real_time(&self) -> bool {
+        self.source.real_time()
+    }
+    fn truth(&self) -> Option<crate::geometry::Pose2> {
+        self.source.truth()
+    }
+}
+
+impl<S, K: CommandSink> CommandSink for Paired<S, K> {
+    fn send_brakes(&mut self, command: &BrakeCommand) -> Result<(), SourceError> {
+        self.sink.send_brakes(command)
+    }
+}
+
+/// A sink that keeps every command (a replay's log, what a test checks).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CommandLog {
+    pub commands: Vec<BrakeCommand>,
+}
+
+impl CommandSink for CommandLog {
+    fn send_brakes(&mut self, command: &BrakeCommand) -> Result<(), SourceError> {
+        self.commands.push(*command);
+        Ok(())
+    }
+}

@@ -16,6 +16,7 @@ pub mod kinect;
 pub mod kinematic;
 pub mod scene;
 pub mod simulator;
+pub mod source;
 pub mod user;
 pub mod walker;
 pub mod world;

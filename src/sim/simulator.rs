@@ -10,7 +10,7 @@ use super::{EncoderSim, FloorCondition, HandleForces, WalkerSim, WalkerState};
 use crate::config::Calibration;
 use crate::geometry::pose3_from_pose2;
 use crate::sensors::{
-    AccelSample, BrakeCommand, DepthFrame, EncoderReading, GroundTruthPose, RgbFrame,
+    AccelSample, BrakeCommand, DepthFrame, EncoderReading, GroundTruthPose, RgbFrame, Sample,
 };
 use nalgebra::{Vector2, Vector3};
 use rand::SeedableRng;
@@ -115,30 +115,6 @@ pub enum SimError {
     Kinect(#[from] super::kinect::KinectError),
     #[error("the route of world `{0}` has fewer than one waypoint")]
     NoRoute(String),
-}
-
-/// One sample of the simulated sensors (or a collision), in time order.
-#[derive(Debug, Clone, PartialEq)]
-pub enum SimSample {
-    Encoder(EncoderReading),
-    Depth(DepthFrame),
-    Rgb(RgbFrame),
-    Accel(AccelSample),
-    GroundTruth(GroundTruthPose),
-    Collision(CollisionEvent),
-}
-
-impl SimSample {
-    pub fn t(&self) -> f64 {
-        match self {
-            SimSample::Encoder(s) => s.t,
-            SimSample::Depth(s) => s.t,
-            SimSample::Rgb(s) => s.t,
-            SimSample::Accel(s) => s.t,
-            SimSample::GroundTruth(s) => s.t,
-            SimSample::Collision(s) => s.t,
-        }
-    }
 }
 
 /// The corner radius of the route the user follows: tighter than the world's own rounding,
@@ -392,7 +368,7 @@ impl Simulator {
 
     /// Runs the physics until time `until` (or the end), appending every sensor sample due on
     /// the way to `out` in time order.
-    pub fn advance(&mut self, until: f64, out: &mut Vec<SimSample>) -> Result<(), SimError> {
+    pub fn advance(&mut self, until: f64, out: &mut Vec<Sample>) -> Result<(), SimError> {
         let dt = self.settings.physics_step_s;
         while self.time() + 0.5 * dt < until && !self.finished() {
             self.physics_step(dt, out)?;
@@ -400,7 +376,7 @@ impl Simulator {
         Ok(())
     }
 
-    fn physics_step(&mut self, dt: f64, out: &mut Vec<SimSample>) -> Result<(), SimError> {
+    fn physics_step(&mut self, dt: f64, out: &mut Vec<Sample>) -> Result<(), SimError> {
         let t = self.time();
         // Sensors sample the state at the start of the step.
         self.emit_sensors(t, dt, out)?;
@@ -443,13 +419,12 @@ impl Simulator {
         }
         let now = t + dt;
         self.step += 1;
-        if let Some(e) = self.tracker.update(now, after.x, after.y, &self.touches) {
-            out.push(SimSample::Collision(e));
-        }
+        // Collision events are kept by the tracker (`Simulator::collisions`), not streamed.
+        self.tracker.update(now, after.x, after.y, &self.touches);
         Ok(())
     }
 
-    fn emit_sensors(&mut self, t: f64, dt: f64, out: &mut Vec<SimSample>) -> Result<(), SimError> {
+    fn emit_sensors(&mut self, t: f64, dt: f64, out: &mut Vec<Sample>) -> Result<(), SimError> {
         let s = *self.walker.state();
         self.encoder_buf.clear();
         self.encoders.update(
@@ -458,10 +433,10 @@ impl Simulator {
             s.right.angle_rad,
             &mut self.encoder_buf,
         )?;
-        out.extend(self.encoder_buf.drain(..).map(SimSample::Encoder));
+        out.extend(self.encoder_buf.drain(..).map(Sample::Encoder));
         let pose = s.pose();
         if self.ground_truth.due(t) {
-            out.push(SimSample::GroundTruth(GroundTruthPose {
+            out.push(Sample::GroundTruth(GroundTruthPose {
                 t,
                 pose: pose3_from_pose2(&pose),
             }));
@@ -478,20 +453,20 @@ impl Simulator {
                     &world_from_camera,
                     &mut self.rng_depth,
                 );
-                out.push(SimSample::Depth(DepthFrame { t, image }));
+                out.push(Sample::Depth(DepthFrame { t, image }));
             }
             if self.settings.render_rgb && self.rgb_frames.due(t) {
                 let world_from_rgb = self.renderer.world_from_rgb_camera(&world_from_camera);
                 let image =
                     self.renderer
                         .render_rgb(&self.world, &world_from_rgb, &mut self.rng_rgb);
-                out.push(SimSample::Rgb(RgbFrame { t, image }));
+                out.push(Sample::Rgb(RgbFrame { t, image }));
             }
             let a = Vector3::new(accel.x, accel.y, 0.0);
             let f = self
                 .renderer
                 .accelerometer(&world_from_camera, &a, &mut self.rng_accel);
-            out.push(SimSample::Accel(AccelSample {
+            out.push(Sample::Accel(AccelSample {
                 t,
                 specific_force: f,
             }));

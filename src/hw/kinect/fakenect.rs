@@ -21,6 +21,7 @@ use super::disparity::{metres_to_raw, RAW_MAX_VALID};
 use super::ffi::{FreenectRawTiltState, FREENECT_COUNTS_PER_G};
 use super::{camera_to_mks, HEIGHT, WIDTH};
 use crate::dataset::{Dataset, DatasetError, ReadOptions, Record};
+use crate::sensors::Sample;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -109,7 +110,7 @@ pub fn write_dump(dataset: &Dataset, out: &Path) -> Result<DumpStats, FakenectEr
         let secs = DUMP_START_S + rel;
         let ticks = ((rel * DEVICE_TICKS_PER_S).round() as u64 % (1u64 << 32)) as u32;
         let (name, bytes) = match record {
-            Record::Depth(f) => {
+            Record::Sample(Sample::Depth(f)) => {
                 let img = &f.image;
                 if img.width != WIDTH || img.height != HEIGHT {
                     return Err(FakenectError::ImageSize {
@@ -138,7 +139,7 @@ pub fn write_dump(dataset: &Dataset, out: &Path) -> Result<DumpStats, FakenectEr
                 stats.depth += 1;
                 (format!("d-{secs:.6}-{ticks}.pgm"), bytes)
             }
-            Record::Rgb(f) => {
+            Record::Sample(Sample::Rgb(f)) => {
                 let img = &f.image;
                 if img.width != WIDTH
                     || img.height != HEIGHT
@@ -156,7 +157,7 @@ pub fn write_dump(dataset: &Dataset, out: &Path) -> Result<DumpStats, FakenectEr
                 stats.rgb += 1;
                 (format!("r-{secs:.6}-{ticks}.ppm"), bytes)
             }
-            Record::Accel(a) => {
+            Record::Sample(Sample::Accel(a)) => {
                 let (x, y, z) = camera_to_mks(&a.specific_force);
                 let counts = |v: f64| {
                     let c = (v / GRAVITY * FREENECT_COUNTS_PER_G).round();

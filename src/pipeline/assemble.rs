@@ -1,0 +1,129 @@
+//! Samples to steps: the one place where a stream of samples becomes a [`FrameInput`].
+//!
+//! A depth frame goes with the encoder readings up to its instant (later ones wait for the next
+//! frame), the newest accelerometer sample, the colour frame of its instant or before (used once)
+//! and the landmarks recorded since the previous step. When it is stepped depends on the source:
+//! - as it arrives, for a real-time source (every millisecond of latency counts);
+//! - once everything of its instant has been read, for a deterministic one (the simulator, a
+//!   recording): when a later sample or the frame's own accelerometer sample comes, the source
+//!   pauses, or it ends. The same recording then groups its samples the same way every time.
+
+use super::FrameInput;
+use crate::sensors::{
+    AccelSample, DepthFrame, EncoderReading, LandmarkObservation, RgbFrame, Sample, Time,
+};
+
+#[derive(Debug, Default)]
+pub struct FrameAssembler {
+    on_arrival: bool,
+    encoders: Vec<EncoderReading>,
+    accel: Option<AccelSample>,
+    rgb: Option<RgbFrame>,
+    landmarks: Vec<LandmarkObservation>,
+    pending: Option<DepthFrame>,
+    ready: Option<DepthFrame>,
+}
+
+/// A frame ready to step, with everything that goes with it.
+pub struct Assembled<'a> {
+    pub input: FrameInput<'a>,
+    /// The colour frame that goes with it, if one came (for the tag detector).
+    pub rgb: Option<RgbFrame>,
+}
+
+impl FrameAssembler {
+    /// `on_arrival`: step a frame as soon as it arrives (a real-time source).
+    pub fn new(on_arrival: bool) -> Self {
+        FrameAssembler {
+            on_arrival,
+            ..FrameAssembler::default()
+        }
+    }
+
+    /// Takes one sample; afterwards a frame may be ready ([`FrameAssembler::has_ready`]). A sample
+    /// later than a held frame makes that frame ready and is handed back, to be pushed again
+    /// once the frame is stepped.
+    pub fn push(&mut self, sample: Sample) -> Option<Sample> {
+        if let Some(p) = &self.pending {
+            let own_accel = matches!(&sample, Sample::Accel(a) if a.t == p.t);
+            if sample.t() > p.t && !own_accel {
+                self.ready = self.pending.take();
+                return Some(sample);
+            }
+        }
+        self.add(sample);
+        None
+    }
+
+    fn add(&mut self, sample: Sample) {
+        match sample {
+            Sample::Encoder(r) => self.encoders.push(r),
+            Sample::Accel(a) => {
+                let completes = self.pending.as_ref().is_some_and(|p| p.t == a.t);
+                self.accel = Some(a);
+                if completes {
+                    self.ready = self.pending.take();
+                }
+            }
+            Sample::Depth(f) => {
+                if self.on_arrival {
+                    self.ready = Some(f);
+                } else {
+                    // A second frame before the first was stepped: the first is stepped now.
+                    if let Some(p) = self.pending.take() {
+                        self.ready = Some(p);
+                    }
+                    self.pending = Some(f);
+                }
+            }
+            Sample::Rgb(f) => self.rgb = Some(f),
+            Sample::Landmark(l) => self.landmarks.push(l),
+            Sample::Velocity(_) | Sample::GroundTruth(_) => {}
+        }
+    }
+
+    /// Called when the source pauses or ends: a held frame is complete.
+    pub fn flush(&mut self) {
+        if self.ready.is_none() {
+            self.ready = self.pending.take();
+        }
+    }
+
+    /// Whether a frame is ready.
+    pub fn has_ready(&self) -> bool {
+        self.ready.is_some()
+    }
+
+    /// Lends the ready frame with its readings to `step`, then forgets what was used: the
+    /// readings up to the frame's instant, the landmarks, the colour frame (handed back to
+    /// `step` by value, so a detector can keep it).
+    pub fn step_ready<R>(
+        &mut self,
+        now: Time,
+        extra_landmarks: &[LandmarkObservation],
+        step: impl FnOnce(Assembled<'_>) -> R,
+    ) -> Option<(R, DepthFrame)> {
+        let depth = self.ready.take()?;
+        let upto = self.encoders.partition_point(|r| r.t <= depth.t);
+        let rgb = match &self.rgb {
+            Some(f) if f.t <= depth.t => self.rgb.take(),
+            _ => None,
+        };
+        let mut landmarks = std::mem::take(&mut self.landmarks);
+        landmarks.extend_from_slice(extra_landmarks);
+        let out = step(Assembled {
+            input: FrameInput {
+                now,
+                depth: &depth,
+                encoders: &self.encoders[..upto],
+                accel: self.accel.as_ref(),
+                landmarks: &landmarks,
+            },
+            rgb,
+        });
+        self.encoders.drain(..upto);
+        landmarks.clear();
+        self.landmarks = landmarks;
+        Some((out, depth))
+    }
+}

@@ -1,0 +1,259 @@
+//! The one loop: samples from a source go through the pipeline, its brake commands go to the sink.
+//! The devices (`rollator deploy`), the simulator (`run`, `deploy --simulate`, experiments) and a
+//! recording (`replay`, `eval`) all run here; what only some runs need (ground truth, shadow
+//! localizers, map snapshots, recording, a status line) is an [`Observer`].
+//!
+//! The fail-safe at the device boundary:
+//! - a source or sink error releases both brakes and ends the walk (`ended_by` says why);
+//! - a stretch without frames releases them through the pipeline's watchdog;
+//! - leaving the loop on an error sends a release, and so does leaving it at the end when
+//!   [`DriveOptions::release_at_end`] says so (the walker always does).
+
+use super::assemble::FrameAssembler;
+use super::tags::{DetectionStats, TagStage};
+use super::{FrameInput, Pipeline, StepReport};
+use crate::landmarks::RejectionCounts;
+use crate::sensors::{BrakeCommand, Sample, Time, WalkerIo};
+use std::time::Instant;
+
+/// Whether an observer lets the walk go on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flow {
+    Continue,
+    /// End the walk (the brakes are released); the observer keeps its reason.
+    Stop,
+}
+
+/// One frame's step, as observers see it.
+pub struct StepView<'a> {
+    /// Now on the source's clock, when the step ran.
+    pub now: Time,
+    pub input: &'a FrameInput<'a>,
+    pub report: &'a StepReport,
+    /// The command sent (released when not braking).
+    pub command: &'a BrakeCommand,
+    pub pipeline: &'a Pipeline,
+    /// The walker's true pose, where the source knows it.
+    pub truth: Option<crate::geometry::Pose2>,
+    /// Wall-clock ms of the pipeline step, and from the frame's arrival to its command sent.
+    pub step_ms: f64,
+    pub latency_ms: f64,
+}
+
+/// What a run needs besides the brakes: every hook has a default that does nothing.
+pub trait Observer {
+    /// Every sample the source gave, after any step it completed.
+    fn sample(&mut self, _sample: &Sample) -> Flow {
+        Flow::Continue
+    }
+    /// Every frame stepped, after its command was sent.
+    fn step(&mut self, _step: &StepView<'_>) -> Flow {
+        Flow::Continue
+    }
+    /// Every command sent: a frame's, a watchdog release, the final release.
+    fn command(&mut self, _command: &BrakeCommand) -> Flow {
+        Flow::Continue
+    }
+}
+
+/// How the loop runs.
+pub struct DriveOptions<'a> {
+    /// Send the pipeline's commands (`false`: the brakes stay released, as `rollator record`).
+    pub brake: bool,
+    /// The tag detector, when a localizer uses landmarks.
+    pub tags: Option<TagStage>,
+    pub observers: Vec<&'a mut dyn Observer>,
+    /// Send a release when the source is finished, not only when the walk ends on an error (the
+    /// walker itself does; a finished simulation or recording has nothing left to brake).
+    pub release_at_end: bool,
+}
+
+impl<'a> DriveOptions<'a> {
+    pub fn braking() -> Self {
+        DriveOptions {
+            brake: true,
+            tags: None,
+            observers: Vec::new(),
+            release_at_end: false,
+        }
+    }
+}
+
+/// What a walk did.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct DriveSummary {
+    pub frames: u64,
+    /// Frames whose command had a brake above 5% duty.
+    pub braking_frames: u64,
+    pub releases_by_watchdog: u64,
+    /// Wall-clock time of the pipeline steps, ms.
+    pub step_ms_mean: f64,
+    pub step_ms_max: f64,
+    /// Wall-clock time from a depth frame's arrival (for the Kinect: its callback) to its brake
+    /// command written, ms.
+    pub latency_ms_median: f64,
+    pub latency_ms_mean: f64,
+    pub latency_ms_max: f64,
+    /// Why the walk ended early, if it did (a device error, an observer stopping it).
+    pub ended_by: Option<String>,
+    /// The tag detector's counts and timing, when it ran.
+    pub tags: Option<RejectionCounts>,
+    #[serde(skip)]
+    pub detection: Option<DetectionStats>,
+}
+
+/// Runs the walk until the source is finished, a device fails or an observer stops it.
+pub fn drive(
+    io: &mut dyn WalkerIo,
+    pipeline: &mut Pipeline,
+    options: DriveOptions<'_>,
+) -> DriveSummary {
+    let DriveOptions {
+        brake,
+        mut tags,
+        mut observers,
+        release_at_end,
+    } = options;
+    let real_time = io.real_time();
+    let mut assembler = FrameAssembler::new(real_time);
+    let mut summary = DriveSummary::default();
+    let mut latencies = Vec::new();
+    let mut step_total_ms = 0.0;
+    let ended: Result<(), String> = 'walk: loop {
+        let finished = io.finished();
+        let mut next = if finished {
+            None
+        } else {
+            match io.next_sample(0.05) {
+                Ok(s) => s,
+                Err(e) => break 'walk Err(e.to_string()),
+            }
+        };
+        let arrived = io.arrived().unwrap_or_else(Instant::now);
+        if next.is_none() {
+            // The source paused or ended: a held frame is complete.
+            assembler.flush();
+        }
+        loop {
+            if let Some(s) = next.take() {
+                if !matches!(s, Sample::Depth(_)) && notify(&mut observers, |o| o.sample(&s)) {
+                    break 'walk Err("stopped by an observer".into());
+                }
+                next = assembler.push(s);
+            }
+            if assembler.has_ready() {
+                let detected = tags.as_mut().map(TagStage::take).unwrap_or_default();
+                let now = io.now();
+                let stepped = assembler.step_ready(now, &detected, |frame| {
+                    let clock = Instant::now();
+                    let report = pipeline.step(&frame.input);
+                    let step_ms = clock.elapsed().as_secs_f64() * 1e3;
+                    // A real-time walker stamps a command when it is sent (a frame may have
+                    // waited in the driver's queue); a deterministic run at the frame's instant.
+                    let t = if real_time {
+                        io.now()
+                    } else {
+                        report.command.t
+                    };
+                    let command = if brake {
+                        BrakeCommand {
+                            t,
+                            ..report.command
+                        }
+                    } else {
+                        BrakeCommand::released(t)
+                    };
+                    if let Err(e) = io.send_brakes(&command) {
+                        return Err(e.to_string());
+                    }
+                    let latency_ms = arrived.elapsed().as_secs_f64() * 1e3;
+                    latencies.push(latency_ms);
+                    step_total_ms += step_ms;
+                    summary.step_ms_max = summary.step_ms_max.max(step_ms);
+                    summary.frames += 1;
+                    if command.left.max(command.right) > 0.05 {
+                        summary.braking_frames += 1;
+                    }
+                    let view = StepView {
+                        now,
+                        input: &frame.input,
+                        report: &report,
+                        command: &command,
+                        pipeline,
+                        truth: io.truth(),
+                        step_ms,
+                        latency_ms,
+                    };
+                    let stop = notify(&mut observers, |o| o.step(&view))
+                        | notify(&mut observers, |o| o.command(&command));
+                    Ok((stop, frame.rgb))
+                });
+                if let Some((result, depth)) = stepped {
+                    let (stop, rgb) = match result {
+                        Ok(r) => r,
+                        Err(e) => break 'walk Err(e),
+                    };
+                    if let (Some(stage), Some(rgb)) = (tags.as_mut(), rgb) {
+                        stage.submit(rgb, &depth, arrived);
+                    }
+                    let depth = Sample::Depth(depth);
+                    let stop = stop | notify(&mut observers, |o| o.sample(&depth));
+                    if stop {
+                        break 'walk Err("stopped by an observer".into());
+                    }
+                }
+            }
+            if next.is_none() {
+                break;
+            }
+        }
+        if let Some(release) = pipeline.watchdog(io.now()) {
+            summary.releases_by_watchdog += 1;
+            if let Err(e) = io.send_brakes(&release) {
+                break 'walk Err(e.to_string());
+            }
+            if notify(&mut observers, |o| o.command(&release)) {
+                break 'walk Err("stopped by an observer".into());
+            }
+        }
+        if finished {
+            break Ok(());
+        }
+    };
+    // Whatever ended the walk, the brakes end released (a finished simulation or recording has
+    // nothing left to brake).
+    if ended.is_err() || release_at_end {
+        let release = BrakeCommand::released(io.now());
+        if io.send_brakes(&release).is_ok() {
+            notify(&mut observers, |o| o.command(&release));
+        }
+        pipeline.release_brakes();
+    }
+    summary.ended_by = ended.err();
+    if summary.frames > 0 {
+        summary.step_ms_mean = step_total_ms / summary.frames as f64;
+    }
+    latencies.sort_by(f64::total_cmp);
+    summary.latency_ms_median = latencies.get(latencies.len() / 2).copied().unwrap_or(0.0);
+    summary.latency_ms_max = latencies.last().copied().unwrap_or(0.0);
+    if !latencies.is_empty() {
+        summary.latency_ms_mean = latencies.iter().sum::<f64>() / latencies.len() as f64;
+    }
+    if let Some(stage) = &tags {
+        summary.tags = Some(stage.counts());
+        summary.detection = Some(stage.stats().clone());
+    }
+    summary
+}
+
+/// Tells every observer; `true` when one of them stops the walk.
+fn notify(
+    observers: &mut [&mut dyn Observer],
+    mut f: impl FnMut(&mut dyn Observer) -> Flow,
+) -> bool {
+    let mut stop = false;
+    for o in observers.iter_mut() {
+        stop |= f(&mut **o) == Flow::Stop;
+    }
+    stop
+}

@@ -1,0 +1,210 @@
+//! AprilTag detection on its own thread, beside the loop: the costliest step (about 10 ms a colour
+//! frame) never holds up a frame's brake command.
+//!
+//! Two hand-offs:
+//! - [`Handoff::NextFrame`] (the simulator, a recording): the tags of the colour frame that went
+//!   with frame k are used at frame k + 1, waited for if need be. Deterministic: the same seed
+//!   gives the same bits however fast the machine.
+//! - [`Handoff::WhenReady`] (the devices): a step takes whatever the detector has finished and
+//!   never waits; a colour frame that comes while the detector is busy is skipped (counted).
+
+use crate::config::{KinectCalibration, LandmarkConfig};
+use crate::landmarks::{LandmarkError, RejectionCounts, TagFrontEnd};
+use crate::sensors::{DepthFrame, LandmarkObservation, RgbFrame};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError};
+use std::thread::JoinHandle;
+use std::time::Instant;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Handoff {
+    NextFrame,
+    WhenReady,
+}
+
+/// What the detector did, for summaries and benches.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct DetectionStats {
+    /// Colour frames handed to the detector.
+    pub submitted: u64,
+    /// Colour frames skipped because the detector was still busy (only when ready).
+    pub skipped_busy: u64,
+    /// Detector results used by a step.
+    pub used: u64,
+    /// Wall-clock seconds the detector spent (on its own thread).
+    pub detect_seconds: f64,
+    /// Wall-clock ms from a colour frame's arrival to its tags being used by a step.
+    pub latency_ms: Vec<f64>,
+}
+
+struct Job {
+    rgb: RgbFrame,
+    depth: DepthFrame,
+    arrived: Instant,
+}
+
+struct Done {
+    observations: Vec<LandmarkObservation>,
+    counts: RejectionCounts,
+    seconds: f64,
+    arrived: Instant,
+}
+
+pub struct TagStage {
+    handoff: Handoff,
+    jobs: Option<SyncSender<Job>>,
+    done: Receiver<Done>,
+    worker: Option<JoinHandle<()>>,
+    in_flight: bool,
+    counts: RejectionCounts,
+    stats: DetectionStats,
+}
+
+impl TagStage {
+    /// Starts the detector thread (the detector is built there: the C library's state stays on
+    /// one thread).
+    pub fn start(
+        config: &LandmarkConfig,
+        kinect: &KinectCalibration,
+        handoff: Handoff,
+    ) -> Result<Self, LandmarkError> {
+        let (jobs_tx, jobs_rx) = sync_channel::<Job>(1);
+        let (done_tx, done_rx) = sync_channel::<Done>(1);
+        let (ready_tx, ready_rx) = sync_channel::<Result<(), LandmarkError>>(1);
+        let (config, kinect) = (config.clone(), *kinect);
+        let worker = std::thread::Builder::new()
+            .name("tag-detector".into())
+            .spawn(move || {
+                let mut front_end = match TagFrontEnd::new(&config, &kinect) {
+                    Ok(f) => {
+                        let _ = ready_tx.send(Ok(()));
+                        f
+                    }
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(e));
+                        return;
+                    }
+                };
+                for job in jobs_rx {
+                    let clock = Instant::now();
+                    let tags = front_end.observe(&job.rgb, Some(&job.depth));
+                    let done = Done {
+                        observations: tags.observations,
+                        counts: *front_end.counts(),
+                        seconds: clock.elapsed().as_secs_f64(),
+                        arrived: job.arrived,
+                    };
+                    if done_tx.send(done).is_err() {
+                        return;
+                    }
+                }
+            })
+            .map_err(|e| LandmarkError::Config(format!("cannot start the tag detector: {e}")))?;
+        match ready_rx.recv() {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => return Err(e),
+            Err(_) => {
+                return Err(LandmarkError::Config(
+                    "the tag detector thread ended at start".into(),
+                ))
+            }
+        }
+        Ok(TagStage {
+            handoff,
+            jobs: Some(jobs_tx),
+            done: done_rx,
+            worker: Some(worker),
+            in_flight: false,
+            counts: RejectionCounts::default(),
+            stats: DetectionStats::default(),
+        })
+    }
+
+    /// The detector `config`'s localizer needs: `None` when it uses no landmarks.
+    pub fn for_config(
+        config: &crate::config::RunConfig,
+        calibration: &crate::config::Calibration,
+        handoff: Handoff,
+    ) -> Result<Option<Self>, LandmarkError> {
+        if !config.localizer.kind.uses_landmarks() {
+            return Ok(None);
+        }
+        Self::start(&config.landmarks, &calibration.kinect, handoff).map(Some)
+    }
+
+    /// The observations to use at this step: the detector's last result, if it is due (waited
+    /// for) or finished (taken).
+    pub fn take(&mut self) -> Vec<LandmarkObservation> {
+        if !self.in_flight {
+            return Vec::new();
+        }
+        let done = match self.handoff {
+            Handoff::NextFrame => self.done.recv().ok(),
+            Handoff::WhenReady => match self.done.try_recv() {
+                Ok(d) => Some(d),
+                Err(TryRecvError::Empty) => return Vec::new(),
+                Err(TryRecvError::Disconnected) => None,
+            },
+        };
+        self.in_flight = false;
+        let Some(done) = done else {
+            return Vec::new();
+        };
+        self.counts = done.counts;
+        self.stats.used += 1;
+        self.stats.detect_seconds += done.seconds;
+        self.stats
+            .latency_ms
+            .push(done.arrived.elapsed().as_secs_f64() * 1e3);
+        done.observations
+    }
+
+    /// Hands a colour frame (and the depth frame that refines its ranges) to the detector.
+    pub fn submit(&mut self, rgb: RgbFrame, depth: &DepthFrame, arrived: Instant) {
+        if self.in_flight {
+            // Only when ready: the previous frame's tags are not taken yet.
+            self.stats.skipped_busy += 1;
+            return;
+        }
+        let Some(jobs) = &self.jobs else { return };
+        let job = Job {
+            rgb,
+            depth: depth.clone(),
+            arrived,
+        };
+        if jobs.send(job).is_ok() {
+            self.in_flight = true;
+            self.stats.submitted += 1;
+        }
+    }
+
+    /// What the front-end has accepted and rejected, by reason, as of its last result used.
+    pub fn counts(&self) -> RejectionCounts {
+        self.counts
+    }
+
+    pub fn stats(&self) -> &DetectionStats {
+        &self.stats
+    }
+}
+
+impl Drop for TagStage {
+    fn drop(&mut self) {
+        self.jobs = None;
+        // Unblock a worker waiting to hand over a result nobody will take.
+        while self.done.try_recv().is_ok() {}
+        if let Some(w) = self.worker.take() {
+            // Drain until the worker has seen the closed job queue and ended.
+            while !w.is_finished() {
+                if self
+                    .done
+                    .recv_timeout(std::time::Duration::from_millis(5))
+                    .is_err()
+                    && w.is_finished()
+                {
+                    break;
+                }
+            }
+            let _ = w.join();
+        }
+    }
+}
