@@ -29,6 +29,17 @@ impl Side {
     }
 }
 
+/// What the decisions found this frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decision {
+    /// Walker front to the nearest obstacle in the corridor, `None` if clear.
+    pub front_distance_m: Option<f64>,
+    pub side: Side,
+    /// An obstacle right beside the walker on the turning side: turning now would sweep the
+    /// rear wheel and the frame into it, so the brakes wait.
+    pub side_blocked: bool,
+}
+
 /// The walker's footprint as the decisions need it, in the walker frame (rear-axle midpoint).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Corridor {

@@ -1,5 +1,5 @@
 use super::*;
-use crate::config::{Calibration, MapConfig};
+use crate::config::{Calibration, ControlConfig, ControllerKind, MapConfig};
 use crate::geometry::Pose2;
 use crate::map::{OccupancyGrid, ViewRegion};
 use nalgebra::Vector2;

@@ -18,10 +18,7 @@ pub use motion::MotionEstimator;
 pub use picture::{write_dragged_picture, write_map_picture, DraggedScene, MapScene};
 
 use crate::config::{Calibration, RunConfig};
-use crate::control::{
-    front_distance, open_space, side_blocked, ArcSettings, BrakeController, BrakeDuties, Corridor,
-    Decision, Motion, OpenSpace, SideChooser, SideStrip, UserIntent,
-};
+use crate::control::{BrakeController, BrakeDuties, Decider, Decision, Motion, OpenSpace};
 use crate::geometry::Pose2;
 use crate::landmarks::{MeasurementNoise, TagFrontEnd};
 use crate::localize::{
@@ -178,18 +175,11 @@ pub struct Pipeline {
     localizer: Box<dyn Localizer>,
     grid: OccupancyGrid,
     view: ViewRegion,
-    corridor: Corridor,
-    strip: SideStrip,
-    arc: ArcSettings,
-    chooser: SideChooser,
-    intent: UserIntent,
-    controller: BrakeController,
+    /// The decisions and the controller, with the duties on the brakes.
+    decider: Decider,
     motion: MotionEstimator,
     gravity: GravityFilter,
-    space: OpenSpace,
-    applied: BrakeDuties,
     stale_after_s: f64,
-    pwm_steps: f64,
     last_frame_t: Option<Time>,
     last_command_t: Option<Time>,
     faults: FaultCounts,
@@ -239,24 +229,6 @@ impl Pipeline {
             max_range_m: depth.max_range_m,
         };
         let c = &config.control;
-        let frame = &calibration.walker.frame;
-        let corridor = Corridor {
-            front_m: frame.length_m - frame.rear_overhang_m,
-            half_width_m: 0.5 * frame.width_m,
-            length_m: c.seen_empty_range_m.max(c.d_max_m),
-        };
-        let strip = SideStrip {
-            rear_m: -(frame.rear_overhang_m + 0.05),
-            front_m: frame.length_m - frame.rear_overhang_m,
-            half_width_m: 0.5 * frame.width_m + frame.rear_wheel_protrusion_m,
-            clearance_m: c.side_clearance_m,
-        };
-        let arc = ArcSettings {
-            half_width_rad: c.arc_half_width_deg.to_radians(),
-            sub_arc_rad: c.sub_arc_deg.to_radians(),
-            range_m: c.seen_empty_range_m,
-            min_range_m: depth.min_range_m,
-        };
         Ok(Pipeline {
             tags,
             extractor,
@@ -264,21 +236,10 @@ impl Pipeline {
             localizer,
             grid,
             view,
-            corridor,
-            strip,
-            arc,
-            chooser: SideChooser::new(c.side_hysteresis),
-            intent: UserIntent {
-                min_difference_n: c.intent_min_difference_n,
-                weight: c.intent_weight,
-            },
-            controller: BrakeController::new(c, &calibration.walker, &calibration.brakes),
+            decider: Decider::new(c, calibration),
             motion: MotionEstimator::new(0.1),
             gravity: GravityFilter::new(&calibration.kinect.mount.walker_from_camera(), 1.0),
-            space: OpenSpace::default(),
-            applied: BrakeDuties::RELEASED,
             stale_after_s: c.stale_after_s,
-            pwm_steps: calibration.brakes.pwm_steps.max(1) as f64,
             last_frame_t: None,
             last_command_t: None,
             faults: FaultCounts::default(),
@@ -347,29 +308,11 @@ impl Pipeline {
             return self.release(report, Fault::PoseNotFinite, input.now);
         }
         self.grid.insert(&pose, &scan.points, &self.view);
-        // Distance ahead and the open side.
+        // Distance ahead and the open side, then the brake duties for them (in PWM steps).
         let camera = pose * self.view.camera;
-        let front = front_distance(&self.grid, &pose, &self.corridor);
-        open_space(&self.grid, &camera, &self.arc, &mut self.space);
-        let hands = self.handle_forces(&motion);
-        let side = self
-            .chooser
-            .choose_with_intent(&self.space, self.intent.of(&hands));
-        let decision = Decision {
-            front_distance_m: front,
-            side,
-            side_blocked: side_blocked(&self.grid, &pose, side, &self.strip),
-        };
+        let decision = self.decider.decide(&self.grid, &pose, &camera, &motion);
         report.decision = Some(decision);
-        // Brake duties for that decision.
-        // The board's PWM resolution: what is applied is what the closed loop must account for.
-        let duties = self.controller.command(&decision, &motion, &self.applied);
-        let quantize = |d: f64| (d * self.pwm_steps).round() / self.pwm_steps;
-        let duties = BrakeDuties {
-            left: quantize(duties.left),
-            right: quantize(duties.right),
-        };
-        self.applied = duties;
+        let duties = self.decider.command(&decision, &motion);
         self.last_command_t = Some(input.now);
         report.command.left = duties.left;
         report.command.right = duties.right;
@@ -393,34 +336,24 @@ impl Pipeline {
         self.tags.as_ref().map(|t| *t.counts())
     }
 
-    /// The user's handle forces explaining the measured motion under the applied brakes (eq. 5.11).
-    fn handle_forces(&self, motion: &Motion) -> crate::control::HandleForces {
-        let a = self.controller.actuator();
-        let applied = crate::control::BrakeForces {
-            left_n: a.force_for_duty(self.applied.left),
-            right_n: a.force_for_duty(self.applied.right),
-        };
-        self.controller.law().handle_forces(motion, &applied)
-    }
-
     /// For a pipeline that watches but does not drive the brakes: the duties actually applied,
     /// which the motion model needs (a braked wheel slips).
     pub fn assume_applied(&mut self, command: &BrakeCommand) {
-        self.applied = BrakeDuties {
+        self.decider.assume_applied(BrakeDuties {
             left: command.left,
             right: command.right,
-        };
+        });
     }
 
     /// Call between frames: when no frame has been processed for longer than the staleness
     /// limit while a brake is on, returns the release command to send (counted once per stall).
     pub fn watchdog(&mut self, now: Time) -> Option<BrakeCommand> {
-        let engaged = self.applied != BrakeDuties::RELEASED;
+        let engaged = self.decider.engaged();
         let late = self
             .last_command_t
             .is_none_or(|t| (now - t).is_nan() || now - t > self.stale_after_s);
         if engaged && late {
-            self.applied = BrakeDuties::RELEASED;
+            self.decider.release();
             self.faults.watchdog += 1;
             return Some(BrakeCommand {
                 t: now,
@@ -438,8 +371,9 @@ impl Pipeline {
         for r in readings {
             match self.odometer.update(r) {
                 Ok(Some(mut delta)) => {
-                    delta.brake_left = self.applied.left;
-                    delta.brake_right = self.applied.right;
+                    let applied = self.decider.applied();
+                    delta.brake_left = applied.left;
+                    delta.brake_right = applied.right;
                     self.motion.add(&delta, self.odometer.calibration().track_m);
                     let clock = std::time::Instant::now();
                     self.localizer.predict(&delta);
@@ -486,7 +420,7 @@ impl Pipeline {
 
     fn release(&mut self, mut report: StepReport, fault: Fault, now: Time) -> StepReport {
         self.faults.count(&fault);
-        self.applied = BrakeDuties::RELEASED;
+        self.decider.release();
         self.last_command_t = Some(now);
         report.command.left = 0.0;
         report.command.right = 0.0;
@@ -517,7 +451,7 @@ impl Pipeline {
     }
 
     pub fn open_space(&self) -> &OpenSpace {
-        &self.space
+        self.decider.open_space()
     }
 
     pub fn view(&self) -> &ViewRegion {
@@ -533,7 +467,11 @@ impl Pipeline {
     }
 
     pub fn controller(&self) -> &BrakeController {
-        &self.controller
+        self.decider.controller()
+    }
+
+    pub fn decider(&self) -> &Decider {
+        &self.decider
     }
 
     /// The camera's pose on the floor for a walker pose.

@@ -18,23 +18,10 @@
 //! bang-bang. That behaviour is kept behind [`ClosedLoop::thesis_unsigned_radius`] for the
 //! experiment that measures it.
 
+use super::actuator::{BrakeActuator, BrakeDuties, BrakeForces};
+use super::controller::BrakeLaw;
 use super::decision::Side;
-
-/// Measured motion of the walker (from the encoders).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Motion {
-    /// Forward speed of the rear-axle midpoint.
-    pub speed_m_per_s: f64,
-    /// Yaw rate, counter-clockwise positive.
-    pub yaw_rate_rad_per_s: f64,
-}
-
-/// Forces of the two brakes at the floor (N, resisting forward motion).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct BrakeForces {
-    pub left_n: f64,
-    pub right_n: f64,
-}
+use super::Motion;
 
 /// The user's forward push on each handle (N).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -149,14 +136,27 @@ impl ClosedLoop {
     }
 }
 
-/// Eq. 5.13: the open-loop brake level (0..1) for an obstacle at `distance_m`: none beyond
-/// d_max, full at or below d_min, linear in between.
-pub fn open_loop_level(distance_m: f64, d_min_m: f64, d_max_m: f64) -> f64 {
-    if !distance_m.is_finite() || distance_m >= d_max_m {
-        0.0
-    } else if distance_m <= d_min_m {
-        1.0
-    } else {
-        (d_max_m - distance_m) / (d_max_m - d_min_m)
+/// Eq. 5.17 as a [`BrakeLaw`]: the applied duties' forces give the handle forces (5.11), the
+/// law the brake forces (5.15, 5.17), the actuator their duties.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClosedLoopLaw {
+    pub model: ClosedLoop,
+    pub actuator: BrakeActuator,
+}
+
+impl BrakeLaw for ClosedLoopLaw {
+    fn name(&self) -> &'static str {
+        "closed-loop"
+    }
+
+    fn duties(
+        &self,
+        distance_m: f64,
+        side: Side,
+        motion: &Motion,
+        applied: &BrakeForces,
+    ) -> BrakeDuties {
+        let f = self.model.brakes(distance_m, side, motion, applied);
+        self.actuator.duties(&f)
     }
 }
