@@ -480,3 +480,217 @@ fn the_users_own_turn_tips_a_close_choice_but_not_a_clear_one() {
         Side::Right
     );
 }
+
+#[test]
+fn every_law_is_named_as_its_controller_kind() {
+    for kind in [
+        ControllerKind::None,
+        ControllerKind::OpenLoop,
+        ControllerKind::ClosedLoop,
+    ] {
+        let c = controller(kind);
+        assert_eq!(c.law().name(), kind.name());
+        assert_eq!(c.kind(), kind);
+    }
+}
+
+#[test]
+fn the_released_law_never_brakes() {
+    let applied = BrakeForces {
+        left_n: 20.0,
+        right_n: 5.0,
+    };
+    for distance in [0.0, 0.3, 0.875, 1.2, f64::NAN] {
+        for side in [Side::Left, Side::Right] {
+            for speed in [0.0, 1.0, 3.0] {
+                let motion = Motion {
+                    speed_m_per_s: speed,
+                    yaw_rate_rad_per_s: 0.2,
+                };
+                assert_eq!(
+                    Released.duties(distance, side, &motion, &applied),
+                    BrakeDuties::RELEASED
+                );
+            }
+        }
+    }
+}
+
+/// A wall across the way `distance_m` ahead of the builtin walker's front (0.695 m ahead of the
+/// axle), a grid that has seen it, and the camera's pose.
+fn wall_ahead(distance_m: f64) -> (OccupancyGrid, Pose2) {
+    let x = 0.695 + distance_m;
+    let wall = segment(Vector2::new(x, -0.6), Vector2::new(x, 0.6));
+    (
+        grid_with(&wall, Pose2::IDENTITY, 3),
+        Pose2::new(0.41, 0.0, 0.0),
+    )
+}
+
+fn decider(kind: ControllerKind, cal: &Calibration) -> Decider {
+    let config = ControlConfig {
+        controller: kind,
+        ..ControlConfig::default()
+    };
+    Decider::new(&config, cal)
+}
+
+const MOVING: Motion = Motion {
+    speed_m_per_s: 1.0,
+    yaw_rate_rad_per_s: 0.0,
+};
+
+#[test]
+fn the_decider_measures_the_wall_ahead_and_the_manual_baseline_leaves_it_alone() {
+    let cal = Calibration::builtin();
+    let (grid, camera) = wall_ahead(0.9);
+    let mut none = decider(ControllerKind::None, &cal);
+    for _ in 0..5 {
+        let d = none.decide(&grid, &Pose2::IDENTITY, &camera, &MOVING);
+        let front = d.front_distance_m.expect("wall ahead");
+        assert!(close(front, 0.9, 0.05), "{front}");
+        assert!(!none.open_space().sub_arcs.is_empty());
+        assert_eq!(none.command(&d, &MOVING), BrakeDuties::RELEASED);
+        assert!(!none.engaged());
+    }
+    // The open loop brakes the same decision.
+    let mut open = decider(ControllerKind::OpenLoop, &cal);
+    let d = open.decide(&grid, &Pose2::IDENTITY, &camera, &MOVING);
+    let c = open.command(&d, &MOVING);
+    assert!(c.left.max(c.right) > 0.0, "{c:?}");
+    assert!(open.engaged());
+    assert_eq!(open.applied(), c);
+}
+
+#[test]
+fn pwm_quantisation_lands_on_the_boards_steps() {
+    let pwm = Pwm::new(255);
+    assert_eq!(pwm.steps(), 255.0);
+    assert_eq!(pwm.quantize(0.5), 128.0 / 255.0);
+    assert_eq!(pwm.quantize(0.001), 0.0);
+    assert_eq!(pwm.quantize(1.0), 1.0);
+    assert_eq!(Pwm::new(0).steps(), 1.0, "no board has 0 steps");
+    assert_eq!(Pwm::new(0).quantize(0.4), 0.0);
+    // A coarse board: the decider's duties are whole tenths, the open loop's level rounded.
+    let mut cal = Calibration::builtin();
+    cal.brakes.pwm_steps = 10;
+    let (grid, camera) = wall_ahead(0.9);
+    let mut open = decider(ControllerKind::OpenLoop, &cal);
+    let d = open.decide(&grid, &Pose2::IDENTITY, &camera, &MOVING);
+    let front = d.front_distance_m.unwrap();
+    let c = open.command(&d, &MOVING);
+    let level = open_loop_level(front, 0.5, 1.25);
+    let braked = c.left.max(c.right);
+    assert_eq!(braked, (level * 10.0).round() / 10.0, "{c:?} for {level}");
+    assert_eq!(braked * 10.0, (braked * 10.0).round());
+    assert!((braked - level).abs() <= 0.05 + 1e-12);
+    // The closed loop's duties too, and they are what is applied.
+    let mut closed = decider(ControllerKind::ClosedLoop, &cal);
+    for _ in 0..4 {
+        let d = closed.decide(&grid, &Pose2::IDENTITY, &camera, &MOVING);
+        let c = closed.command(&d, &MOVING);
+        for duty in [c.left, c.right] {
+            assert!((duty * 10.0 - (duty * 10.0).round()).abs() < 1e-12, "{c:?}");
+        }
+        assert_eq!(closed.applied(), c);
+    }
+}
+
+#[test]
+fn release_takes_the_brakes_off_and_assumed_duties_are_applied() {
+    let cal = Calibration::builtin();
+    let (grid, camera) = wall_ahead(0.7);
+    let mut open = decider(ControllerKind::OpenLoop, &cal);
+    assert!(!open.engaged(), "starts released");
+    let d = open.decide(&grid, &Pose2::IDENTITY, &camera, &MOVING);
+    open.command(&d, &MOVING);
+    assert!(open.engaged());
+    open.release();
+    assert!(!open.engaged());
+    assert_eq!(open.applied(), BrakeDuties::RELEASED);
+    let on = BrakeDuties {
+        left: 0.2,
+        right: 0.0,
+    };
+    open.assume_applied(on);
+    assert!(open.engaged());
+    assert_eq!(open.applied(), on);
+}
+
+#[test]
+fn the_closed_loop_accounts_for_the_duties_applied() {
+    // The same motion under a braked turning wheel means the user pushed harder (eq. 5.11), which
+    // takes more braking to turn on the same radius.
+    let cal = Calibration::builtin();
+    let (grid, camera) = wall_ahead(0.9);
+    let mut closed = decider(ControllerKind::ClosedLoop, &cal);
+    let d = closed.decide(&grid, &Pose2::IDENTITY, &camera, &MOVING);
+    let turning = |b: BrakeDuties| match d.side {
+        Side::Left => b.left,
+        Side::Right => b.right,
+    };
+    let from_released = closed.command(&d, &MOVING);
+    closed.assume_applied(BrakeDuties::on(d.side, 0.5));
+    let from_braked = closed.command(&d, &MOVING);
+    assert!(
+        turning(from_braked) > turning(from_released),
+        "{from_braked:?} {from_released:?}"
+    );
+}
+
+/// A law of the future: a fixed level on the turning side.
+#[derive(Debug)]
+struct Fixed(f64);
+
+impl BrakeLaw for Fixed {
+    fn name(&self) -> &'static str {
+        "fixed"
+    }
+
+    fn duties(&self, _: f64, side: Side, _: &Motion, _: &BrakeForces) -> BrakeDuties {
+        BrakeDuties::on(side, self.0)
+    }
+}
+
+#[test]
+fn a_new_law_plugs_in_behind_the_shared_guards() {
+    let cal = Calibration::builtin();
+    let config = ControlConfig::default();
+    let c = BrakeController::with_law(&config, &cal.walker, &cal.brakes, Box::new(Fixed(0.3)));
+    assert_eq!(c.law().name(), "fixed");
+    let near = Decision {
+        front_distance_m: Some(1.0),
+        side: Side::Right,
+        side_blocked: false,
+    };
+    let none = BrakeDuties::RELEASED;
+    assert_eq!(
+        c.command(&near, &MOVING, &none),
+        BrakeDuties {
+            left: 0.0,
+            right: 0.3
+        }
+    );
+    // The guards hold whatever the law: standing, far, clear, blocked.
+    assert_eq!(c.command(&near, &Motion::default(), &none), none);
+    let far = Decision {
+        front_distance_m: Some(1.3),
+        ..near
+    };
+    assert_eq!(c.command(&far, &MOVING, &none), none);
+    let clear = Decision {
+        front_distance_m: None,
+        ..near
+    };
+    assert_eq!(c.command(&clear, &MOVING, &none), none);
+    let blocked = Decision {
+        side_blocked: true,
+        ..near
+    };
+    assert_eq!(c.command(&blocked, &MOVING, &none), none);
+    // And in a decider, in whole PWM steps: 0.3 * 255 = 76.5 -> 77.
+    let mut d = Decider::with_controller(&config, &cal, c);
+    let duties = d.command(&near, &MOVING);
+    assert_eq!(duties.right, 77.0 / 255.0);
+    assert_eq!(d.controller().law().name(), "fixed");
+}
