@@ -19,17 +19,14 @@ pub use motion::MotionEstimator;
 pub use tags::{DetectionStats, Handoff, TagStage};
 
 use crate::config::{Calibration, RunConfig};
-use crate::control::{
-    front_distance, open_space, side_blocked, ArcSettings, BrakeController, BrakeDuties, Corridor,
-    Decision, Motion, OpenSpace, SideChooser, SideStrip, UserIntent,
-};
+use crate::control::{BrakeController, BrakeDuties, Decider, Decision, Motion, OpenSpace};
 use crate::geometry::Pose2;
 use crate::landmarks::MeasurementNoise;
 use crate::localize::{
     build_localizer, Localizer, LocalizerSetup, Observations, Odometer, OdometryRejection,
 };
 use crate::map::{GridError, OccupancyGrid, ViewRegion};
-use crate::perception::{ObstacleExtractor, PerceptionError};
+use crate::perception::{ObstacleExtractor, ObstacleScan as Scan, PerceptionError};
 use crate::sensors::{
     AccelSample, BrakeCommand, DepthFrame, EncoderReading, LandmarkObservation, Time,
 };
@@ -167,6 +164,21 @@ pub struct StepReport {
     pub fault: Option<Fault>,
 }
 
+impl StepReport {
+    /// A step that released the brakes (what a step reports until it gets further).
+    fn released(t: Time, pose: Pose2, motion: Motion) -> Self {
+        StepReport {
+            command: BrakeCommand::released(t),
+            pose,
+            motion,
+            decision: None,
+            points: 0,
+            landmarks_used: 0,
+            fault: None,
+        }
+    }
+}
+
 /// The braking pipeline with its state: localizer, map, side choice and the brakes' last command.
 pub struct Pipeline {
     extractor: ObstacleExtractor,
@@ -174,18 +186,11 @@ pub struct Pipeline {
     localizer: Box<dyn Localizer>,
     grid: OccupancyGrid,
     view: ViewRegion,
-    corridor: Corridor,
-    strip: SideStrip,
-    arc: ArcSettings,
-    chooser: SideChooser,
-    intent: UserIntent,
-    controller: BrakeController,
+    /// The decisions and the controller, with the duties on the brakes.
+    decider: Decider,
     motion: MotionEstimator,
     gravity: GravityFilter,
-    space: OpenSpace,
-    applied: BrakeDuties,
     stale_after_s: f64,
-    pwm_steps: f64,
     last_frame_t: Option<Time>,
     last_command_t: Option<Time>,
     faults: FaultCounts,
@@ -201,8 +206,6 @@ impl Pipeline {
         calibration: &Calibration,
         start: Pose2,
     ) -> Result<Self, PipelineError> {
-        let extractor =
-            ObstacleExtractor::from_calibration(&calibration.kinect, &config.perception)?;
         let odometry = crate::config::OdometryCalibration::from_walker(
             &calibration.walker,
             &calibration.encoders,
@@ -212,7 +215,24 @@ impl Pipeline {
             measurement: MeasurementNoise::from_config(&config.landmarks),
             ..LocalizerSetup::new(&config.localizer, &odometry, config.seed)
         };
-        let mut localizer = build_localizer(config.localizer.kind, &setup)?;
+        let localizer = build_localizer(config.localizer.kind, &setup)?;
+        Self::with_localizer(config, calibration, start, localizer)
+    }
+
+    /// The pipeline of `config` with a localizer of the caller's own (any [`Localizer`]; the
+    /// configured `[localizer]` is not used), reset to `start`.
+    pub fn with_localizer(
+        config: &RunConfig,
+        calibration: &Calibration,
+        start: Pose2,
+        mut localizer: Box<dyn Localizer>,
+    ) -> Result<Self, PipelineError> {
+        let extractor =
+            ObstacleExtractor::from_calibration(&calibration.kinect, &config.perception)?;
+        let odometry = crate::config::OdometryCalibration::from_walker(
+            &calibration.walker,
+            &calibration.encoders,
+        );
         localizer.reset(start, 0.0);
         let grid = OccupancyGrid::new(&config.map, start.translation())?;
         let mount = &calibration.kinect.mount;
@@ -228,45 +248,16 @@ impl Pipeline {
             max_range_m: depth.max_range_m,
         };
         let c = &config.control;
-        let frame = &calibration.walker.frame;
-        let corridor = Corridor {
-            front_m: frame.length_m - frame.rear_overhang_m,
-            half_width_m: 0.5 * frame.width_m,
-            length_m: c.seen_empty_range_m.max(c.d_max_m),
-        };
-        let strip = SideStrip {
-            rear_m: -(frame.rear_overhang_m + 0.05),
-            front_m: frame.length_m - frame.rear_overhang_m,
-            half_width_m: 0.5 * frame.width_m + frame.rear_wheel_protrusion_m,
-            clearance_m: c.side_clearance_m,
-        };
-        let arc = ArcSettings {
-            half_width_rad: c.arc_half_width_deg.to_radians(),
-            sub_arc_rad: c.sub_arc_deg.to_radians(),
-            range_m: c.seen_empty_range_m,
-            min_range_m: depth.min_range_m,
-        };
         Ok(Pipeline {
             extractor,
             odometer: Odometer::new(odometry),
             localizer,
             grid,
             view,
-            corridor,
-            strip,
-            arc,
-            chooser: SideChooser::new(c.side_hysteresis),
-            intent: UserIntent {
-                min_difference_n: c.intent_min_difference_n,
-                weight: c.intent_weight,
-            },
-            controller: BrakeController::new(c, &calibration.walker, &calibration.brakes),
+            decider: Decider::new(c, calibration),
             motion: MotionEstimator::new(0.1),
             gravity: GravityFilter::new(&calibration.kinect.mount.walker_from_camera(), 1.0),
-            space: OpenSpace::default(),
-            applied: BrakeDuties::RELEASED,
             stale_after_s: c.stale_after_s,
-            pwm_steps: calibration.brakes.pwm_steps.max(1) as f64,
             last_frame_t: None,
             last_command_t: None,
             faults: FaultCounts::default(),
@@ -275,126 +266,70 @@ impl Pipeline {
         })
     }
 
-    /// One step: the frame through perception, localization, the map, the decisions and the
-    /// controller. Never panics on sensor data: anything invalid releases both brakes and is
-    /// counted in [`Pipeline::faults`].
+    /// One step, as the thesis's Fig. 4.1: perceive, localize, map, decide, command. Never
+    /// panics on sensor data: anything invalid releases both brakes and is counted in
+    /// [`Pipeline::faults`].
     pub fn step(&mut self, input: &FrameInput<'_>) -> StepReport {
         self.steps += 1;
-        let t = input.depth.t;
-        let encoder_fault = self.feed_encoders(input.encoders);
+        let odometry = self.feed_encoders(input.encoders);
         let motion = self.motion.motion();
-        let pose = self.localizer.estimate().pose;
-        let mut report = StepReport {
-            command: BrakeCommand {
-                t,
-                left: 0.0,
-                right: 0.0,
-            },
-            pose,
-            motion,
-            decision: None,
-            points: 0,
-            landmarks_used: 0,
-            fault: None,
-        };
-        if let Err(fault) = self.check_frame(input, encoder_fault) {
+        let mut report =
+            StepReport::released(input.depth.t, self.localizer.estimate().pose, motion);
+        if let Err(fault) = self.guard(input, odometry) {
             return self.release(report, fault, input.now);
         }
-        self.last_frame_t = Some(t);
-        // Depth -> obstacle points in the height band (walker frame), the floor from gravity.
-        let gravity = input
-            .accel
-            .and_then(|a| self.gravity.update(a, &motion))
-            .or_else(|| self.gravity.current());
-        let scan = match self.extractor.extract(&input.depth.image, gravity.as_ref()) {
+        let scan = match perceive(&mut self.extractor, &mut self.gravity, input, &motion) {
             Ok(scan) => scan,
-            Err(e) => return self.release(report, Fault::InvalidFrame(e.to_string()), input.now),
+            Err(fault) => return self.release(report, fault, input.now),
         };
-        if scan.counts.invalid > 0 {
-            let fault = Fault::NonFiniteDepth {
-                pixels: scan.counts.invalid,
-            };
-            return self.release(report, fault, input.now);
-        }
-        report.points = scan.points.len();
-        // The localizer corrects its pose with the frame, which is then placed in the map by it.
         let clock = std::time::Instant::now();
-        let correction = self.localizer.correct(&Observations {
-            t,
-            obstacle_points: &scan.points,
-            landmarks: input.landmarks,
-            map: Some(&self.grid),
-        });
+        let pose = localize(
+            self.localizer.as_mut(),
+            &self.grid,
+            input,
+            scan,
+            &mut report,
+        );
         self.localizer_seconds += clock.elapsed().as_secs_f64();
-        report.landmarks_used = correction.used;
-        let pose = self.localizer.estimate().pose;
-        report.pose = pose;
-        if !pose.is_finite() {
-            return self.release(report, Fault::PoseNotFinite, input.now);
-        }
+        let pose = match pose {
+            Ok(pose) => pose,
+            Err(fault) => return self.release(report, fault, input.now),
+        };
         self.grid.insert(&pose, &scan.points, &self.view);
-        // Distance ahead and the open side.
-        let camera = pose * self.view.camera;
-        let front = front_distance(&self.grid, &pose, &self.corridor);
-        open_space(&self.grid, &camera, &self.arc, &mut self.space);
-        let hands = self.handle_forces(&motion);
-        let side = self
-            .chooser
-            .choose_with_intent(&self.space, self.intent.of(&hands));
-        let decision = Decision {
-            front_distance_m: front,
-            side,
-            side_blocked: side_blocked(&self.grid, &pose, side, &self.strip),
-        };
-        report.decision = Some(decision);
-        // Brake duties for that decision.
-        // The board's PWM resolution: what is applied is what the closed loop must account for.
-        let duties = self.controller.command(&decision, &motion, &self.applied);
-        let quantize = |d: f64| (d * self.pwm_steps).round() / self.pwm_steps;
-        let duties = BrakeDuties {
-            left: quantize(duties.left),
-            right: quantize(duties.right),
-        };
-        self.applied = duties;
+        let decision = self
+            .decider
+            .decide(&self.grid, &pose, &self.camera_pose(&pose), &motion);
+        let duties = self.decider.command(&decision, &motion);
         self.last_command_t = Some(input.now);
+        report.decision = Some(decision);
         report.command.left = duties.left;
         report.command.right = duties.right;
         report
     }
 
-    /// The user's handle forces explaining the measured motion under the applied brakes (eq. 5.11).
-    fn handle_forces(&self, motion: &Motion) -> crate::control::HandleForces {
-        let a = self.controller.actuator();
-        let applied = crate::control::BrakeForces {
-            left_n: a.force_for_duty(self.applied.left),
-            right_n: a.force_for_duty(self.applied.right),
-        };
-        self.controller.law().handle_forces(motion, &applied)
-    }
-
     /// For a pipeline that watches but does not drive the brakes: the duties actually applied,
     /// which the motion model needs (a braked wheel slips).
     pub fn assume_applied(&mut self, command: &BrakeCommand) {
-        self.applied = BrakeDuties {
+        self.decider.assume_applied(BrakeDuties {
             left: command.left,
             right: command.right,
-        };
+        });
     }
 
     /// The brakes were released outside the pipeline (the loop's final release).
     pub fn release_brakes(&mut self) {
-        self.applied = BrakeDuties::RELEASED;
+        self.decider.release();
     }
 
     /// Call between frames: when no frame has been processed for longer than the staleness
     /// limit while a brake is on, returns the release command to send (counted once per stall).
     pub fn watchdog(&mut self, now: Time) -> Option<BrakeCommand> {
-        let engaged = self.applied != BrakeDuties::RELEASED;
+        let engaged = self.decider.engaged();
         let late = self
             .last_command_t
             .is_none_or(|t| (now - t).is_nan() || now - t > self.stale_after_s);
         if engaged && late {
-            self.applied = BrakeDuties::RELEASED;
+            self.decider.release();
             self.faults.watchdog += 1;
             return Some(BrakeCommand {
                 t: now,
@@ -412,8 +347,9 @@ impl Pipeline {
         for r in readings {
             match self.odometer.update(r) {
                 Ok(Some(mut delta)) => {
-                    delta.brake_left = self.applied.left;
-                    delta.brake_right = self.applied.right;
+                    let applied = self.decider.applied();
+                    delta.brake_left = applied.left;
+                    delta.brake_right = applied.right;
                     self.motion.add(&delta, self.odometer.calibration().track_m);
                     let clock = std::time::Instant::now();
                     self.localizer.predict(&delta);
@@ -428,8 +364,9 @@ impl Pipeline {
         first
     }
 
-    fn check_frame(
-        &self,
+    /// The fail-safe's checks before a frame is used: its time, its age, the encoders.
+    fn guard(
+        &mut self,
         input: &FrameInput<'_>,
         encoder: Option<OdometryRejection>,
     ) -> Result<(), Fault> {
@@ -455,12 +392,13 @@ impl Pipeline {
         if !self.motion.is_known() {
             return Err(Fault::NoOdometry);
         }
+        self.last_frame_t = Some(t);
         Ok(())
     }
 
     fn release(&mut self, mut report: StepReport, fault: Fault, now: Time) -> StepReport {
         self.faults.count(&fault);
-        self.applied = BrakeDuties::RELEASED;
+        self.decider.release();
         self.last_command_t = Some(now);
         report.command.left = 0.0;
         report.command.right = 0.0;
@@ -486,7 +424,7 @@ impl Pipeline {
     }
 
     pub fn open_space(&self) -> &OpenSpace {
-        &self.space
+        self.decider.open_space()
     }
 
     pub fn view(&self) -> &ViewRegion {
@@ -502,7 +440,11 @@ impl Pipeline {
     }
 
     pub fn controller(&self) -> &BrakeController {
-        &self.controller
+        self.decider.controller()
+    }
+
+    pub fn decider(&self) -> &Decider {
+        &self.decider
     }
 
     /// The camera's pose on the floor for a walker pose.
@@ -526,6 +468,53 @@ impl Pipeline {
         pts.push(pts[0]);
         pts
     }
+}
+
+/// Depth -> obstacle points in the height band (walker frame), the floor from gravity.
+fn perceive<'e>(
+    extractor: &'e mut ObstacleExtractor,
+    gravity: &mut GravityFilter,
+    input: &FrameInput<'_>,
+    motion: &Motion,
+) -> Result<&'e Scan, Fault> {
+    let gravity = input
+        .accel
+        .and_then(|a| gravity.update(a, motion))
+        .or_else(|| gravity.current());
+    let scan = extractor
+        .extract(&input.depth.image, gravity.as_ref())
+        .map_err(|e| Fault::InvalidFrame(e.to_string()))?;
+    if scan.counts.invalid > 0 {
+        return Err(Fault::NonFiniteDepth {
+            pixels: scan.counts.invalid,
+        });
+    }
+    Ok(scan)
+}
+
+/// The localizer corrects its pose with the frame's points and landmarks; the frame is then
+/// placed in the map by that pose.
+fn localize(
+    localizer: &mut dyn Localizer,
+    grid: &OccupancyGrid,
+    input: &FrameInput<'_>,
+    scan: &Scan,
+    report: &mut StepReport,
+) -> Result<Pose2, Fault> {
+    report.points = scan.points.len();
+    let correction = localizer.correct(&Observations {
+        t: input.depth.t,
+        obstacle_points: &scan.points,
+        landmarks: input.landmarks,
+        map: Some(grid),
+    });
+    report.landmarks_used = correction.used;
+    let pose = localizer.estimate().pose;
+    report.pose = pose;
+    if !pose.is_finite() {
+        return Err(Fault::PoseNotFinite);
+    }
+    Ok(pose)
 }
 
 #[cfg(test)]
