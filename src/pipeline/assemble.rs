@@ -24,13 +24,6 @@ pub struct FrameAssembler {
     ready: Option<DepthFrame>,
 }
 
-/// A frame ready to step, with everything that goes with it.
-pub struct Assembled<'a> {
-    pub input: FrameInput<'a>,
-    /// The colour frame that goes with it, if one came (for the tag detector).
-    pub rgb: Option<RgbFrame>,
-}
-
 impl FrameAssembler {
     /// `on_arrival`: step a frame as soon as it arrives (a real-time source).
     pub fn new(on_arrival: bool) -> Self {
@@ -94,32 +87,34 @@ impl FrameAssembler {
         self.ready.is_some()
     }
 
+    /// The ready frame and the colour frame that goes with it (of its instant or before, used
+    /// once), for the tag detector.
+    pub fn take_ready_rgb(&mut self) -> Option<(RgbFrame, &DepthFrame)> {
+        let depth = self.ready.as_ref()?;
+        match &self.rgb {
+            Some(f) if f.t <= depth.t => self.rgb.take().map(|f| (f, depth)),
+            _ => None,
+        }
+    }
+
     /// Lends the ready frame with its readings to `step`, then forgets what was used: the
-    /// readings up to the frame's instant, the landmarks, the colour frame (handed back to
-    /// `step` by value, so a detector can keep it).
+    /// readings up to the frame's instant and the landmarks. The frame is handed back.
     pub fn step_ready<R>(
         &mut self,
         now: Time,
         extra_landmarks: &[LandmarkObservation],
-        step: impl FnOnce(Assembled<'_>) -> R,
+        step: impl FnOnce(&FrameInput<'_>) -> R,
     ) -> Option<(R, DepthFrame)> {
         let depth = self.ready.take()?;
         let upto = self.encoders.partition_point(|r| r.t <= depth.t);
-        let rgb = match &self.rgb {
-            Some(f) if f.t <= depth.t => self.rgb.take(),
-            _ => None,
-        };
         let mut landmarks = std::mem::take(&mut self.landmarks);
         landmarks.extend_from_slice(extra_landmarks);
-        let out = step(Assembled {
-            input: FrameInput {
-                now,
-                depth: &depth,
-                encoders: &self.encoders[..upto],
-                accel: self.accel.as_ref(),
-                landmarks: &landmarks,
-            },
-            rgb,
+        let out = step(&FrameInput {
+            now,
+            depth: &depth,
+            encoders: &self.encoders[..upto],
+            accel: self.accel.as_ref(),
+            landmarks: &landmarks,
         });
         self.encoders.drain(..upto);
         landmarks.clear();

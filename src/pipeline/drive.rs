@@ -10,7 +10,7 @@
 //!   [`DriveOptions::release_at_end`] says so (the walker always does).
 
 use super::assemble::FrameAssembler;
-use super::tags::{DetectionStats, TagStage};
+use super::tags::{DetectionStats, Handoff, TagStage};
 use super::{FrameInput, Pipeline, StepReport};
 use crate::landmarks::RejectionCounts;
 use crate::sensors::{BrakeCommand, Sample, Time, WalkerIo};
@@ -142,11 +142,23 @@ pub fn drive(
                 next = assembler.push(s);
             }
             if assembler.has_ready() {
-                let detected = tags.as_mut().map(TagStage::take).unwrap_or_default();
+                // The colour frame goes to the detector: before the step when its tags are
+                // used by this very frame, else after it.
+                let mut rgb = assembler.take_ready_rgb();
+                let mut detected = Vec::new();
+                if let Some(stage) = tags.as_mut() {
+                    if stage.handoff() == Handoff::SameFrame {
+                        if let Some((rgb, depth)) = rgb.take() {
+                            stage.submit(rgb, depth, arrived);
+                        }
+                    }
+                    detected = stage.take();
+                }
+                let rgb = rgb.map(|(rgb, _)| rgb);
                 let now = io.now();
-                let stepped = assembler.step_ready(now, &detected, |frame| {
+                let stepped = assembler.step_ready(now, &detected, |input| {
                     let clock = Instant::now();
-                    let report = pipeline.step(&frame.input);
+                    let report = pipeline.step(input);
                     let step_ms = clock.elapsed().as_secs_f64() * 1e3;
                     // A real-time walker stamps a command when it is sent (a frame may have
                     // waited in the driver's queue); a deterministic run at the frame's instant.
@@ -176,7 +188,7 @@ pub fn drive(
                     }
                     let view = StepView {
                         now,
-                        input: &frame.input,
+                        input,
                         report: &report,
                         command: &command,
                         pipeline,
@@ -186,10 +198,10 @@ pub fn drive(
                     };
                     let stop = notify(&mut observers, |o| o.step(&view))
                         | notify(&mut observers, |o| o.command(&command));
-                    Ok((stop, frame.rgb))
+                    Ok(stop)
                 });
                 if let Some((result, depth)) = stepped {
-                    let (stop, rgb) = match result {
+                    let stop = match result {
                         Ok(r) => r,
                         Err(e) => break 'walk Err(e),
                     };

@@ -9,6 +9,7 @@
 mod assemble;
 pub mod drive;
 mod gravity;
+mod late_landmarks;
 mod motion;
 pub mod tags;
 
@@ -31,6 +32,7 @@ use crate::sensors::{
     AccelSample, BrakeCommand, DepthFrame, EncoderReading, LandmarkObservation, Time,
 };
 use nalgebra::Vector2;
+use std::borrow::Cow;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PipelineError {
@@ -197,6 +199,8 @@ pub struct Pipeline {
     steps: u64,
     /// Wall-clock seconds spent in the localizer (predict and correct).
     localizer_seconds: f64,
+    /// The estimate at recent frames, to bring late landmarks forward.
+    history: late_landmarks::PoseHistory,
 }
 
 impl Pipeline {
@@ -263,6 +267,7 @@ impl Pipeline {
             faults: FaultCounts::default(),
             steps: 0,
             localizer_seconds: 0.0,
+            history: late_landmarks::PoseHistory::default(),
         })
     }
 
@@ -278,6 +283,7 @@ impl Pipeline {
         if let Err(fault) = self.guard(input, odometry) {
             return self.release(report, fault, input.now);
         }
+        let landmarks = self.landmarks_now(input);
         let scan = match perceive(&mut self.extractor, &mut self.gravity, input, &motion) {
             Ok(scan) => scan,
             Err(fault) => return self.release(report, fault, input.now),
@@ -286,8 +292,9 @@ impl Pipeline {
         let pose = localize(
             self.localizer.as_mut(),
             &self.grid,
-            input,
+            input.depth.t,
             scan,
+            &landmarks,
             &mut report,
         );
         self.localizer_seconds += clock.elapsed().as_secs_f64();
@@ -295,6 +302,7 @@ impl Pipeline {
             Ok(pose) => pose,
             Err(fault) => return self.release(report, fault, input.now),
         };
+        self.history.push(input.depth.t, pose);
         self.grid.insert(&pose, &scan.points, &self.view);
         let decision = self
             .decider
@@ -305,6 +313,17 @@ impl Pipeline {
         report.command.left = duties.left;
         report.command.right = duties.right;
         report
+    }
+
+    /// The step's landmarks in the walker frame of this frame: those of earlier frames (the tag
+    /// detector's, handed on a frame later) moved by the motion estimated since.
+    fn landmarks_now<'i>(&self, input: &FrameInput<'i>) -> Cow<'i, [LandmarkObservation]> {
+        let t = input.depth.t;
+        if input.landmarks.iter().all(|o| o.t >= t) {
+            return Cow::Borrowed(input.landmarks);
+        }
+        let predicted = self.localizer.estimate().pose;
+        Cow::Owned(self.history.bring_forward(input.landmarks, t, &predicted))
     }
 
     /// For a pipeline that watches but does not drive the brakes: the duties actually applied,
@@ -497,15 +516,16 @@ fn perceive<'e>(
 fn localize(
     localizer: &mut dyn Localizer,
     grid: &OccupancyGrid,
-    input: &FrameInput<'_>,
+    t: Time,
     scan: &Scan,
+    landmarks: &[LandmarkObservation],
     report: &mut StepReport,
 ) -> Result<Pose2, Fault> {
     report.points = scan.points.len();
     let correction = localizer.correct(&Observations {
-        t: input.depth.t,
+        t,
         obstacle_points: &scan.points,
-        landmarks: input.landmarks,
+        landmarks,
         map: Some(grid),
     });
     report.landmarks_used = correction.used;

@@ -17,7 +17,12 @@ use std::time::Instant;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Handoff {
+    /// The tags of a frame's colour image are used by that frame (the frame waits for them).
+    SameFrame,
+    /// ... by the next frame (waited for if need be): deterministic, and the detector runs
+    /// while the frame is stepped.
     NextFrame,
+    /// ... by the first frame after they are found: a frame never waits (the devices).
     WhenReady,
 }
 
@@ -138,7 +143,7 @@ impl TagStage {
             return Vec::new();
         }
         let done = match self.handoff {
-            Handoff::NextFrame => self.done.recv().ok(),
+            Handoff::SameFrame | Handoff::NextFrame => self.done.recv().ok(),
             Handoff::WhenReady => match self.done.try_recv() {
                 Ok(d) => Some(d),
                 Err(TryRecvError::Empty) => return Vec::new(),
@@ -175,6 +180,10 @@ impl TagStage {
             self.in_flight = true;
             self.stats.submitted += 1;
         }
+    }
+
+    pub fn handoff(&self) -> Handoff {
+        self.handoff
     }
 
     /// What the front-end has accepted and rejected, by reason, as of its last result used.

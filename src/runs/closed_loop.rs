@@ -179,7 +179,7 @@ pub fn run_closed_loop_with_shadows(
             release_at_end: false,
         },
     );
-    if let Some(e) = recording.as_deref_mut().and_then(Recording::take_error) {
+    if let Some(e) = recording.and_then(Recording::take_error) {
         return Err(e.into());
     }
     if let Some(why) = walk.ended_by {
