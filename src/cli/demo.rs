@@ -2,12 +2,14 @@
 //! times, with the same seed: unbraked (the manual baseline), with open-loop and with closed-loop
 //! braking, the braking pipeline closed around the simulator. Prints a summary, writes pictures.
 
+use crate::cli::args::{user_profile, ConfigArg};
 use crate::cli::run::{print_summary, write_run_outputs};
-use crate::cli::simulate::user_profile;
 use anyhow::{Context, Result};
-use rollator::config::{ControllerKind, LoadedConfig};
-use rollator::runs::closed_loop::{fast_trial_settings, run_closed_loop, ClosedLoopRun};
-use rollator::sim::simulator::{Floor, SimSettings};
+use rollator::config::ControllerKind;
+use rollator::experiment::{run_trials_whole, Trial};
+use rollator::progress::Progress;
+use rollator::runs::closed_loop::ClosedLoopRun;
+use rollator::sim::simulator::Floor;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -23,6 +25,8 @@ pub struct DemoArgs {
     /// Longest simulated time of each walk (the route takes about 90 s).
     #[arg(long, default_value_t = 150.0)]
     pub duration: f64,
+    #[command(flatten)]
+    pub config: ConfigArg,
 }
 
 const CONTROLLERS: [ControllerKind; 3] = [
@@ -32,47 +36,40 @@ const CONTROLLERS: [ControllerKind; 3] = [
 ];
 
 pub fn run_demo(args: &DemoArgs) -> Result<()> {
-    let loaded = LoadedConfig::builtin();
+    let (loaded, origin) = args.config.load()?;
     let user = user_profile(&args.user)?;
     println!(
-        "the obstacle course, {} user, seed {}: manual, open-loop and closed-loop braking (dead reckoning), simulated side by side",
-        user.name, args.seed
+        "the obstacle course, {} user, seed {}: manual, open-loop and closed-loop braking ({}), simulated side by side",
+        user.name, args.seed, loaded.run.localizer.kind.name()
     );
+    let trials: Vec<Trial> = CONTROLLERS
+        .iter()
+        .map(|&controller| {
+            let mut config = loaded.run.clone();
+            config.control.controller = controller;
+            Trial {
+                world: "obstacle-course".into(),
+                user: user.clone(),
+                floor: Floor::Clean,
+                seed: args.seed,
+                duration_s: args.duration,
+                config,
+            }
+        })
+        .collect();
     let multi = indicatif::MultiProgress::new();
-    let runs: Vec<Result<ClosedLoopRun>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = CONTROLLERS
-            .iter()
-            .map(|&controller| {
-                let mut settings = SimSettings::new(
-                    "obstacle-course",
-                    Floor::Clean,
-                    user.clone(),
-                    args.seed,
-                    args.duration,
-                );
-                let mut config = loaded.run.clone();
-                config.control.controller = controller;
-                fast_trial_settings(&mut settings, &mut config);
-                let bar = multi.add(crate::cli::run::progress_bar(&format!(
-                    "{:>11}",
-                    controller.name()
-                )));
-                let calibration = &loaded.calibration;
-                scope.spawn(move || {
-                    let run = run_closed_loop(settings, &config, calibration, None, &crate::cli::Bar(bar.clone()));
-                    bar.finish_and_clear();
-                    run.map_err(anyhow::Error::from)
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| {
-                h.join()
-                    .unwrap_or_else(|_| Err(anyhow::anyhow!("a run panicked")))
-            })
-            .collect()
-    });
+    let bars: Vec<crate::cli::Bar> = CONTROLLERS
+        .iter()
+        .map(|c| {
+            crate::cli::Bar(multi.add(crate::cli::run::progress_bar(&format!("{:>11}", c.name()))))
+        })
+        .collect();
+    let progress: Vec<&dyn Progress> = bars.iter().map(|b| b as &dyn Progress).collect();
+    // The three walks side by side.
+    let runs = run_trials_whole(&trials, &loaded.calibration, trials.len(), &progress);
+    for b in &bars {
+        b.0.finish_and_clear();
+    }
     let mut done = Vec::new();
     for (controller, run) in CONTROLLERS.iter().zip(runs) {
         let run = run?;
@@ -80,7 +77,7 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("{}: cannot create", dir.display()))?;
         rollator::runs::record::write_collisions(&dir.join("collisions.txt"), &run.collisions)?;
-        write_run_outputs(&dir, &run)?;
+        write_run_outputs(&dir, &run, &origin)?;
         print_summary(&run.summary);
         done.push(run);
     }

@@ -1,7 +1,7 @@
 //! `rollator deploy` and `rollator record`: the walker's main loop. With `--simulate` it runs
 //! against the simulator behind the same interface as the real devices.
 
-use crate::cli::simulate::{user_profile, FloorArg};
+use crate::cli::args::{ConfigArg, WalkArgs};
 use anyhow::{bail, Context, Result};
 use rollator::config::LoadedConfig;
 use rollator::dataset::{DatasetConfig, DatasetWriter};
@@ -9,33 +9,27 @@ use rollator::deploy::simulated::{Faults, SimulatedWalker};
 use rollator::deploy::{run, DeployOptions, DeploySummary, WalkerIo};
 use rollator::geometry::Pose2;
 use rollator::pipeline::Pipeline;
-use rollator::sim::simulator::{Floor, SimSettings, Simulator};
+use rollator::sim::simulator::Simulator;
 use std::path::PathBuf;
 
+/// The longest simulated walk when no `--duration` is given, s.
+const SIMULATED_DURATION_S: f64 = 60.0;
+
 #[derive(Debug, clap::Args)]
+#[command(mut_arg("world", |a| a.help("Simulated world (with --simulate): a built-in world or a world TOML file")))]
+#[command(mut_arg("user", |a| a.help("Simulated user (with --simulate): a built-in user or a user TOML file")))]
+#[command(mut_arg("duration", |a| a.help("Longest walk, s (default: 60 s simulated; a real walk runs until Ctrl-C)")))]
 pub struct DeployArgs {
-    /// Run configuration (localizer, controller, calibration); the shipped one when not given.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
+    #[command(flatten)]
+    pub config: ConfigArg,
     /// Record every sample and every brake command sent into this directory (a dataset).
     #[arg(long)]
     pub record: Option<PathBuf>,
     /// Run against the simulator (walker, room, user, Kinect) instead of the devices.
     #[arg(long)]
     pub simulate: bool,
-    /// Simulated world (with --simulate).
-    #[arg(long, default_value = "obstacle-course")]
-    pub world: String,
-    /// Simulated user (with --simulate).
-    #[arg(long, default_value = "impaired")]
-    pub user: String,
-    #[arg(long, value_enum, default_value = "clean")]
-    pub floor: FloorArg,
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Longest walk, s (default: 60 s simulated; a real walk runs until Ctrl-C).
-    #[arg(long)]
-    pub duration: Option<f64>,
+    #[command(flatten)]
+    pub walk: WalkArgs,
     /// The board's serial port (needs `--features serial`).
     #[arg(long, default_value = "/dev/ttyACM0")]
     pub board: String,
@@ -66,10 +60,7 @@ fn parse_start(s: &str) -> std::result::Result<Pose2, String> {
 }
 
 pub fn run_deploy(args: &DeployArgs, brake: bool) -> Result<()> {
-    let loaded = match &args.config {
-        Some(p) => LoadedConfig::load(p).map_err(|e| anyhow::anyhow!("{e}"))?,
-        None => LoadedConfig::builtin(),
-    };
+    let (loaded, _) = args.config.load()?;
     if !args.simulate {
         // A real-time loop on the walker's laptop: no page faults for each frame's buffers.
         if !rollator::deploy::keep_freed_memory() {
@@ -77,18 +68,10 @@ pub fn run_deploy(args: &DeployArgs, brake: bool) -> Result<()> {
         }
         return devices::run_on_devices(args, &loaded, brake);
     }
-    let floor = match args.floor {
-        FloorArg::Clean => Floor::Clean,
-        FloorArg::Dusty => Floor::Dusty,
-    };
-    let mut settings = SimSettings::new(
-        &args.world,
-        floor,
-        user_profile(&args.user)?,
-        args.seed,
-        args.duration.unwrap_or(60.0),
-    );
-    settings.frame_rate_hz = loaded.calibration.kinect.frame_rate_hz;
+    let mut settings = args.walk.settings(
+        SIMULATED_DURATION_S,
+        loaded.calibration.kinect.frame_rate_hz,
+    )?;
     settings.rgb_rate_hz = settings.frame_rate_hz.min(10.0);
     settings.render_rgb = loaded.run.localizer.kind.uses_landmarks() || args.record.is_some();
     let sim = Simulator::new(settings, &loaded.calibration)?;
@@ -100,7 +83,7 @@ pub fn run_deploy(args: &DeployArgs, brake: bool) -> Result<()> {
         brake,
         &format!(
             "simulated {}, {} user, seed {}",
-            args.world, args.user, args.seed
+            args.walk.world, args.walk.user, args.walk.seed
         ),
     )?;
     let summary = walk(&mut io, &mut pipeline, brake, writer.as_mut())?;
@@ -238,7 +221,8 @@ mod devices {
                 }
             })
         };
-        let mut io = DeviceWalker::new(kinect, board).stop_when(Some(stop.clone()), args.duration);
+        let mut io =
+            DeviceWalker::new(kinect, board).stop_when(Some(stop.clone()), args.walk.duration);
         let mut pipeline = Pipeline::new(
             &loaded.run,
             &loaded.calibration,

@@ -1,9 +1,10 @@
 //! `rollator eval`: runs localizers over a recorded dataset and reports their drift.
 
+use crate::cli::args::{named, ConfigArg, LocalizerChoice, WithConfig};
 use crate::cli::traj::AlignArg;
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use nalgebra::Vector2;
-use rollator::config::{LoadedConfig, LocalizerKind};
+use rollator::config::LocalizerKind;
 use rollator::dataset::Dataset;
 use rollator::eval::report::{
     metrics, metrics_table, odometry_source, plot_runs, resolve_odometry, run_localizer,
@@ -22,12 +23,11 @@ pub struct EvalArgs {
     /// truth).
     #[arg(long)]
     pub dataset: PathBuf,
-    /// Run configuration; the shipped rollator.toml when not given.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// Localizer to run (as named in rollator.toml), or `all`; the configured one when not given.
-    #[arg(long)]
-    pub localizer: Option<String>,
+    #[command(flatten)]
+    pub config: ConfigArg,
+    /// Localizer to run, or `all`; the configuration's [localizer] kind when not given.
+    #[arg(long, value_parser = named::<LocalizerChoice>("localizer"))]
+    pub localizer: Option<LocalizerChoice>,
     /// Output directory; DATASET/eval when not given.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -40,24 +40,10 @@ pub struct EvalArgs {
 }
 
 pub fn run_eval(args: &EvalArgs) -> Result<()> {
-    let config = match &args.config {
-        Some(p) => LoadedConfig::load(p).map_err(|e| anyhow::anyhow!("{e}"))?,
-        None => LoadedConfig::builtin(),
-    };
-    let kinds: Vec<LocalizerKind> = match args.localizer.as_deref() {
-        None => vec![config.run.localizer.kind],
-        Some("all") => LocalizerKind::ALL.to_vec(),
-        Some(name) => match LocalizerKind::from_name(name) {
-            Some(k) => vec![k],
-            None => {
-                let known: Vec<&str> = LocalizerKind::ALL.iter().map(|k| k.name()).collect();
-                bail!(
-                    "unknown localizer `{name}`: expected one of {}, or all",
-                    known.join(", ")
-                )
-            }
-        },
-    };
+    let (config, origin) = args.config.load()?;
+    let kinds: Vec<LocalizerKind> = args
+        .localizer
+        .map_or(vec![config.run.localizer.kind], LocalizerChoice::kinds);
     let dataset = Dataset::open(&args.dataset)?;
     let gt = walker_ground_truth(&dataset)?;
     let (odometry, source) = resolve_odometry(&dataset, &config.calibration)?;
@@ -120,8 +106,14 @@ pub fn run_eval(args: &EvalArgs) -> Result<()> {
             let scored = field
                 .is_some()
                 .then_some(&distance as &dyn Fn(Vector2<f64>) -> Option<f64>);
-            let (run, pipeline) =
-                localizer_run(&dataset, &config.run, &calibration, kind, scored, &crate::cli::Bar(bar.clone()))?;
+            let (run, pipeline) = localizer_run(
+                &dataset,
+                &config.run,
+                &calibration,
+                kind,
+                scored,
+                &crate::cli::Bar(bar.clone()),
+            )?;
             if truth.is_some() {
                 let file = out.join(format!("map-{}.png", kind.name()));
                 let estimate: Vec<(f64, f64)> = run
@@ -157,7 +149,12 @@ pub fn run_eval(args: &EvalArgs) -> Result<()> {
                 ..LocalizerSetup::new(&config.run.localizer, &odometry, config.run.seed)
             };
             let mut localizer = build_localizer(kind, &setup)?;
-            run_localizer(&dataset, localizer.as_mut(), &odometry, &crate::cli::Bar(bar.clone()))?
+            run_localizer(
+                &dataset,
+                localizer.as_mut(),
+                &odometry,
+                &crate::cli::Bar(bar.clone()),
+            )?
         };
         bar.finish_and_clear();
         let tum = out.join(format!("{}.tum", kind.name()));
@@ -173,10 +170,18 @@ pub fn run_eval(args: &EvalArgs) -> Result<()> {
         rows.push(metrics(gt, &run, &opts)?);
         runs.push(run);
     }
-    let json = if rows.len() == 1 && args.localizer.as_deref() != Some("all") {
-        serde_json::to_string_pretty(&rows[0])?
+    // Each row names the configuration it was made with.
+    let rows_written: Vec<WithConfig<_>> = rows
+        .iter()
+        .map(|inner| WithConfig {
+            inner,
+            config: &origin,
+        })
+        .collect();
+    let json = if rows.len() == 1 && args.localizer != Some(LocalizerChoice::All) {
+        serde_json::to_string_pretty(&rows_written[0])?
     } else {
-        serde_json::to_string_pretty(&rows)?
+        serde_json::to_string_pretty(&rows_written)?
     };
     let metrics_file = out.join("metrics.json");
     std::fs::write(&metrics_file, format!("{json}\n"))

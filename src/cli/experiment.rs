@@ -1,8 +1,8 @@
 //! `rollator experiment ...`: the thesis's experiments, closed loop in the simulator.
 
+use crate::cli::args::{named, use_known_tags, ConfigArg, FloorArg};
 use anyhow::{Context, Result};
-use rollator::config::LoadedConfig;
-use rollator::config::LocalizerKind;
+use rollator::config::{ConfigOrigin, LocalizerKind};
 use rollator::experiment::course::Mode;
 use rollator::sim::simulator::Floor;
 use std::path::PathBuf;
@@ -25,6 +25,8 @@ pub enum Which {
         threads: usize,
         #[arg(long, default_value = "out/experiments")]
         out: PathBuf,
+        #[command(flatten)]
+        config: ConfigArg,
     },
     /// The obstacle course (thesis ch. 6.4): manual, open loop, closed loop (and the thesis's
     /// variants), three simulated impaired users, collisions by category.
@@ -44,15 +46,13 @@ pub enum Which {
         compliance: Option<f64>,
         /// The floor (dusty: braked wheels slip more, and dead reckoning drifts).
         #[arg(long, value_enum, default_value = "clean")]
-        floor: crate::cli::simulate::FloorArg,
+        floor: FloorArg,
         /// The localizer every mode runs with (as named in rollator.toml).
-        #[arg(long, default_value = "dead-reckoning")]
-        localizer: String,
-        /// The modes to run after manual, comma separated (open-loop, closed-loop,
-        /// closed-loop-thesis-bug, open-loop-side-clearance, closed-loop-user-intent); all when
-        /// not given.
-        #[arg(long, value_delimiter = ',')]
-        modes: Vec<String>,
+        #[arg(long, default_value = "dead-reckoning", value_parser = named::<LocalizerKind>("localizer"))]
+        localizer: LocalizerKind,
+        /// The modes to run after manual, comma separated; all when not given.
+        #[arg(long, value_delimiter = ',', value_parser = named::<Mode>("mode"))]
+        modes: Vec<Mode>,
         /// FastSLAM on a known tag map: `surveyed` (the world's tags, 1 cm) or a tags.toml;
         /// mapping from scratch every trial when not given.
         #[arg(long)]
@@ -61,17 +61,31 @@ pub enum Which {
         threads: usize,
         #[arg(long, default_value = "out/experiments")]
         out: PathBuf,
+        #[command(flatten)]
+        config: ConfigArg,
     },
 }
 
+/// How the markdown names the configuration: `--config` on the command line when it was given,
+/// and which configuration the trials ran with.
+fn config_note(arg: &ConfigArg, origin: &ConfigOrigin) -> (String, String) {
+    let flag = arg
+        .config
+        .as_ref()
+        .map_or(String::new(), |p| format!(" --config {}", p.display()));
+    (flag, format!(", configuration {origin}"))
+}
+
 pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
-    let loaded = LoadedConfig::builtin();
     match &args.which {
         Which::Corner {
             trials,
             threads,
             out,
+            config,
         } => {
+            let (loaded, origin) = config.load()?;
+            let (flag, used) = config_note(config, &origin);
             std::fs::create_dir_all(out)
                 .with_context(|| format!("{}: cannot create", out.display()))?;
             let bar = trials_bar("corner");
@@ -85,7 +99,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
             )?;
             bar.finish_and_clear();
             let text = format!(
-                "# Corner tests\n\nCommand: `rollator experiment corner --trials {trials}` (tester user, corner-push world, clean floor, seeds 1..={trials}).\n\n{md}"
+                "# Corner tests\n\nCommand: `rollator experiment corner --trials {trials}{flag}` (tester user, corner-push world, clean floor, seeds 1..={trials}{used}).\n\n{md}"
             );
             std::fs::write(out.join("corner.md"), &text)?;
             std::fs::write(
@@ -110,42 +124,21 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
             tags,
             threads,
             out,
+            config,
         } => {
-            let kind = LocalizerKind::from_name(localizer).ok_or_else(|| {
-                let known: Vec<_> = LocalizerKind::ALL.iter().map(|k| k.name()).collect();
-                anyhow::anyhow!(
-                    "--localizer {localizer}: expected one of {}",
-                    known.join(", ")
-                )
-            })?;
+            let (loaded, origin) = config.load()?;
+            let (flag, used) = config_note(config, &origin);
+            let kind = *localizer;
             let modes = if modes.is_empty() {
                 Mode::ALL[1..].to_vec()
             } else {
-                modes
-                    .iter()
-                    .map(|m| {
-                        Mode::from_file_name(m).ok_or_else(|| {
-                            let known: Vec<_> = Mode::ALL.iter().map(|m| m.file_name()).collect();
-                            anyhow::anyhow!(
-                                "--modes: unknown mode `{m}`: expected {}",
-                                known.join(", ")
-                            )
-                        })
-                    })
-                    .collect::<Result<Vec<_>>>()?
+                modes.clone()
             };
             let mut base = loaded.run.clone();
             base.localizer.kind = kind;
             let mut calibration = loaded.calibration.clone();
             if let Some(t) = tags {
-                calibration.tags = Some(match t.as_str() {
-                    "surveyed" => {
-                        rollator::sim::world::World::builtin("obstacle-course")?.surveyed_tags(0.01)
-                    }
-                    file => rollator::config::load_toml(std::path::Path::new(file))
-                        .map_err(|e| anyhow::anyhow!("{e}"))?,
-                });
-                base.localizer.fastslam.mode = rollator::config::FastSlamMode::Localization;
+                use_known_tags(t, "obstacle-course", &mut base, &mut calibration)?;
             }
             std::fs::create_dir_all(out)
                 .with_context(|| format!("{}: cannot create", out.display()))?;
@@ -156,10 +149,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
                     "--compliance {c}: expected a number in [0, 1] (0 = keeps steering, 1 = lets the brakes steer)"
                 );
             }
-            let floor = match floor {
-                crate::cli::simulate::FloorArg::Clean => Floor::Clean,
-                crate::cli::simulate::FloorArg::Dusty => Floor::Dusty,
-            };
+            let floor = Floor::from(*floor);
             let protocol = rollator::experiment::course::Protocol {
                 label: label.clone(),
                 trials_per_mode: *trials,
@@ -178,7 +168,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
             )?;
             bar.finish_and_clear();
             let text = format!(
-                "# Obstacle course, {label} protocol\n\nCommand: `rollator experiment course --trials {trials} --first-seed {first_seed} --label {label}{}{}{}{}` (users impaired-A/B/C, brake compliance {}, trial i: user i % 3, seed {first_seed} + i, {} floor, {}, 150 s limit).\n\n{md}",
+                "# Obstacle course, {label} protocol\n\nCommand: `rollator experiment course --trials {trials} --first-seed {first_seed} --label {label}{}{}{}{}{flag}` (users impaired-A/B/C, brake compliance {}, trial i: user i % 3, seed {first_seed} + i, {} floor, {}, 150 s limit{used}).\n\n{md}",
                 compliance.map_or(String::new(), |c| format!(" --compliance {c}")),
                 if floor == Floor::Dusty { " --floor dusty" } else { "" },
                 if kind == LocalizerKind::DeadReckoning { String::new() } else { format!(" --localizer {}{}", kind.name(), tags.as_ref().map_or(String::new(), |t| format!(" --tags {t}"))) },

@@ -1,7 +1,8 @@
 //! `rollator map save`: learn the AprilTag map from a recording with FastSLAM (mapping mode) and
 //! write it as `tags.toml`, for localization on a known map.
 
-use anyhow::{anyhow, bail, Context, Result};
+use crate::cli::args::{named, ConfigArg};
+use anyhow::{bail, Context, Result};
 use rollator::config::{FastSlamMode, LoadedConfig, LocalizerKind, MappedTag, TagMap};
 use rollator::dataset::Dataset;
 use rollator::eval::report::{resolve_odometry, run_localizer};
@@ -23,12 +24,11 @@ pub enum MapCommand {
         /// The recorded dataset (RGB frames, or landmarks.txt, with odometry).
         #[arg(long)]
         dataset: PathBuf,
-        /// Run configuration; the shipped rollator.toml when not given.
-        #[arg(long)]
-        config: Option<PathBuf>,
+        #[command(flatten)]
+        config: ConfigArg,
         /// fastslam1 or fastslam2.
-        #[arg(long, default_value = "fastslam2")]
-        localizer: String,
+        #[arg(long, default_value = "fastslam2", value_parser = named::<LocalizerKind>("localizer"))]
+        localizer: LocalizerKind,
         /// Where to write the map.
         #[arg(long, default_value = "calibration/tags.toml")]
         out: PathBuf,
@@ -46,14 +46,14 @@ pub fn run_map(args: &MapArgs) -> Result<()> {
             localizer,
             out,
             overwrite,
-        } => save(dataset, config.as_ref(), localizer, out, *overwrite),
+        } => save(dataset, config, *localizer, out, *overwrite),
     }
 }
 
 fn save(
     dir: &Path,
-    config: Option<&PathBuf>,
-    localizer: &str,
+    config: &ConfigArg,
+    localizer: LocalizerKind,
     out: &Path,
     overwrite: bool,
 ) -> Result<()> {
@@ -64,10 +64,7 @@ fn save(
             out.display()
         );
     }
-    let loaded = match config {
-        Some(p) => LoadedConfig::load(p).map_err(|e| anyhow!("{e}"))?,
-        None => LoadedConfig::builtin(),
-    };
+    let (loaded, _) = config.load()?;
     let map = learn_map(dir, &loaded, kind)?;
     write_map(out, &map, "rollator map save")?;
     print_map(&map);
@@ -75,12 +72,15 @@ fn save(
     Ok(())
 }
 
-/// The localizer that maps tags, by name.
-pub fn mapping_kind(localizer: &str) -> Result<LocalizerKind> {
-    match LocalizerKind::from_name(localizer) {
-        Some(k) if k.uses_landmarks() => Ok(k),
-        _ => bail!("`{localizer}` does not map landmarks: expected fastslam1 or fastslam2"),
+/// The localizer, when it maps tags.
+pub fn mapping_kind(localizer: LocalizerKind) -> Result<LocalizerKind> {
+    if !localizer.uses_landmarks() {
+        bail!(
+            "`{}` does not map landmarks: expected fastslam1 or fastslam2",
+            localizer.name()
+        );
     }
+    Ok(localizer)
 }
 
 /// The tags of a recording, learned by FastSLAM in mapping mode (its most likely particle).
@@ -102,7 +102,12 @@ pub fn learn_map(dir: &Path, loaded: &LoadedConfig, kind: LocalizerKind) -> Resu
             ..LocalizerSetup::new(&run.localizer, &odometry, run.seed)
         };
         let mut l = build_localizer(kind, &setup)?;
-        run_localizer(&dataset, l.as_mut(), &odometry, &crate::cli::Bar(bar.clone()))?;
+        run_localizer(
+            &dataset,
+            l.as_mut(),
+            &odometry,
+            &crate::cli::Bar(bar.clone()),
+        )?;
         l.landmarks()
     };
     bar.finish_and_clear();

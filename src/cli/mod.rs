@@ -1,5 +1,6 @@
 //! The `rollator` command line: parse, call the library, report.
 
+pub mod args;
 pub mod calibrate;
 pub mod config_cmd;
 pub mod dataset;

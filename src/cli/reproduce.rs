@@ -1,11 +1,11 @@
 //! `rollator reproduce`: simulates the shipped corner recording again from the settings stored in
 //! its dataset.toml, checks it is the same recording, and evaluates dead reckoning on it.
 
+use crate::cli::args::ConfigArg;
 use crate::cli::eval_cmd::{run_eval, EvalArgs};
 use crate::cli::simulate::settings_from_dataset_toml;
 use crate::cli::traj::AlignArg;
 use anyhow::{Context, Result};
-use rollator::config::LoadedConfig;
 use rollator::runs::record::record;
 use std::path::PathBuf;
 
@@ -20,11 +20,13 @@ pub struct ReproduceArgs {
     /// The recording whose [simulation] settings are replayed.
     #[arg(long, default_value = SHIPPED)]
     pub dataset: PathBuf,
+    #[command(flatten)]
+    pub config: ConfigArg,
 }
 
 pub fn run_reproduce(args: &ReproduceArgs) -> Result<()> {
     let settings = settings_from_dataset_toml(&args.dataset.join("dataset.toml"))?;
-    let config = LoadedConfig::builtin();
+    let (config, _) = args.config.load()?;
     println!(
         "simulating {} with the {} user on the {} floor (seed {}), depth at {} Hz, RGB at {} Hz",
         settings.world,
@@ -46,7 +48,13 @@ pub fn run_reproduce(args: &ReproduceArgs) -> Result<()> {
         .progress_chars("=> "),
     );
     let recording = args.out.join("recording");
-    let summary = record(&settings, &config.calibration, &recording, true, &crate::cli::Bar(bar.clone()))?;
+    let summary = record(
+        &settings,
+        &config.calibration,
+        &recording,
+        true,
+        &crate::cli::Bar(bar.clone()),
+    )?;
     bar.finish_and_clear();
     println!(
         "recorded  {}: {:.1} s, {:.1} m, {} depth + {} RGB frames; collisions {} front, {} side, {} wheel",
@@ -84,7 +92,7 @@ pub fn run_reproduce(args: &ReproduceArgs) -> Result<()> {
     );
     run_eval(&EvalArgs {
         dataset: recording.clone(),
-        config: None,
+        config: args.config.clone(),
         localizer: None,
         out: Some(args.out.join("eval")),
         align: AlignArg::None,

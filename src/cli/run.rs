@@ -1,59 +1,33 @@
 //! `rollator run` (the pipeline closed loop in the simulator) and `rollator replay` (the pipeline
 //! open loop over a recording).
 
-use crate::cli::simulate::{user_profile, FloorArg};
+use crate::cli::args::{json_with_config, named, use_known_tags, ConfigArg, WalkArgs};
 use anyhow::{anyhow, bail, Context, Result};
-use rollator::config::{Calibration, ControllerKind, LoadedConfig, LocalizerKind, RunConfig};
+use rollator::config::{Calibration, ConfigOrigin, ControllerKind, LocalizerKind, RunConfig};
 use rollator::dataset::Dataset;
+use rollator::eval::ErrorStats;
+use rollator::runs::closed_loop::{run_closed_loop_with_shadows, ClosedLoopRun, ClosedLoopSummary};
 use rollator::runs::evaluate::DRAGGED_TOLERANCE_M;
-use rollator::runs::replay::{replay, write_commands};
-use rollator::runs::closed_loop::{
-    run_closed_loop_with_shadows, ClosedLoopRun, ClosedLoopSummary,
-};
-use rollator::runs::{write_dragged_picture, write_map_picture, DraggedScene, MapScene};
 use rollator::runs::record::Recording;
-use rollator::sim::simulator::{Floor, SimSettings, Simulator};
-use rollator::sim::world::World;
+use rollator::runs::replay::{replay, write_commands};
+use rollator::runs::{write_dragged_picture, write_map_picture, DraggedScene, MapScene};
+use rollator::sim::simulator::Simulator;
 use std::path::{Path, PathBuf};
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum ControllerArg {
-    None,
-    OpenLoop,
-    ClosedLoop,
-}
-
-impl ControllerArg {
-    pub fn kind(self) -> ControllerKind {
-        match self {
-            ControllerArg::None => ControllerKind::None,
-            ControllerArg::OpenLoop => ControllerKind::OpenLoop,
-            ControllerArg::ClosedLoop => ControllerKind::ClosedLoop,
-        }
-    }
-}
+/// The longest walk of `rollator run` when no `--duration` is given, s.
+const RUN_DURATION_S: &str = "180";
 
 #[derive(Debug, clap::Args)]
+#[command(mut_arg("duration", |a| a.default_value(RUN_DURATION_S)))]
 pub struct RunArgs {
-    /// A built-in world (corner, corner-push, obstacle-course, hallway) or a world TOML file.
-    #[arg(long, default_value = "obstacle-course")]
-    pub world: String,
-    /// The braking controller; rollator.toml's [control] controller when not given.
+    #[command(flatten)]
+    pub walk: WalkArgs,
+    /// The braking controller; the configuration's [control] controller when not given.
     #[arg(long, value_enum)]
-    pub controller: Option<ControllerArg>,
-    /// A built-in user (sighted, impaired, blind, tester) or a user TOML file.
-    #[arg(long, default_value = "impaired")]
-    pub user: String,
-    #[arg(long, value_enum, default_value = "clean")]
-    pub floor: FloorArg,
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Longest simulated time; the run ends earlier when the user completes the route.
-    #[arg(long, default_value_t = 180.0)]
-    pub duration: f64,
-    /// The localizer; rollator.toml's [localizer] kind when not given.
-    #[arg(long)]
-    pub localizer: Option<String>,
+    pub controller: Option<ControllerKind>,
+    /// The localizer; the configuration's [localizer] kind when not given.
+    #[arg(long, value_parser = named::<LocalizerKind>("localizer"))]
+    pub localizer: Option<LocalizerKind>,
     /// Depth frames per second (the Kinect's 30 by default).
     #[arg(long)]
     pub frame_rate: Option<f64>,
@@ -63,9 +37,8 @@ pub struct RunArgs {
     /// Render and perceive only every k-th depth row and column (the fast trials use 4).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=64))]
     pub depth_decimation: u32,
-    /// Run configuration (controller settings, calibration); the shipped one when not given.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
+    #[command(flatten)]
+    pub config: ConfigArg,
     /// The directory to write: the recorded dataset (with brakes.txt), collisions.txt, pictures.
     #[arg(long)]
     pub out: PathBuf,
@@ -77,37 +50,29 @@ pub struct RunArgs {
     pub overwrite: bool,
     /// Also run these localizers on the same frames without letting them brake (comma
     /// separated), and score every localizer's path and map against the truth.
-    #[arg(long, value_delimiter = ',')]
-    pub shadow: Vec<String>,
+    #[arg(long, value_delimiter = ',', value_parser = named::<LocalizerKind>("localizer"))]
+    pub shadow: Vec<LocalizerKind>,
     /// FastSLAM on a known tag map: `surveyed` (the world's tags, 1 cm) or a tags.toml.
     #[arg(long)]
     pub tags: Option<String>,
 }
 
-/// The run configuration of `--config` (or the shipped one) with the command line's overrides.
+/// The run configuration of `--config` (or the one found, or the built-in) with the command
+/// line's overrides, and where it came from.
 pub fn run_config(
-    config: Option<&Path>,
-    controller: Option<ControllerArg>,
-    localizer: Option<&str>,
-) -> Result<(RunConfig, Calibration)> {
-    let loaded = match config {
-        Some(p) => LoadedConfig::load(p).map_err(|e| anyhow!("{e}"))?,
-        None => LoadedConfig::builtin(),
-    };
+    config: &ConfigArg,
+    controller: Option<ControllerKind>,
+    localizer: Option<LocalizerKind>,
+) -> Result<(RunConfig, Calibration, ConfigOrigin)> {
+    let (loaded, origin) = config.load()?;
     let mut run = loaded.run;
     if let Some(c) = controller {
-        run.control.controller = c.kind();
+        run.control.controller = c;
     }
-    if let Some(name) = localizer {
-        run.localizer.kind = LocalizerKind::from_name(name).ok_or_else(|| {
-            let known: Vec<_> = LocalizerKind::ALL.iter().map(|k| k.name()).collect();
-            anyhow!(
-                "unknown localizer `{name}`: expected one of {}",
-                known.join(", ")
-            )
-        })?;
+    if let Some(k) = localizer {
+        run.localizer.kind = k;
     }
-    Ok((run, loaded.calibration))
+    Ok((run, loaded.calibration, origin))
 }
 
 pub fn progress_bar(what: &str) -> indicatif::ProgressBar {
@@ -123,55 +88,34 @@ pub fn progress_bar(what: &str) -> indicatif::ProgressBar {
 }
 
 pub fn run_run(args: &RunArgs) -> Result<()> {
-    let (config, calibration) = run_config(
-        args.config.as_deref(),
-        args.controller,
-        args.localizer.as_deref(),
+    let (mut config, mut calibration, origin) =
+        run_config(&args.config, args.controller, args.localizer)?;
+    let mut settings = args.walk.settings(
+        RUN_DURATION_S.parse()?,
+        args.frame_rate.unwrap_or(calibration.kinect.frame_rate_hz),
     )?;
-    let floor = match args.floor {
-        FloorArg::Clean => Floor::Clean,
-        FloorArg::Dusty => Floor::Dusty,
-    };
-    let mut settings = SimSettings::new(
-        &args.world,
-        floor,
-        user_profile(&args.user)?,
-        args.seed,
-        args.duration,
-    );
-    settings.frame_rate_hz = args.frame_rate.unwrap_or(calibration.kinect.frame_rate_hz);
-    settings.rgb_rate_hz = settings.frame_rate_hz;
-    // A localizer on AprilTags needs the colour frames.
-    settings.render_rgb = args.rgb || config.localizer.kind.uses_landmarks();
+    // A localizer on AprilTags, braking or shadow, needs the colour frames.
+    settings.render_rgb = args.rgb
+        || config.localizer.kind.uses_landmarks()
+        || args.shadow.iter().any(|k| k.uses_landmarks());
     settings.render_depth = true;
     settings.depth_decimation = args.depth_decimation;
-    let mut calibration = calibration;
-    let mut config = config;
     if let Some(t) = &args.tags {
-        calibration.tags = Some(match t.as_str() {
-            "surveyed" => World::load(&args.world)?.surveyed_tags(0.01),
-            file => rollator::config::load_toml(Path::new(file)).map_err(|e| anyhow!("{e}"))?,
-        });
-        config.localizer.fastslam.mode = rollator::config::FastSlamMode::Localization;
+        use_known_tags(t, &args.walk.world, &mut config, &mut calibration)?;
     }
-    let shadows = args
-        .shadow
-        .iter()
-        .map(|name| {
-            LocalizerKind::from_name(name).ok_or_else(|| {
-                let known: Vec<_> = LocalizerKind::ALL.iter().map(|k| k.name()).collect();
-                anyhow!("--shadow {name}: expected one of {}", known.join(", "))
-            })
-        })
-        .collect::<Result<Vec<_>>>()?;
-    if shadows.iter().any(|k| k.uses_landmarks()) {
-        settings.render_rgb = true;
-    }
+    let shadows = &args.shadow;
     prepare_out(&args.out, args.overwrite)?;
     let bar = progress_bar("running");
     let label = format!(", {} braking", config.control.controller.name());
     let run = if args.no_record {
-        run_closed_loop_with_shadows(settings, &config, &calibration, None, &shadows, &crate::cli::Bar(bar.clone()))?
+        run_closed_loop_with_shadows(
+            settings,
+            &config,
+            &calibration,
+            None,
+            shadows,
+            &crate::cli::Bar(bar.clone()),
+        )?
     } else {
         let sim = Simulator::new(settings.clone(), &calibration)?;
         let mut rec = Recording::create(&sim, &calibration, &args.out, args.overwrite, &label)?;
@@ -181,7 +125,7 @@ pub fn run_run(args: &RunArgs) -> Result<()> {
             &config,
             &calibration,
             Some(&mut rec),
-            &shadows,
+            shadows,
             &crate::cli::Bar(bar.clone()),
         )?;
         rec.finish(&run.sim)?;
@@ -189,9 +133,12 @@ pub fn run_run(args: &RunArgs) -> Result<()> {
     };
     bar.finish_and_clear();
     if args.no_record {
-        rollator::runs::record::write_collisions(&args.out.join("collisions.txt"), &run.collisions)?;
+        rollator::runs::record::write_collisions(
+            &args.out.join("collisions.txt"),
+            &run.collisions,
+        )?;
     }
-    write_run_outputs(&args.out, &run)?;
+    write_run_outputs(&args.out, &run, &origin)?;
     print_summary(&run.summary);
     if !run.shadows.is_empty() {
         compare_localizers(&args.out, &run)?;
@@ -234,12 +181,15 @@ fn compare_localizers(out: &Path, run: &ClosedLoopRun) -> Result<()> {
     );
     for (pipeline, track, role) in all {
         let name = pipeline.localizer().name();
-        let ate = (track
+        let errors: Vec<f64> = track
             .iter()
-            .map(|p| (p.estimate.translation() - p.truth.translation()).norm_squared())
-            .sum::<f64>()
-            / track.len().max(1) as f64)
-            .sqrt();
+            .map(|p| (p.estimate.translation() - p.truth.translation()).norm())
+            .collect();
+        let ate = if errors.is_empty() {
+            0.0
+        } else {
+            ErrorStats::from_errors(&errors)?.rmse
+        };
         let q = rollator::eval::map_quality::map_quality(
             pipeline.grid(),
             distance,
@@ -284,10 +234,12 @@ fn prepare_out(out: &Path, overwrite: bool) -> Result<()> {
 }
 
 /// summary.json and the map pictures of a closed-loop run.
-pub fn write_run_outputs(out: &Path, run: &ClosedLoopRun) -> Result<()> {
-    let json = serde_json::to_string_pretty(&run.summary)?;
-    std::fs::write(out.join("summary.json"), json + "\n")
-        .with_context(|| format!("{}: cannot write summary.json", out.display()))?;
+pub fn write_run_outputs(out: &Path, run: &ClosedLoopRun, config: &ConfigOrigin) -> Result<()> {
+    std::fs::write(
+        out.join("summary.json"),
+        json_with_config(&run.summary, config)?,
+    )
+    .with_context(|| format!("{}: cannot write summary.json", out.display()))?;
     let truth: Vec<(f64, f64)> = run.track.iter().map(|p| (p.truth.x, p.truth.y)).collect();
     let estimate: Vec<(f64, f64)> = run
         .track
@@ -379,18 +331,18 @@ pub fn print_summary(s: &ClosedLoopSummary) {
 
 #[derive(Debug, clap::Args)]
 pub struct ReplayArgs {
-    /// The recording to replay.
+    /// The recording to replay. The walker's calibration is the recording's own (its
+    /// calibration/ directory) when it has one, else the configuration's.
     #[arg(long)]
     pub dataset: PathBuf,
-    /// The braking controller; rollator.toml's [control] controller when not given.
+    /// The braking controller; the configuration's [control] controller when not given.
     #[arg(long, value_enum)]
-    pub controller: Option<ControllerArg>,
-    #[arg(long)]
-    pub localizer: Option<String>,
-    /// Run configuration; the shipped one when not given. The walker's calibration is the
-    /// recording's own (its calibration/ directory) when it has one.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
+    pub controller: Option<ControllerKind>,
+    /// The localizer; the configuration's [localizer] kind when not given.
+    #[arg(long, value_parser = named::<LocalizerKind>("localizer"))]
+    pub localizer: Option<LocalizerKind>,
+    #[command(flatten)]
+    pub config: ConfigArg,
     /// Where to write brakes.txt (the commands), summary.json and map.png.
     #[arg(long)]
     pub out: PathBuf,
@@ -419,11 +371,7 @@ pub fn dataset_calibration(dataset: &Dataset, fallback: Calibration) -> Result<C
 }
 
 pub fn run_replay(args: &ReplayArgs) -> Result<()> {
-    let (config, fallback) = run_config(
-        args.config.as_deref(),
-        args.controller,
-        args.localizer.as_deref(),
-    )?;
+    let (config, fallback, origin) = run_config(&args.config, args.controller, args.localizer)?;
     let dataset = Dataset::open(&args.dataset)?;
     let calibration = dataset_calibration(&dataset, fallback)?;
     std::fs::create_dir_all(&args.out)
@@ -436,7 +384,12 @@ pub fn run_replay(args: &ReplayArgs) -> Result<()> {
         .expect("valid template")
         .progress_chars("=> "),
     );
-    let r = replay(&dataset, &config, &calibration, &crate::cli::Bar(bar.clone()))?;
+    let r = replay(
+        &dataset,
+        &config,
+        &calibration,
+        &crate::cli::Bar(bar.clone()),
+    )?;
     bar.finish_and_clear();
     write_commands(
         &args.out.join("brakes.txt"),
@@ -445,7 +398,7 @@ pub fn run_replay(args: &ReplayArgs) -> Result<()> {
     )?;
     std::fs::write(
         args.out.join("summary.json"),
-        serde_json::to_string_pretty(&r.summary)? + "\n",
+        json_with_config(&r.summary, &origin)?,
     )?;
     let estimate: Vec<(f64, f64)> = r.estimate.iter().map(|(_, p)| (p.x, p.y)).collect();
     let truth: Vec<(f64, f64)> = r.truth.iter().map(|(_, p)| (p.x, p.y)).collect();

@@ -1,35 +1,22 @@
 //! `rollator simulate`: records a simulated run (walker, room, user, Kinect) as a dataset.
 
-use anyhow::{bail, Context, Result};
-use rollator::config::{LoadedConfig, Validate};
-use rollator::sim::kinect::MAX_DEPTH_DECIMATION;
+use crate::cli::args::{ConfigArg, WalkArgs};
+use anyhow::{Context, Result};
+use rollator::config::Validate;
 use rollator::runs::record::record;
-use rollator::sim::simulator::{Floor, SimSettings};
-use rollator::sim::user::UserProfile;
+use rollator::sim::kinect::MAX_DEPTH_DECIMATION;
+use rollator::sim::simulator::SimSettings;
 use std::path::{Path, PathBuf};
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum FloorArg {
-    Clean,
-    Dusty,
-}
+/// The longest walk of `rollator simulate` when no `--duration` is given, s.
+const SIMULATE_DURATION_S: &str = "60";
 
 #[derive(Debug, clap::Args)]
+#[command(mut_arg("world", |a| a.default_value("corner")))]
+#[command(mut_arg("duration", |a| a.default_value(SIMULATE_DURATION_S)))]
 pub struct SimulateArgs {
-    /// A built-in world (corner, corner-push, obstacle-course, hallway) or a world TOML file.
-    #[arg(long, default_value = "corner")]
-    pub world: String,
-    /// A built-in user (sighted, impaired, blind, tester) or a user TOML file with the same keys.
-    #[arg(long, default_value = "impaired")]
-    pub user: String,
-    #[arg(long, value_enum, default_value = "clean")]
-    pub floor: FloorArg,
-    /// Seed of every random stream of the run (the user's individual traits, sensor noise).
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Longest simulated time; the run ends earlier when the user completes the route.
-    #[arg(long, default_value_t = 60.0)]
-    pub duration: f64,
+    #[command(flatten)]
+    pub walk: WalkArgs,
     /// Depth / RGB frames per second (the Kinect's 30 by default).
     #[arg(long)]
     pub frame_rate: Option<f64>,
@@ -53,29 +40,14 @@ pub struct SimulateArgs {
     /// Reproduce a recording: take every setting from this dataset.toml's [simulation] table.
     #[arg(long, conflicts_with_all = ["world", "user", "seed", "duration", "frame_rate", "rgb_rate", "rgb_noise", "depth_decimation"])]
     pub settings: Option<PathBuf>,
-    /// Run configuration naming the calibration; the shipped one when not given.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
+    #[command(flatten)]
+    pub config: ConfigArg,
     /// The dataset directory to write.
     #[arg(long)]
     pub out: PathBuf,
     /// Replace a dataset already in the output directory.
     #[arg(long)]
     pub overwrite: bool,
-}
-
-/// A built-in profile name or a TOML file of a profile.
-pub fn user_profile(spec: &str) -> Result<UserProfile> {
-    if let Some(p) = UserProfile::builtin(spec) {
-        return Ok(p);
-    }
-    let path = Path::new(spec);
-    if !path.exists() {
-        bail!(
-            "unknown user `{spec}`: expected sighted, impaired, blind, tester, or a user TOML file"
-        );
-    }
-    Ok(rollator::config::load_toml::<UserProfile>(path)?)
 }
 
 /// The [simulation] table of a recording's dataset.toml.
@@ -103,28 +75,18 @@ pub fn settings_from_dataset_toml(path: &Path) -> Result<SimSettings> {
 }
 
 pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
-    let config = match &args.config {
-        Some(p) => LoadedConfig::load(p).map_err(|e| anyhow::anyhow!("{e}"))?,
-        None => LoadedConfig::builtin(),
-    };
+    let (config, _) = args.config.load()?;
     let settings = match &args.settings {
         Some(p) => settings_from_dataset_toml(p)?,
         None => {
-            let floor = match args.floor {
-                FloorArg::Clean => Floor::Clean,
-                FloorArg::Dusty => Floor::Dusty,
-            };
-            let mut s = SimSettings::new(
-                &args.world,
-                floor,
-                user_profile(&args.user)?,
-                args.seed,
-                args.duration,
-            );
-            s.frame_rate_hz = args
-                .frame_rate
-                .unwrap_or(config.calibration.kinect.frame_rate_hz);
-            s.rgb_rate_hz = args.rgb_rate.unwrap_or(s.frame_rate_hz);
+            let mut s = args.walk.settings(
+                SIMULATE_DURATION_S.parse()?,
+                args.frame_rate
+                    .unwrap_or(config.calibration.kinect.frame_rate_hz),
+            )?;
+            if let Some(r) = args.rgb_rate {
+                s.rgb_rate_hz = r;
+            }
             if let Some(n) = args.rgb_noise {
                 s.rgb_noise_sigma = n;
             }

@@ -21,15 +21,22 @@ pub struct LocalizerConfig {
     pub fastslam: FastSlamConfig,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+/// Which localizer runs; the names are rollator.toml's and the command line's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum LocalizerKind {
+    /// The encoders integrated (thesis ch. 3).
     #[default]
     DeadReckoning,
+    /// Particles weighted by how well each frame fits the map built so far.
     HistogramPf,
+    /// FastSLAM 1.0 on AprilTag landmarks.
     #[serde(rename = "fastslam1")]
+    #[value(name = "fastslam1")]
     FastSlam1,
+    /// FastSLAM 2.0 on AprilTag landmarks.
     #[serde(rename = "fastslam2")]
+    #[value(name = "fastslam2")]
     FastSlam2,
 }
 
@@ -246,5 +253,24 @@ impl LocalizerConfig {
             );
             v.positive("gate_chi2", f.gate_chi2);
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::ControllerKind;
+    use clap::ValueEnum;
+
+    #[test]
+    fn the_command_line_names_are_the_configuration_names() {
+        for k in LocalizerKind::ALL {
+            assert_eq!(k.to_possible_value().unwrap().get_name(), k.name());
+            assert_eq!(LocalizerKind::from_str(k.name(), false), Ok(*k));
+        }
+        assert_eq!(LocalizerKind::value_variants(), LocalizerKind::ALL);
+        for c in ControllerKind::value_variants() {
+            assert_eq!(c.to_possible_value().unwrap().get_name(), c.name());
+        }
     }
 }

@@ -12,8 +12,8 @@ use crate::sim::world::World;
 use std::fmt::Write;
 use std::path::Path;
 
-/// A braking mode of the comparison.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// A braking mode of the comparison (named on the command line by its file name).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Mode {
     Manual,
     OpenLoop,

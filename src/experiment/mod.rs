@@ -8,7 +8,7 @@ pub mod stats;
 
 use crate::config::{Calibration, RunConfig};
 use crate::runs::closed_loop::{
-    fast_trial_settings, run_closed_loop, ClosedLoopError, ClosedLoopSummary,
+    fast_trial_settings, run_closed_loop, ClosedLoopError, ClosedLoopRun, ClosedLoopSummary,
 };
 use crate::sim::simulator::{Floor, SimSettings};
 use crate::sim::user::UserProfile;
@@ -44,8 +44,13 @@ pub struct TrialResult {
     pub collisions: Vec<crate::sim::contact::CollisionEvent>,
 }
 
-/// Runs one trial (no recording).
-pub fn run_trial(trial: &Trial, calibration: &Calibration) -> Result<TrialResult, ClosedLoopError> {
+/// Runs one trial (no recording) and keeps all of it: the simulator, the pipeline with its map,
+/// the track, for pictures. `progress` follows the simulated time.
+pub fn run_trial_whole(
+    trial: &Trial,
+    calibration: &Calibration,
+    progress: &dyn crate::progress::Progress,
+) -> Result<ClosedLoopRun, ClosedLoopError> {
     let mut settings = SimSettings::new(
         &trial.world,
         trial.floor,
@@ -55,7 +60,12 @@ pub fn run_trial(trial: &Trial, calibration: &Calibration) -> Result<TrialResult
     );
     let mut config = trial.config.clone();
     fast_trial_settings(&mut settings, &mut config);
-    let run = run_closed_loop(settings, &config, calibration, None, &crate::progress::Silent)?;
+    run_closed_loop(settings, &config, calibration, None, progress)
+}
+
+/// Runs one trial (no recording).
+pub fn run_trial(trial: &Trial, calibration: &Calibration) -> Result<TrialResult, ClosedLoopError> {
+    let run = run_trial_whole(trial, calibration, &crate::progress::Silent)?;
     Ok(TrialResult {
         path: run
             .track
@@ -75,25 +85,46 @@ pub fn run_trials(
     threads: usize,
     progress: &dyn crate::progress::Progress,
 ) -> Vec<Result<TrialResult, ClosedLoopError>> {
+    progress.set_length(trials.len() as u64);
+    in_parallel(trials.len(), threads, |i| {
+        let r = run_trial(&trials[i], calibration);
+        progress.inc(1);
+        r
+    })
+}
+
+/// [`run_trials`] keeping every run whole ([`run_trial_whole`]), for a few trials that are
+/// drawn: `progress[i]`, when there is one, follows trial i's simulated time.
+pub fn run_trials_whole(
+    trials: &[Trial],
+    calibration: &Calibration,
+    threads: usize,
+    progress: &[&dyn crate::progress::Progress],
+) -> Vec<Result<ClosedLoopRun, ClosedLoopError>> {
+    in_parallel(trials.len(), threads, |i| {
+        let p = progress.get(i).copied().unwrap_or(&crate::progress::Silent);
+        run_trial_whole(&trials[i], calibration, p)
+    })
+}
+
+/// `job(0..n)` on `threads` threads (0 = one per core), the results in index order.
+fn in_parallel<T: Send>(n: usize, threads: usize, job: impl Fn(usize) -> T + Sync) -> Vec<T> {
     let threads = if threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
     } else {
         threads
     };
-    progress.set_length(trials.len() as u64);
     let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<TrialResult, ClosedLoopError>>>> =
-        Mutex::new((0..trials.len()).map(|_| None).collect());
+    let results: Mutex<Vec<Option<T>>> = Mutex::new((0..n).map(|_| None).collect());
     std::thread::scope(|scope| {
-        for _ in 0..threads.min(trials.len().max(1)) {
+        for _ in 0..threads.min(n.max(1)) {
             scope.spawn(|| loop {
                 let i = next.fetch_add(1, Ordering::Relaxed);
-                let Some(trial) = trials.get(i) else {
+                if i >= n {
                     break;
-                };
-                let r = run_trial(trial, calibration);
+                }
+                let r = job(i);
                 results.lock().unwrap_or_else(|e| e.into_inner())[i] = Some(r);
-                progress.inc(1);
             });
         }
     });
@@ -101,7 +132,7 @@ pub fn run_trials(
         .into_inner()
         .unwrap_or_else(|e| e.into_inner())
         .into_iter()
-        .map(|r| r.unwrap_or_else(|| unreachable!("every trial index is taken once")))
+        .map(|r| r.unwrap_or_else(|| unreachable!("every index is taken once")))
         .collect()
 }
 
@@ -155,6 +186,29 @@ mod tests {
         assert_eq!(results[0].path, results[2].path);
         assert!(results[0].path.len() > 50);
         assert_eq!((bar.total(), bar.done()), (3, 3));
+        // Whole runs are the same walks, each followed by its own progress.
+        let counters = [
+            crate::progress::Counter::default(),
+            crate::progress::Counter::default(),
+        ];
+        let progress: Vec<&dyn crate::progress::Progress> = counters
+            .iter()
+            .map(|c| c as &dyn crate::progress::Progress)
+            .collect();
+        let whole: Vec<ClosedLoopRun> = run_trials_whole(&trials, &cal, 3, &progress)
+            .into_iter()
+            .map(|r| r.unwrap())
+            .collect();
+        for (w, r) in whole.iter().zip(&results) {
+            let path: Vec<_> = w
+                .track
+                .iter()
+                .map(|p| (p.t, p.truth.x, p.truth.y))
+                .collect();
+            assert_eq!(path, r.path);
+            assert_eq!(w.summary.collisions(), r.summary.collisions());
+        }
+        assert!(counters.iter().all(|c| c.total() > 0 && c.done() > 0));
     }
 
     #[test]

@@ -1,10 +1,11 @@
 //! `rollator calibrate tags`: the tag map from mapping runs (recordings mapped with FastSLAM, or
 //! tags.toml files), merged into one tags.toml.
 
+use crate::cli::args::{named, ConfigArg};
 use crate::cli::map_cmd::{learn_map, mapping_kind, print_map, write_map};
 use anyhow::{anyhow, bail, Result};
 use rollator::calibrate::tag_survey::{merge, MergeOptions, SurveyRun};
-use rollator::config::{load_toml, LoadedConfig, TagMap};
+use rollator::config::{load_toml, LocalizerKind, TagMap};
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -23,12 +24,11 @@ pub struct TagsArgs {
     /// Do not move runs onto the first (they started from exactly the same spot).
     #[arg(long)]
     pub no_align: bool,
-    /// Run configuration for mapping recordings; the shipped rollator.toml when not given.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
+    #[command(flatten)]
+    pub config: ConfigArg,
     /// fastslam1 or fastslam2, for mapping recordings.
-    #[arg(long, default_value = "fastslam2")]
-    pub localizer: String,
+    #[arg(long, default_value = "fastslam2", value_parser = named::<LocalizerKind>("localizer"))]
+    pub localizer: LocalizerKind,
     /// Print the result as JSON.
     #[arg(long)]
     pub json: bool,
@@ -41,11 +41,8 @@ pub fn run(args: &TagsArgs) -> Result<()> {
             args.out.display()
         );
     }
-    let kind = mapping_kind(&args.localizer)?;
-    let loaded = match &args.config {
-        Some(p) => LoadedConfig::load(p).map_err(|e| anyhow!("{e}"))?,
-        None => LoadedConfig::builtin(),
-    };
+    let kind = mapping_kind(args.localizer)?;
+    let (loaded, _) = args.config.load()?;
     let mut runs = Vec::new();
     for path in &args.runs {
         let map: TagMap = if path.is_dir() {
