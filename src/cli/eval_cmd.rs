@@ -87,7 +87,6 @@ pub fn run_eval(args: &EvalArgs) -> Result<()> {
     let mut rows = Vec::new();
     let mut maps = Vec::new();
     for kind in kinds {
-        let bar = indicatif::ProgressBar::new(0).with_message(kind.name());
         let unit = if through_pipeline {
             "frames"
         } else if odometry_source(&dataset) == Some(OdometrySource::Velocity) {
@@ -95,13 +94,8 @@ pub fn run_eval(args: &EvalArgs) -> Result<()> {
         } else {
             "readings"
         };
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(&format!(
-                "{{msg:>16}} [{{bar:40}}] {{pos}}/{{len}} {unit}"
-            ))
-            .expect("valid template")
-            .progress_chars("=> "),
-        );
+        let bar = crate::cli::bar_with(&format!("{{msg:>16}} [{{bar:40}}] {{pos}}/{{len}} {unit}"))
+            .with_message(kind.name());
         let run = if through_pipeline {
             let scored = field
                 .is_some()

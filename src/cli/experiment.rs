@@ -13,6 +13,18 @@ pub struct ExperimentArgs {
     pub which: Which,
 }
 
+/// What every experiment takes: threads, the output directory, the configuration.
+#[derive(Debug, clap::Args)]
+pub struct Common {
+    /// Worker threads (0 = one per core).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    #[arg(long, default_value = "out/experiments")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub config: ConfigArg,
+}
+
 #[derive(Debug, clap::Subcommand)]
 pub enum Which {
     /// The corner tests (thesis ch. 6.3): closed loop sweeping D, D_phi, d_max; open loop sweeping d_max.
@@ -20,13 +32,8 @@ pub enum Which {
         /// Trials (seeds 1..=N) per value; the thesis ran 6.
         #[arg(long, default_value_t = 6)]
         trials: u64,
-        /// Worker threads (0 = one per core).
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
-        #[arg(long, default_value = "out/experiments")]
-        out: PathBuf,
         #[command(flatten)]
-        config: ConfigArg,
+        common: Common,
     },
     /// The obstacle course (thesis ch. 6.4): manual, open loop, closed loop (and the thesis's
     /// variants), three simulated impaired users, collisions by category.
@@ -57,12 +64,8 @@ pub enum Which {
         /// mapping from scratch every trial when not given.
         #[arg(long)]
         tags: Option<String>,
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
-        #[arg(long, default_value = "out/experiments")]
-        out: PathBuf,
         #[command(flatten)]
-        config: ConfigArg,
+        common: Common,
     },
 }
 
@@ -78,12 +81,12 @@ fn config_note(arg: &ConfigArg, origin: &ConfigOrigin) -> (String, String) {
 
 pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
     match &args.which {
-        Which::Corner {
-            trials,
-            threads,
-            out,
-            config,
-        } => {
+        Which::Corner { trials, common } => {
+            let Common {
+                threads,
+                out,
+                config,
+            } = common;
             let (loaded, origin) = config.load()?;
             let (flag, used) = config_note(config, &origin);
             std::fs::create_dir_all(out)
@@ -122,10 +125,13 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
             localizer,
             modes,
             tags,
-            threads,
-            out,
-            config,
+            common,
         } => {
+            let Common {
+                threads,
+                out,
+                config,
+            } = common;
             let (loaded, origin) = config.load()?;
             let (flag, used) = config_note(config, &origin);
             let kind = *localizer;
@@ -194,13 +200,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
 
 /// A progress bar counting finished trials.
 fn trials_bar(what: &str) -> indicatif::ProgressBar {
-    let bar = indicatif::ProgressBar::new(0);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(&format!(
-            "{what} trials [{{bar:40}}] {{pos}}/{{len}} ({{elapsed}}, eta {{eta}})"
-        ))
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
-    bar
+    crate::cli::bar_with(&format!(
+        "{what} trials [{{bar:40}}] {{pos}}/{{len}} ({{elapsed}}, eta {{eta}})"
+    ))
 }

@@ -19,6 +19,17 @@ pub mod tags;
 pub mod traj;
 pub mod world;
 
+/// A progress bar drawn with `template` (indicatif's template syntax).
+pub fn bar_with(template: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(template)
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar
+}
+
 /// The library's progress reports on an indicatif bar.
 pub struct Bar(pub indicatif::ProgressBar);
 

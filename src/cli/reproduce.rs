@@ -39,14 +39,7 @@ pub fn run_reproduce(args: &ReproduceArgs) -> Result<()> {
         settings.frame_rate_hz,
         settings.rgb_rate_hz
     );
-    let bar = indicatif::ProgressBar::new(0);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "simulating [{bar:40}] {pos}/{len} x 0.1 s ({elapsed})",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
+    let bar = crate::cli::run::progress_bar("simulating");
     let recording = args.out.join("recording");
     let summary = record(
         &settings,

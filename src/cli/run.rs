@@ -75,16 +75,11 @@ pub fn run_config(
     Ok((run, loaded.calibration, origin))
 }
 
+/// A progress bar over simulated time (in tenths of a second).
 pub fn progress_bar(what: &str) -> indicatif::ProgressBar {
-    let bar = indicatif::ProgressBar::new(0);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(&format!(
-            "{what} [{{bar:40}}] {{pos}}/{{len}} x 0.1 s ({{elapsed}})"
-        ))
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
-    bar
+    crate::cli::bar_with(&format!(
+        "{what} [{{bar:40}}] {{pos}}/{{len}} x 0.1 s ({{elapsed}})"
+    ))
 }
 
 pub fn run_run(args: &RunArgs) -> Result<()> {
@@ -376,14 +371,7 @@ pub fn run_replay(args: &ReplayArgs) -> Result<()> {
     let calibration = dataset_calibration(&dataset, fallback)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("{}: cannot create", args.out.display()))?;
-    let bar = indicatif::ProgressBar::new(0);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "replaying [{bar:40}] {pos}/{len} frames ({elapsed})",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
+    let bar = crate::cli::bar_with("replaying [{bar:40}] {pos}/{len} frames ({elapsed})");
     let r = replay(
         &dataset,
         &config,

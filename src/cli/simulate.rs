@@ -98,14 +98,7 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
             s
         }
     };
-    let bar = indicatif::ProgressBar::new(0);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "simulating [{bar:40}] {pos}/{len} x 0.1 s ({elapsed})",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
+    let bar = crate::cli::run::progress_bar("simulating");
     let summary = record(
         &settings,
         &config.calibration,
