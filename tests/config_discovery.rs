@@ -50,7 +50,12 @@ fn short_run(dir: &Path, out: &str) -> serde_json::Value {
 fn braking_lines(file: &Path) -> usize {
     let text = std::fs::read_to_string(file).unwrap();
     let lines: Vec<&str> = text.lines().filter(|l| !l.starts_with('#')).collect();
-    assert!(lines.len() > 100, "{}: {} commands", file.display(), lines.len());
+    assert!(
+        lines.len() > 100,
+        "{}: {} commands",
+        file.display(),
+        lines.len()
+    );
     lines
         .iter()
         .filter(|l| {
@@ -133,7 +138,14 @@ fn every_command_reading_a_configuration_takes_config() {
         vec!["run", "--out", o],
         vec!["replay", "--dataset", "datasets/corner-dusty", "--out", o],
         vec!["eval", "--dataset", "datasets/kinematic-loop", "--out", o],
-        vec!["map", "save", "--dataset", "datasets/corner-dusty", "--out", o],
+        vec![
+            "map",
+            "save",
+            "--dataset",
+            "datasets/corner-dusty",
+            "--out",
+            o,
+        ],
         vec!["deploy", "--simulate", "--duration", "1"],
         vec!["record", "--simulate", "--duration", "1"],
         vec!["simulate", "--out", o],
