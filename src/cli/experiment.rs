@@ -2,7 +2,7 @@
 
 use crate::cli::args::{named, use_known_tags, ConfigArg, FloorArg};
 use anyhow::{Context, Result};
-use rollator::config::{ConfigOrigin, LocalizerKind};
+use rollator::config::{LoadedConfig, LocalizerKind};
 use rollator::experiment::course::Mode;
 use rollator::sim::simulator::Floor;
 use std::path::PathBuf;
@@ -69,26 +69,25 @@ pub enum Which {
     },
 }
 
-/// How the markdown names the configuration: `--config` on the command line when it was given,
-/// and which configuration the trials ran with.
-fn config_note(arg: &ConfigArg, origin: &ConfigOrigin) -> (String, String) {
-    let flag = arg
-        .config
-        .as_ref()
-        .map_or(String::new(), |p| format!(" --config {}", p.display()));
-    (flag, format!(", configuration {origin}"))
+impl Common {
+    /// The configuration, and how the markdown names it: `--config` on the command line when it
+    /// was given, and which configuration the trials ran with.
+    fn load(&self) -> Result<(LoadedConfig, String, String)> {
+        let (loaded, origin) = self.config.load()?;
+        let flag = self
+            .config
+            .config
+            .as_ref()
+            .map_or(String::new(), |p| format!(" --config {}", p.display()));
+        Ok((loaded, flag, format!(", configuration {origin}")))
+    }
 }
 
 pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
     match &args.which {
         Which::Corner { trials, common } => {
-            let Common {
-                threads,
-                out,
-                config,
-            } = common;
-            let (loaded, origin) = config.load()?;
-            let (flag, used) = config_note(config, &origin);
+            let (loaded, flag, used) = common.load()?;
+            let Common { threads, out, .. } = common;
             std::fs::create_dir_all(out)
                 .with_context(|| format!("{}: cannot create", out.display()))?;
             let bar = trials_bar("corner");
@@ -127,13 +126,8 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
             tags,
             common,
         } => {
-            let Common {
-                threads,
-                out,
-                config,
-            } = common;
-            let (loaded, origin) = config.load()?;
-            let (flag, used) = config_note(config, &origin);
+            let (loaded, flag, used) = common.load()?;
+            let Common { threads, out, .. } = common;
             let kind = *localizer;
             let modes = if modes.is_empty() {
                 Mode::ALL[1..].to_vec()
