@@ -536,6 +536,3 @@ fn localize(
     }
     Ok(pose)
 }
-
-#[cfg(test)]
-mod tests;

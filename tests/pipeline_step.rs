@@ -1,9 +1,14 @@
-use super::*;
-use crate::config::{ControllerKind, LoadedConfig};
-use crate::sensors::DepthImage;
-use crate::sim::kinect::{KinectRenderer, RenderOptions};
-use crate::sim::world::World;
+//! The braking pipeline's step on rendered frames of the corner world: braking, the manual
+//! baseline, the fail-safe on bad input and the watchdog.
+
 use rand::SeedableRng;
+use rollator::config::{Calibration, ControllerKind, LoadedConfig, RunConfig};
+use rollator::geometry::Pose2;
+use rollator::pipeline::{FaultCounts, FrameInput, Pipeline, StepReport};
+use rollator::sensors::DepthImage;
+use rollator::sensors::{DepthFrame, EncoderReading};
+use rollator::sim::kinect::{KinectRenderer, RenderOptions};
+use rollator::sim::world::World;
 
 /// The corner world, the walker 2.8 m short of the front wall (its front 1.5 m from it), the
 /// side wall 1 m to its right: the left is open.
@@ -33,7 +38,7 @@ struct Drive {
 
 impl Drive {
     fn new(cal: &Calibration) -> Self {
-        let odo = crate::config::OdometryCalibration::from_walker(&cal.walker, &cal.encoders);
+        let odo = rollator::config::OdometryCalibration::from_walker(&cal.walker, &cal.encoders);
         Drive {
             world: World::builtin("corner").unwrap(),
             renderer: KinectRenderer::new(&cal.kinect, RenderOptions::noiseless()).unwrap(),
@@ -106,7 +111,7 @@ fn a_wall_ahead_brakes_the_open_side_as_the_walker_closes_in() {
         let (mut p, mut d, first) = braking(controller);
         let dec = first.decision.expect("decided");
         // The side wall is on the right: turn left, brake the left wheel.
-        assert_eq!(dec.side, crate::control::Side::Left, "{controller:?}");
+        assert_eq!(dec.side, rollator::control::Side::Left, "{controller:?}");
         assert!(first.command.left > 0.0 && first.command.right == 0.0);
         // Walker front to wall face (x = 5.0): 5.0 - x - 0.695, and braking starts inside d_max.
         let d_true = 5.0 - d.pose.x - 0.695;
