@@ -1,0 +1,122 @@
+//! Same seed, same bits: a seeded closed-loop run and a replay of the shipped recording write
+//! exactly the commands and collisions they wrote before the loops were made one (issue 13;
+//! the hashes were recorded with that day's main), and a run with the tag detector on its own
+//! thread is as reproducible as one without.
+
+use sha2::{Digest, Sha256};
+use std::path::Path;
+use std::process::Command;
+
+fn rollator(args: &[&str]) {
+    let out = Command::new(env!("CARGO_BIN_EXE_rollator"))
+        .args(args)
+        // The repository's own rollator.toml is the built-in; run where nothing else is found.
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "rollator {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn sha256(file: &Path) -> String {
+    let bytes = std::fs::read(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+    Sha256::digest(&bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+#[test]
+fn a_seeded_closed_loop_run_writes_the_recorded_commands_and_collisions() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    rollator(&[
+        "run",
+        "--world",
+        "obstacle-course",
+        "--controller",
+        "open-loop",
+        "--seed",
+        "7",
+        "--duration",
+        "30",
+        "--depth-decimation",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        sha256(&out.join("brakes.txt")),
+        "8235def2000ef51236edcff1418ad4759995cd78354e8399a4c4fccc8fc72e46"
+    );
+    assert_eq!(
+        sha256(&out.join("collisions.txt")),
+        "aa2779978b385600d5cb206e84540a61efdf8b7bcf5cbb07025126d19b0e1f51"
+    );
+}
+
+#[test]
+fn a_replay_of_the_shipped_recording_writes_the_recorded_commands() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("replay");
+    rollator(&[
+        "replay",
+        "--dataset",
+        "datasets/corner-dusty",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        sha256(&out.join("brakes.txt")),
+        "b0cca429c2dae24ea60120c8c3fbeb6c5c847c150cbe06f00b85261e730185f8"
+    );
+}
+
+#[test]
+fn a_run_with_the_tag_detector_on_its_thread_is_reproducible() {
+    use rollator::config::{ControllerKind, LoadedConfig, LocalizerKind};
+    use rollator::runs::closed_loop::{fast_trial_settings, run_closed_loop};
+    use rollator::sim::simulator::{Floor, SimSettings};
+    use rollator::sim::user::UserProfile;
+    let loaded = LoadedConfig::builtin();
+    let run = || {
+        let mut config = loaded.run.clone();
+        config.control.controller = ControllerKind::ClosedLoop;
+        config.localizer.kind = LocalizerKind::FastSlam2;
+        let mut settings = SimSettings::new(
+            "obstacle-course",
+            Floor::Clean,
+            UserProfile::impaired(),
+            3,
+            5.0,
+        );
+        // Colour frames at 10 Hz, so the detector has tags to find.
+        fast_trial_settings(&mut settings, &mut config);
+        assert!(settings.render_rgb);
+        let r = run_closed_loop(
+            settings,
+            &config,
+            &loaded.calibration,
+            None,
+            &rollator::progress::Silent,
+        )
+        .unwrap();
+        let tags = r.tags.expect("the detector ran");
+        (r.track, tags)
+    };
+    let (a, tags) = run();
+    let (b, _) = run();
+    assert!(tags.accepted > 0, "no tag was used: {tags:?}");
+    assert_eq!(a.len(), b.len());
+    for (p, q) in a.iter().zip(&b) {
+        assert_eq!(
+            (p.estimate, p.command),
+            (q.estimate, q.command),
+            "at {} s",
+            p.t
+        );
+    }
+}
