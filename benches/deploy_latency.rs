@@ -13,7 +13,7 @@ use rollator::hw::kinect::{fakenect::write_dump, Kinect, KinectOptions};
 use rollator::hw::sim_board::board_on_pty;
 use rollator::pipeline::Pipeline;
 use rollator::sensors::BrakeCommand;
-use rollator::sensors::{CommandSink, Sample, SampleSource, SourceError as IoError};
+use rollator::sensors::{CommandSink, Sample, SampleSource, SourceError};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -49,7 +49,7 @@ fn median(v: &mut [f64]) -> f64 {
 }
 
 impl SampleSource for Frames<'_> {
-    fn next_sample(&mut self, timeout_s: f64) -> Result<Option<Sample>, IoError> {
+    fn next_sample(&mut self, timeout_s: f64) -> Result<Option<Sample>, SourceError> {
         let s = self.io.next_sample(timeout_s)?;
         if matches!(s, Some(Sample::Depth(_))) {
             self.left = self.left.saturating_sub(1);
@@ -70,7 +70,7 @@ impl SampleSource for Frames<'_> {
 }
 
 impl CommandSink for Frames<'_> {
-    fn send_brakes(&mut self, command: &BrakeCommand) -> Result<(), IoError> {
+    fn send_brakes(&mut self, command: &BrakeCommand) -> Result<(), SourceError> {
         let called = Instant::now();
         let sent = self.io.send_brakes(command);
         // The first command after a depth frame is that frame's.

@@ -1,10 +1,10 @@
-//! The real walker behind [`WalkerIo`]: the Kinect (libfreenect) and the board (the serial link).
+//! The real walker as a [`SampleSource`] and [`CommandSink`]: the Kinect (libfreenect) and the board (the serial link).
 //! Samples are stamped on one clock, the time they reach the laptop, so that the pipeline's
 //! staleness rule measures what matters: how old a frame is when it is acted on.
 
 use crate::hw::board::{Board, BoardEvent};
 use crate::hw::kinect::{Kinect, KinectError, KinectFrame};
-use crate::sensors::{BrakeCommand, CommandSink, Sample, SampleSource, SourceError as IoError};
+use crate::sensors::{BrakeCommand, CommandSink, Sample, SampleSource, SourceError};
 
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -57,7 +57,7 @@ impl DeviceWalker {
 }
 
 impl SampleSource for DeviceWalker {
-    fn next_sample(&mut self, timeout_s: f64) -> Result<Option<Sample>, IoError> {
+    fn next_sample(&mut self, timeout_s: f64) -> Result<Option<Sample>, SourceError> {
         // The board's reports first: they are small and the odometry must precede the frame.
         loop {
             match self.board.poll(Duration::ZERO) {
@@ -75,7 +75,7 @@ impl SampleSource for DeviceWalker {
                 Ok(Some(BoardEvent::Heartbeat)) => {}
                 Ok(None) => break,
                 Err(e) => {
-                    return Err(IoError::DeviceGone {
+                    return Err(SourceError::DeviceGone {
                         device: "board",
                         reason: e.to_string(),
                     })
@@ -117,7 +117,7 @@ impl SampleSource for DeviceWalker {
                 Ok(Some(Sample::Accel(a)))
             }
             Err(KinectError::Timeout { .. }) => Ok(None),
-            Err(e) => Err(IoError::DeviceGone {
+            Err(e) => Err(SourceError::DeviceGone {
                 device: "Kinect",
                 reason: e.to_string(),
             }),
@@ -141,10 +141,10 @@ impl SampleSource for DeviceWalker {
 }
 
 impl CommandSink for DeviceWalker {
-    fn send_brakes(&mut self, command: &BrakeCommand) -> Result<(), IoError> {
+    fn send_brakes(&mut self, command: &BrakeCommand) -> Result<(), SourceError> {
         self.board
             .send_brakes(command)
-            .map_err(|e| IoError::DeviceGone {
+            .map_err(|e| SourceError::DeviceGone {
                 device: "board",
                 reason: e.to_string(),
             })
