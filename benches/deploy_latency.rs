@@ -5,13 +5,13 @@
 //! and libfreenect-bin; without them it prints why and measures nothing.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use rollator::config::LoadedConfig;
+use rollator::config::{LoadedConfig, LocalizerKind};
 use rollator::dataset::Dataset;
 use rollator::deploy::devices::DeviceWalker;
 use rollator::deploy::{run, DeployOptions};
 use rollator::hw::kinect::{fakenect::write_dump, Kinect, KinectOptions};
 use rollator::hw::sim_board::board_on_pty;
-use rollator::pipeline::Pipeline;
+use rollator::pipeline::{Handoff, Pipeline, TagStage};
 use rollator::sensors::BrakeCommand;
 use rollator::sensors::{CommandSink, Sample, SampleSource, SourceError};
 use std::path::Path;
@@ -126,6 +126,13 @@ fn long_dump(dir: &Path) -> std::io::Result<()> {
 }
 
 fn deploy_latency(c: &mut Criterion) {
+    latency(c, false);
+    latency(c, true);
+}
+
+/// The latency of `rollator deploy` on the devices; `tags`: with FastSLAM 2.0 on AprilTags, the
+/// colour frames going to the tag detector's own thread.
+fn latency(c: &mut Criterion, tags: bool) {
     if !Path::new(FAKENECT).exists() {
         println!("deploy_latency skipped: {FAKENECT} missing (apt-get install libfreenect-bin)");
         return;
@@ -136,7 +143,7 @@ fn deploy_latency(c: &mut Criterion) {
     long_dump(dir.path()).unwrap();
     std::env::set_var("FAKENECT_PATH", dir.path().join("long"));
     let options = KinectOptions {
-        rgb: false,
+        rgb: tags,
         capacity: 64,
         ..KinectOptions::default()
     };
@@ -144,16 +151,26 @@ fn deploy_latency(c: &mut Criterion) {
     kinect.start().unwrap();
     let (board, _board) = board_on_pty(5).unwrap();
     let loaded = LoadedConfig::builtin();
-    let mut pipeline = Pipeline::new(&loaded.run, &loaded.calibration, Default::default()).unwrap();
+    let mut config = loaded.run.clone();
+    if tags {
+        config.localizer.kind = LocalizerKind::FastSlam2;
+    }
+    let mut pipeline = Pipeline::new(&config, &loaded.calibration, Default::default()).unwrap();
     let mut walker = DeviceWalker::new(kinect, board);
     let mut medians = Vec::new();
+    let mut detection = Vec::new();
     let mut parts = Parts::default();
     let mut group = c.benchmark_group("deploy");
     group
         .sample_size(10)
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(3));
-    group.bench_function("frame_arrival_to_brake_command", |b| {
+    let name = if tags {
+        "frame_arrival_to_brake_command_with_tags"
+    } else {
+        "frame_arrival_to_brake_command"
+    };
+    group.bench_function(name, |b| {
         b.iter_custom(|iters| {
             let mut io = Frames {
                 io: &mut walker,
@@ -162,18 +179,23 @@ fn deploy_latency(c: &mut Criterion) {
                 parts: &mut parts,
             };
             let mut status = |_: &str| {};
+            let stage =
+                TagStage::for_config(&config, &loaded.calibration, Handoff::WhenReady).unwrap();
             let s = run(
                 &mut io,
                 &mut pipeline,
                 DeployOptions {
                     brake: true,
                     record: None,
-                    tags: None,
+                    tags: stage,
                     status: &mut status,
                 },
             )
             .unwrap();
             assert!(s.walk.ended_by.is_none(), "the dump ran out: {s:?}");
+            if let Some(d) = &s.walk.detection {
+                detection.extend_from_slice(&d.latency_ms);
+            }
             medians.push(s.walk.latency_ms_median);
             Duration::from_secs_f64(s.walk.latency_ms_mean * 1e-3 * s.walk.frames as f64)
                 .mul_f64(iters as f64 / s.walk.frames.max(1) as f64)
@@ -182,7 +204,7 @@ fn deploy_latency(c: &mut Criterion) {
     group.finish();
     medians.sort_by(f64::total_cmp);
     println!(
-        "deploy latency: median of per-run medians {:.2} ms over {} runs",
+        "{name}: median of per-run medians {:.2} ms over {} runs",
         medians[medians.len() / 2],
         medians.len()
     );
@@ -193,6 +215,13 @@ fn deploy_latency(c: &mut Criterion) {
         median(&mut parts.step),
         median(&mut parts.write)
     );
+    if tags {
+        println!(
+            "  tag detection, colour frame arrival to its tags used by a step: median {:.2} ms over {} results",
+            median(&mut detection),
+            detection.len()
+        );
+    }
 }
 
 criterion_group!(benches, deploy_latency);
