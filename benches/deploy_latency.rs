@@ -92,7 +92,8 @@ fn long_dump(dir: &Path) -> std::io::Result<()> {
     ))
     .expect("the shipped recording");
     let once = dir.join("once");
-    write_dump(&ds, &once).expect("a fakenect dump");
+    write_dump(ds.samples(rollator::dataset::ReadOptions::default()), &once)
+        .expect("a fakenect dump");
     let names: Vec<String> = std::fs::read_to_string(once.join("INDEX.txt"))?
         .lines()
         .map(str::to_string)

@@ -158,6 +158,7 @@ const WALLS: &[(&str, &[&str])] = &[
             "sim",
             "eval",
             "plot",
+            "dataset",
         ],
     ),
 ];

@@ -32,7 +32,7 @@ fn deploy_over_fakenect_and_a_pty_board_acts_on_every_frame_and_ends_released() 
     .unwrap();
     let dir = tempfile::tempdir().unwrap();
     let dump = dir.path().join("dump");
-    write_dump(&ds, &dump).unwrap();
+    write_dump(ds.samples(rollator::dataset::ReadOptions::default()), &dump).unwrap();
     std::env::set_var("FAKENECT_PATH", &dump);
     let mut kinect = Kinect::open(
         Some(Path::new(FAKENECT)),
@@ -123,7 +123,7 @@ fn the_deploy_command_runs_on_the_devices_and_records_the_walk() {
     .unwrap();
     let dir = tempfile::tempdir().unwrap();
     let dump = dir.path().join("dump");
-    write_dump(&ds, &dump).unwrap();
+    write_dump(ds.samples(rollator::dataset::ReadOptions::default()), &dump).unwrap();
     let (board, path, slave) = board_at_path().unwrap();
     let walk = dir.path().join("walk");
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_rollator"))

@@ -25,7 +25,7 @@ fn corner_dusty_through_fakenect() {
     .unwrap();
     let dir = tempfile::tempdir().unwrap();
     let dump = dir.path().join("dump");
-    let stats = write_dump(&ds, &dump).unwrap();
+    let stats = write_dump(ds.samples(rollator::dataset::ReadOptions::default()), &dump).unwrap();
     assert_eq!(stats.depth, ds.depth_index().len());
     assert_eq!(stats.rgb, ds.rgb_index().len());
     assert_eq!(stats.accel, ds.accelerometer().len());

@@ -29,7 +29,10 @@ pub fn run_export(args: &ExportArgs) -> Result<()> {
     let ExportCommand::Fakenect { dataset, out } = &args.command;
     let ds = rollator::dataset::Dataset::open(dataset)
         .with_context(|| format!("opening {}", dataset.display()))?;
-    let s = rollator::hw::kinect::fakenect::write_dump(&ds, out)?;
+    let s = rollator::hw::kinect::fakenect::write_dump(
+        ds.samples(rollator::dataset::ReadOptions::default()),
+        out,
+    )?;
     println!(
         "wrote {}: {} depth, {} rgb, {} accelerometer records over {:.2} s; {} depth pixels without a return, {} clamped",
         out.display(),

@@ -5,6 +5,26 @@
 use super::{Dataset, DatasetError, ReadOptions, Record, Records};
 use crate::sensors::{Sample, SampleSource, SourceError, Time};
 
+impl Dataset {
+    /// The sensor samples of the streams `options` selects, in time order, images decoded
+    /// (brake commands, which are not sensor data, left out).
+    pub fn samples(
+        &self,
+        options: ReadOptions,
+    ) -> impl Iterator<Item = Result<Sample, DatasetError>> + '_ {
+        self.records_with(ReadOptions {
+            decode_images: true,
+            brakes: false,
+            ..options
+        })
+        .filter_map(|r| match r {
+            Ok(Record::Sample(s)) => Some(Ok(s)),
+            Ok(_) => None,
+            Err(e) => Some(Err(e)),
+        })
+    }
+}
+
 pub struct DatasetSource<'a> {
     records: Records<'a>,
     now: Time,

@@ -20,7 +20,6 @@
 use super::disparity::{metres_to_raw, RAW_MAX_VALID};
 use super::ffi::{FreenectRawTiltState, FREENECT_COUNTS_PER_G};
 use super::{camera_to_mks, HEIGHT, WIDTH};
-use crate::dataset::{Dataset, DatasetError, ReadOptions, Record};
 use crate::sensors::Sample;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -35,8 +34,9 @@ pub const DUMP_START_S: f64 = 1.0;
 
 #[derive(Debug, thiserror::Error)]
 pub enum FakenectError {
-    #[error(transparent)]
-    Dataset(#[from] DatasetError),
+    /// The samples could not be read (a recording's file or image).
+    #[error("{0}")]
+    Source(String),
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,
@@ -74,11 +74,15 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> FakenectError + '_ {
     }
 }
 
-/// Writes `dataset`'s depth, RGB and accelerometer streams as a fakenect dump in `out` (created;
+/// Writes the depth, RGB and accelerometer samples of `samples` (for example a recording's,
+/// `Dataset::samples`; others are skipped) as a fakenect dump in `out` (created;
 /// an existing `INDEX.txt` is an error). Depth in metres becomes raw 11-bit disparity with
 /// [`metres_to_raw`] (0 = no return -> 2047, out of range clamped); accelerometer samples become
 /// raw counts (819 per g) in libfreenect's axes ([`camera_to_mks`]).
-pub fn write_dump(dataset: &Dataset, out: &Path) -> Result<DumpStats, FakenectError> {
+pub fn write_dump<E: std::fmt::Display>(
+    samples: impl IntoIterator<Item = Result<Sample, E>>,
+    out: &Path,
+) -> Result<DumpStats, FakenectError> {
     std::fs::create_dir_all(out).map_err(io(out))?;
     let index_path = out.join("INDEX.txt");
     if index_path.exists() {
@@ -86,31 +90,20 @@ pub fn write_dump(dataset: &Dataset, out: &Path) -> Result<DumpStats, FakenectEr
             path: out.to_path_buf(),
         });
     }
-    let options = ReadOptions {
-        decode_images: true,
-        rgb: true,
-        depth: true,
-        accelerometer: true,
-        encoders: false,
-        velocity: false,
-        brakes: false,
-        landmarks: false,
-        ground_truth: false,
-    };
     let mut index = String::new();
     let mut stats = DumpStats::default();
     let mut t0 = None;
     let mut t_last = 0.0;
-    for record in dataset.records_with(options) {
-        let record = record?;
-        let t = record.t();
+    for sample in samples {
+        let sample = sample.map_err(|e| FakenectError::Source(e.to_string()))?;
+        let t = sample.t();
         let t0 = *t0.get_or_insert(t);
         t_last = t;
         let rel = (t - t0).max(0.0);
         let secs = DUMP_START_S + rel;
         let ticks = ((rel * DEVICE_TICKS_PER_S).round() as u64 % (1u64 << 32)) as u32;
-        let (name, bytes) = match record {
-            Record::Sample(Sample::Depth(f)) => {
+        let (name, bytes) = match sample {
+            Sample::Depth(f) => {
                 let img = &f.image;
                 if img.width != WIDTH || img.height != HEIGHT {
                     return Err(FakenectError::ImageSize {
@@ -139,7 +132,7 @@ pub fn write_dump(dataset: &Dataset, out: &Path) -> Result<DumpStats, FakenectEr
                 stats.depth += 1;
                 (format!("d-{secs:.6}-{ticks}.pgm"), bytes)
             }
-            Record::Sample(Sample::Rgb(f)) => {
+            Sample::Rgb(f) => {
                 let img = &f.image;
                 if img.width != WIDTH
                     || img.height != HEIGHT
@@ -157,7 +150,7 @@ pub fn write_dump(dataset: &Dataset, out: &Path) -> Result<DumpStats, FakenectEr
                 stats.rgb += 1;
                 (format!("r-{secs:.6}-{ticks}.ppm"), bytes)
             }
-            Record::Sample(Sample::Accel(a)) => {
+            Sample::Accel(a) => {
                 let (x, y, z) = camera_to_mks(&a.specific_force);
                 let counts = |v: f64| {
                     let c = (v / GRAVITY * FREENECT_COUNTS_PER_G).round();
