@@ -5,7 +5,8 @@
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use nalgebra::Vector3;
 use rollator::config::{CameraMount, DepthCamera, PerceptionConfig, PinholeIntrinsics};
-use rollator::perception::{ObstacleExtractor, GRAVITY_M_PER_S2};
+use rollator::geometry::GRAVITY_M_PER_S2;
+use rollator::perception::ObstacleExtractor;
 use rollator::sensors::{AccelSample, DepthImage};
 
 fn camera() -> DepthCamera {

@@ -5,7 +5,7 @@
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
 use rollator::config::LoadedConfig;
 use rollator::sensors::BrakeCommand;
-use rollator::sim::{FloorCondition, HandleForces, WalkerSim};
+use rollator::sim::{AppliedHandleForces, FloorCondition, WalkerSim};
 
 fn dynamics(c: &mut Criterion) {
     let cal = LoadedConfig::builtin().calibration;
@@ -18,8 +18,10 @@ fn dynamics(c: &mut Criterion) {
             for _ in 0..1000 {
                 let t = k as f64 * 1e-3;
                 k += 1;
-                let h =
-                    HandleForces::new(12.0 + 8.0 * (0.9 * t).sin(), 12.0 + 8.0 * (0.7 * t).cos());
+                let h = AppliedHandleForces::new(
+                    12.0 + 8.0 * (0.9 * t).sin(),
+                    12.0 + 8.0 * (0.7 * t).cos(),
+                );
                 let brakes = BrakeCommand {
                     t,
                     left: (0.6 * (0.3 * t).sin()).max(0.0),

@@ -6,14 +6,14 @@
 //! the thesis's published inputs; nothing expected is taken from the code under test.
 
 use rollator::calibrate::damping::{
-    analyse, simulate_coast_downs, DampingSetup, Motion, Recording, SegmentOptions, SimTrial,
-    WheelTrace, IDEAL_FLOOR,
+    analyse, simulate_coast_downs, CoastDownRecording, CoastMotion, DampingSetup, SegmentOptions,
+    SimTrial, WheelTrace, IDEAL_FLOOR,
 };
 use rollator::calibrate::steady_state::{
     fit_steady_state, simulate_driven_run, steady_speeds, RunForces, SteadyGeometry,
 };
 use rollator::config::{Calibration, OdometryCalibration};
-use rollator::sim::{FloorCondition, HandleForces};
+use rollator::sim::{AppliedHandleForces, FloorCondition};
 
 /// Tests of the method run on a floor without creep; `clean` shows the bias creep adds.
 use std::path::Path;
@@ -25,13 +25,13 @@ const R_B: f64 = 0.32;
 
 fn push(v: f64) -> SimTrial {
     SimTrial {
-        motion: Motion::Translation,
+        motion: CoastMotion::Translation,
         speed: v,
     }
 }
 fn spin(w: f64) -> SimTrial {
     SimTrial {
-        motion: Motion::Rotation,
+        motion: CoastMotion::Rotation,
         speed: w,
     }
 }
@@ -45,7 +45,7 @@ fn setup(c: &Calibration) -> DampingSetup {
     }
 }
 
-fn recording(c: &Calibration, label: &str, trials: &[SimTrial], seed: u64) -> Recording {
+fn recording(c: &Calibration, label: &str, trials: &[SimTrial], seed: u64) -> CoastDownRecording {
     recording_on(c, label, trials, seed, IDEAL_FLOOR)
 }
 
@@ -55,11 +55,11 @@ fn recording_on(
     trials: &[SimTrial],
     seed: u64,
     floor: FloorCondition,
-) -> Recording {
+) -> CoastDownRecording {
     let (readings, _) =
         simulate_coast_downs(&c.walker, &c.brakes, &c.encoders, floor, trials, seed).unwrap();
     let odo = OdometryCalibration::from_walker(&c.walker, &c.encoders);
-    Recording {
+    CoastDownRecording {
         label: label.into(),
         trace: WheelTrace::from_readings(label, &readings, &odo).unwrap(),
         windows: Vec::new(),
@@ -94,12 +94,12 @@ fn simulated_coast_downs_recover_the_simulators_damping() {
     let pushes = rep
         .trials
         .iter()
-        .filter(|t| t.segment.motion == Motion::Translation)
+        .filter(|t| t.segment.motion == CoastMotion::Translation)
         .count();
     let spins = rep
         .trials
         .iter()
-        .filter(|t| t.segment.motion == Motion::Rotation)
+        .filter(|t| t.segment.motion == CoastMotion::Rotation)
         .count();
     assert_eq!((pushes, spins), (4, 4), "{:?}", rep.skipped);
 
@@ -129,8 +129,8 @@ fn simulated_coast_downs_recover_the_simulators_damping() {
         .trials
         .iter()
         .filter(|f| match f.segment.motion {
-            Motion::Translation => f.damping.contains(4.0),
-            Motion::Rotation => f.damping.contains(2.73),
+            CoastMotion::Translation => f.damping.contains(4.0),
+            CoastMotion::Rotation => f.damping.contains(2.73),
         })
         .count();
     assert!(covered >= 7, "{covered} of 8");
@@ -207,7 +207,7 @@ fn driven_runs_recover_d_rolling_friction_and_d_phi() {
             &c.brakes,
             &c.encoders,
             IDEAL_FLOOR,
-            HandleForces::both(0.5 * f),
+            AppliedHandleForces::both(0.5 * f),
             l,
             r,
             20.0,

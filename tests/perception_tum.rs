@@ -5,10 +5,8 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rollator::config::{CameraMount, DepthCamera, PerceptionConfig, PinholeIntrinsics};
 use rollator::dataset::{Dataset, DatasetConfig};
 use rollator::eval::report::interpolate_pose;
-use rollator::geometry::Pose3;
-use rollator::perception::{
-    FloorEstimate, FloorSource, ObstacleExtractor, PerceptionError, GRAVITY_M_PER_S2,
-};
+use rollator::geometry::{Pose3, GRAVITY_M_PER_S2};
+use rollator::perception::{FloorEstimate, FloorSource, ObstacleExtractor, PerceptionError};
 use rollator::sensors::{AccelSample, DepthImage};
 use std::path::{Path, PathBuf};
 

@@ -8,7 +8,7 @@ use rollator::config::{
 };
 use rollator::localize::{DeadReckoning, Localizer, Odometer};
 use rollator::sensors::{BrakeCommand, EncoderReading};
-use rollator::sim::{DynamicsParams, EncoderSim, FloorCondition, HandleForces, WalkerSim};
+use rollator::sim::{AppliedHandleForces, DynamicsParams, EncoderSim, FloorCondition, WalkerSim};
 
 const DT: f64 = 1e-3;
 
@@ -39,7 +39,7 @@ fn viscous_only() -> WalkerSim {
     WalkerSim::with_params(p, &b, FloorCondition::clean()).unwrap()
 }
 
-fn run(s: &mut WalkerSim, seconds: f64, h: HandleForces, b: BrakeCommand) {
+fn run(s: &mut WalkerSim, seconds: f64, h: AppliedHandleForces, b: BrakeCommand) {
     let n = (seconds / DT).round() as usize;
     for _ in 0..n {
         s.step(DT, h, &b).unwrap();
@@ -59,7 +59,7 @@ fn without_coulomb_friction_speed_and_spin_decay_exponentially() {
         run(
             &mut s,
             checkpoint - t,
-            HandleForces::default(),
+            AppliedHandleForces::default(),
             brake(0.0, 0.0),
         );
         t = checkpoint;
@@ -92,7 +92,7 @@ fn with_friction_the_walker_coasts_to_a_stop_and_never_reverses() {
         s.set_velocity(v0, w0);
         let mut stopped_at = None;
         for k in 0..30_000 {
-            s.step(DT, HandleForces::default(), &brake(0.0, 0.0))
+            s.step(DT, AppliedHandleForces::default(), &brake(0.0, 0.0))
                 .unwrap();
             let st = s.state();
             assert!(
@@ -118,7 +118,7 @@ fn with_friction_the_walker_coasts_to_a_stop_and_never_reverses() {
             run(
                 &mut s,
                 1.0,
-                HandleForces::default(),
+                AppliedHandleForces::default(),
                 brake(duty, 1.0 - duty),
             );
             assert_eq!((s.state().v_m_per_s, s.state().omega_rad_per_s), (0.0, 0.0));
@@ -140,7 +140,7 @@ fn a_straight_push_coasts_down_linearly_with_rolling_friction() {
     let mut steps = 0usize;
     while s.state().v_m_per_s > 0.0 {
         steps += 1;
-        s.step(DT, HandleForces::default(), &brake(0.0, 0.0))
+        s.step(DT, AppliedHandleForces::default(), &brake(0.0, 0.0))
             .unwrap();
         let v = s.state().v_m_per_s;
         let decel = (last - v) / DT;
@@ -169,7 +169,7 @@ fn steady_speed_under_a_constant_push_is_push_minus_friction_over_d() {
     let mut s = sim(FloorCondition::clean());
     let p = s.params().clone();
     let push = 6.0;
-    let h = HandleForces::both(push);
+    let h = AppliedHandleForces::both(push);
     run(&mut s, 120.0, h, brake(0.0, 0.0));
     let drag = 2.0 * 0.068 / p.wheel_radius_m;
     let expected = (2.0 * push - p.rolling_friction_n - drag) / p.linear_damping_n_s_per_m;
@@ -180,7 +180,12 @@ fn steady_speed_under_a_constant_push_is_push_minus_friction_over_d() {
     assert!((ss.v_m_per_s - expected).abs() < 1e-12);
     // Pulling back: the same speed backwards.
     let mut s = sim(FloorCondition::clean());
-    run(&mut s, 120.0, HandleForces::both(-push), brake(0.0, 0.0));
+    run(
+        &mut s,
+        120.0,
+        AppliedHandleForces::both(-push),
+        brake(0.0, 0.0),
+    );
     assert!((s.state().v_m_per_s + expected).abs() < 1e-5 * expected);
 }
 
@@ -195,7 +200,7 @@ fn the_steady_turning_radius_matches_the_corrected_eq_5_9() {
         let mut s = sim(FloorCondition::clean());
         let p = s.params().clone();
         let (_, b, _) = calibration();
-        let h = HandleForces::new(fl, fr);
+        let h = AppliedHandleForces::new(fl, fr);
         run(&mut s, 120.0, h, brake(dl, dr));
         let st = s.state();
         // Eq. 5.9 corrected: R = D_phi (S - B_L - B_R - F_roll) / (D r_b (alpha (F_hR - F_hL) - (B_R - B_L))).
@@ -229,7 +234,7 @@ fn the_rear_axle_never_moves_sideways() {
     s.set_velocity(0.5, 0.0);
     for k in 0..20_000 {
         let t = k as f64 * DT;
-        let h = HandleForces::new(8.0 + 6.0 * (0.7 * t).sin(), 8.0 + 6.0 * (1.1 * t).cos());
+        let h = AppliedHandleForces::new(8.0 + 6.0 * (0.7 * t).sin(), 8.0 + 6.0 * (1.1 * t).cos());
         let b = brake(0.5 + 0.5 * (0.3 * t).sin(), 0.5 + 0.5 * (0.5 * t).cos());
         let before = *s.state();
         s.step(DT, h, &b).unwrap();
@@ -257,7 +262,7 @@ fn kinetic_energy_never_grows_without_handle_forces_whatever_the_brakes() {
                 (0.5 + 0.6 * (3.0 * t).sin()).clamp(0.0, 1.0),
                 (0.5 + 0.6 * (2.3 * t + 1.0).cos()).clamp(0.0, 1.0),
             );
-            s.step(DT, HandleForces::default(), &b).unwrap();
+            s.step(DT, AppliedHandleForces::default(), &b).unwrap();
             let now = s.kinetic_energy();
             assert!(now <= ke, "{v0},{w0} step {k}: {now} > {ke}");
             ke = now;
@@ -270,14 +275,14 @@ fn kinetic_energy_never_grows_without_handle_forces_whatever_the_brakes() {
 fn brakes_never_accelerate_the_walker() {
     // At rest, with no push, full brakes do not move it.
     let mut s = sim(FloorCondition::clean());
-    run(&mut s, 2.0, HandleForces::default(), brake(1.0, 1.0));
+    run(&mut s, 2.0, AppliedHandleForces::default(), brake(1.0, 1.0));
     assert_eq!(s.state().v_m_per_s, 0.0);
     assert_eq!(s.state().pose(), rollator::geometry::Pose2::IDENTITY);
     // Under the same push, the braked walker is never faster than the free one.
     for floor in [FloorCondition::clean(), FloorCondition::dusty()] {
         let (mut free, mut braked) = (sim(floor), sim(floor));
         for k in 0..10_000 {
-            let push = HandleForces::both(if k < 5000 { 15.0 } else { 0.0 });
+            let push = AppliedHandleForces::both(if k < 5000 { 15.0 } else { 0.0 });
             free.step(DT, push, &brake(0.0, 0.0)).unwrap();
             braked.step(DT, push, &brake(0.8, 0.8)).unwrap();
             assert!(braked.state().v_m_per_s <= free.state().v_m_per_s);
@@ -286,24 +291,34 @@ fn brakes_never_accelerate_the_walker() {
     }
     // A brake alone never starts a walker pushed too weakly to overcome it.
     let mut s = sim(FloorCondition::clean());
-    run(&mut s, 2.0, HandleForces::both(1.0), brake(0.3, 0.0));
+    run(&mut s, 2.0, AppliedHandleForces::both(1.0), brake(0.3, 0.0));
     assert_eq!(s.state().v_m_per_s, 0.0);
 }
 
 #[test]
 fn braking_the_right_wheel_turns_right_and_the_model_is_mirror_symmetric() {
     let mut right = sim(FloorCondition::dusty());
-    run(&mut right, 3.0, HandleForces::both(12.0), brake(0.0, 0.5));
+    run(
+        &mut right,
+        3.0,
+        AppliedHandleForces::both(12.0),
+        brake(0.0, 0.5),
+    );
     assert!(right.state().heading_rad < -0.1 && right.state().y_m < 0.0);
     let mut left = sim(FloorCondition::dusty());
-    run(&mut left, 3.0, HandleForces::both(12.0), brake(0.5, 0.0));
+    run(
+        &mut left,
+        3.0,
+        AppliedHandleForces::both(12.0),
+        brake(0.5, 0.0),
+    );
     assert!(left.state().heading_rad > 0.1 && left.state().y_m > 0.0);
 
     // Mirrored inputs give the mirrored path, bit for bit, through skids, stops and reversals.
     let (mut a, mut b) = (sim(FloorCondition::dusty()), sim(FloorCondition::dusty()));
     for k in 0..15_000 {
         let t = k as f64 * DT;
-        let h = HandleForces::new(20.0 * (0.9 * t).sin(), 14.0 * (0.4 * t).cos() - 3.0);
+        let h = AppliedHandleForces::new(20.0 * (0.9 * t).sin(), 14.0 * (0.4 * t).cos() - 3.0);
         let c = brake(
             (0.8 * (0.6 * t).sin()).max(0.0),
             if (k / 2000) % 2 == 0 { 1.0 } else { 0.0 },
@@ -344,7 +359,7 @@ fn same_inputs_same_result_bit_for_bit() {
         let mut reports = Vec::new();
         for k in 0..5_000 {
             let t = k as f64 * DT;
-            let h = HandleForces::new(30.0 * (1.3 * t).sin(), 25.0 * (0.7 * t).cos());
+            let h = AppliedHandleForces::new(30.0 * (1.3 * t).sin(), 25.0 * (0.7 * t).cos());
             reports.push(
                 s.step(DT, h, &brake((t * 0.5).fract(), 1.0 - (t * 0.3).fract()))
                     .unwrap(),
@@ -357,11 +372,11 @@ fn same_inputs_same_result_bit_for_bit() {
     // A long step is the same as its 1 ms sub-steps.
     let (mut one, mut many) = (sim(FloorCondition::clean()), sim(FloorCondition::clean()));
     let r = one
-        .step(0.05, HandleForces::both(9.0), &brake(0.2, 0.0))
+        .step(0.05, AppliedHandleForces::both(9.0), &brake(0.2, 0.0))
         .unwrap();
     assert_eq!(r.substeps, 50);
     for _ in 0..50 {
-        many.step(DT, HandleForces::both(9.0), &brake(0.2, 0.0))
+        many.step(DT, AppliedHandleForces::both(9.0), &brake(0.2, 0.0))
             .unwrap();
     }
     assert!((one.state().x_m - many.state().x_m).abs() < 1e-15);
@@ -374,7 +389,7 @@ fn hard_braking_on_a_dusty_floor_skids_and_a_clean_floor_holds() {
     let mut skidded = false;
     for _ in 0..300 {
         let r = s
-            .step(DT, HandleForces::default(), &brake(1.0, 1.0))
+            .step(DT, AppliedHandleForces::default(), &brake(1.0, 1.0))
             .unwrap();
         skidded |= r.left.skidding && r.right.skidding;
         if r.left.skidding {
@@ -389,7 +404,7 @@ fn hard_braking_on_a_dusty_floor_skids_and_a_clean_floor_holds() {
     s.set_velocity(1.0, 0.0);
     for _ in 0..300 {
         let r = s
-            .step(DT, HandleForces::default(), &brake(1.0, 1.0))
+            .step(DT, AppliedHandleForces::default(), &brake(1.0, 1.0))
             .unwrap();
         assert!(!r.left.skidding && !r.right.skidding);
     }
@@ -401,7 +416,7 @@ fn the_brake_torque_reaches_63_percent_of_a_step_in_one_time_constant() {
     let mut s = sim(FloorCondition::clean());
     let steps = (b.response_time_s / DT).round() as usize;
     for _ in 0..steps {
-        s.step(DT, HandleForces::default(), &brake(1.0, 0.0))
+        s.step(DT, AppliedHandleForces::default(), &brake(1.0, 0.0))
             .unwrap();
     }
     let (lo, hi) = (b.torque_for_duty(0.0), b.torque_for_duty(1.0));
@@ -418,7 +433,7 @@ fn encoders_sample_at_their_rate_and_count_wheel_rotation() {
     let mut out = Vec::new();
     enc.update(0.0, 0.0, 0.0, &mut out).unwrap();
     for _ in 0..2000 {
-        s.step(DT, HandleForces::both(10.0), &brake(0.0, 0.0))
+        s.step(DT, AppliedHandleForces::both(10.0), &brake(0.0, 0.0))
             .unwrap();
         let st = s.state();
         enc.update(st.t, st.left.angle_rad, st.right.angle_rad, &mut out)
@@ -448,7 +463,7 @@ fn slip_test(floor: FloorCondition, left: f64, right: f64) -> f64 {
         + p.rolling_friction_n
         + brake_force(left)
         + brake_force(right);
-    let h = HandleForces::both(0.5 * push);
+    let h = AppliedHandleForces::both(0.5 * push);
     let mut enc = EncoderSim::new(&e).unwrap();
     let mut odometer = Odometer::new(OdometryCalibration::from_walker(&w, &e));
     let mut dr = DeadReckoning::new(w.wheels.rear_track_m, DeadReckoningConfig::default());

@@ -5,12 +5,12 @@ use nalgebra::{Point3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rollator::config::{load_toml, Calibration, CameraMount, KinectCalibration, PerceptionConfig};
-use rollator::geometry::{Pose2, Pose3};
+use rollator::geometry::{Pose2, Pose3, GRAVITY_M_PER_S2};
 use rollator::perception::{ObstacleExtractor, ObstacleScan};
 use rollator::sensors::{DepthImage, RgbImage};
 use rollator::sim::kinect::test_scenes::{AxisBox, Plane, Shape, ShapeScene, TagQuad};
 use rollator::sim::kinect::{
-    world_from_camera, DepthOptions, KinectError, KinectRenderer, RenderOptions, GRAVITY_M_PER_S2,
+    world_from_camera, DepthOptions, KinectError, KinectRenderer, RenderOptions,
 };
 use rollator::sim::world::World;
 use std::path::Path;

@@ -29,7 +29,7 @@ use super::lm::{
 };
 use crate::config::{BrakeCalibration, EncoderCalibration, OdometryCalibration, WalkerCalibration};
 use crate::sensors::{BrakeCommand, EncoderReading};
-use crate::sim::{EncoderSim, FloorCondition, HandleForces, WalkerSim};
+use crate::sim::{AppliedHandleForces, EncoderSim, FloorCondition, WalkerSim};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -225,10 +225,10 @@ pub fn windowed_rate(t: &[f64], y: &[f64], window_s: f64) -> Vec<f64> {
     out
 }
 
-/// Which motion a coast-down is.
+/// Which motion a coast-down is (not the encoders' measured [`crate::control::Motion`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Motion {
+pub enum CoastMotion {
     /// A straight push: both wheels roll the same way; fits D and F_c with the mass.
     Translation,
     /// A spin on the spot: the wheels roll opposite ways; fits D_phi and T_c with the inertia.
@@ -238,7 +238,7 @@ pub enum Motion {
 /// A coast-down found in (or given for) a recording.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Segment {
-    pub motion: Motion,
+    pub motion: CoastMotion,
     /// Sign of the motion (+1 forward / counter-clockwise).
     pub direction: f64,
     pub t_start: f64,
@@ -333,13 +333,13 @@ pub fn find_coast_downs(
             .max_by(|&x, &y| wheel(x).total_cmp(&wheel(y)))
             .unwrap_or(a);
         let motion = if v[peak].abs() >= brake_lever_m * w[peak].abs() {
-            Motion::Translation
+            CoastMotion::Translation
         } else {
-            Motion::Rotation
+            CoastMotion::Rotation
         };
         let q = |i: usize| match motion {
-            Motion::Translation => v[i],
-            Motion::Rotation => w[i],
+            CoastMotion::Translation => v[i],
+            CoastMotion::Rotation => w[i],
         };
         let peak_speed = q(peak).abs();
         let direction = q(peak).signum();
@@ -410,13 +410,13 @@ pub fn segment_in_window(
     );
     let i0 = idx[0];
     let motion = if v[i0].abs() >= brake_lever_m * w[i0].abs() {
-        Motion::Translation
+        CoastMotion::Translation
     } else {
-        Motion::Rotation
+        CoastMotion::Rotation
     };
     let q = |i: usize| match motion {
-        Motion::Translation => v[i],
-        Motion::Rotation => w[i],
+        CoastMotion::Translation => v[i],
+        CoastMotion::Rotation => w[i],
     };
     Ok(Segment {
         motion,
@@ -692,8 +692,8 @@ pub fn segment_data(trace: &WheelTrace, seg: &Segment, brake_lever_m: f64) -> Co
     };
     let t: Vec<f64> = range.iter().map(|&i| trace.t[i] - seg.t_start).collect();
     let (gl, gr, scale) = match seg.motion {
-        Motion::Translation => (1.0, 1.0, 1.0),
-        Motion::Rotation => (-1.0, 1.0, 1.0 / brake_lever_m),
+        CoastMotion::Translation => (1.0, 1.0, 1.0),
+        CoastMotion::Rotation => (-1.0, 1.0, 1.0 / brake_lever_m),
     };
     let f = seg.direction * scale;
     let yl: Vec<f64> = range.iter().map(|&i| f * gl * trace.left_m[i]).collect();
@@ -895,8 +895,8 @@ fn fit_coast_pass(
         fit.status == FitStatus::Converged && k.ci95.0 > 0.0 && k.std < 0.3 * k.value.abs();
     let rms = (fit.sum_of_squares / fit.observations as f64).sqrt();
     let unit = match segment.motion {
-        Motion::Translation => "D",
-        Motion::Rotation => "D_phi",
+        CoastMotion::Translation => "D",
+        CoastMotion::Rotation => "D_phi",
     };
     let verdict = if identified {
         "viscous and Coulomb terms identified".to_string()
@@ -972,7 +972,7 @@ fn fit_coulomb_only(
 /// All trials of one motion fitted together: one `k`, `c`, each trial its own `s0`, `v0`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PooledFit {
-    pub motion: Motion,
+    pub motion: CoastMotion,
     pub trials: usize,
     pub samples: usize,
     pub inertia: f64,
@@ -999,13 +999,13 @@ pub struct TrialData<'a> {
 }
 
 pub fn fit_pooled(
-    motion: Motion,
+    motion: CoastMotion,
     trials: &[TrialData<'_>],
     inertia: f64,
 ) -> Result<PooledFit, DampingError> {
     let what = match motion {
-        Motion::Translation => "pooled pushes",
-        Motion::Rotation => "pooled spins",
+        CoastMotion::Translation => "pooled pushes",
+        CoastMotion::Rotation => "pooled spins",
     };
     if trials.is_empty() {
         return Err(DampingError::TooFewSamples {
@@ -1149,8 +1149,8 @@ impl DampingReport {
     }
 }
 
-/// One recording to analyse: a label, its wheel trace and optional user windows.
-pub struct Recording {
+/// One coast-down recording to analyse: a label, its wheel trace and optional user windows.
+pub struct CoastDownRecording {
     pub label: String,
     pub trace: WheelTrace,
     pub windows: Vec<(f64, f64)>,
@@ -1167,7 +1167,7 @@ pub struct DampingSetup {
 
 /// Segments every recording (or uses its windows), fits each coast-down and pools by motion.
 pub fn analyse(
-    recordings: &[Recording],
+    recordings: &[CoastDownRecording],
     setup: &DampingSetup,
     options: &SegmentOptions,
 ) -> Result<DampingReport, DampingError> {
@@ -1207,16 +1207,16 @@ pub fn analyse(
                 rec.label,
                 i + 1,
                 match seg.motion {
-                    Motion::Translation => "push",
-                    Motion::Rotation => "spin",
+                    CoastMotion::Translation => "push",
+                    CoastMotion::Rotation => "spin",
                 },
                 seg.t_start,
                 seg.t_end
             );
             let mut data = segment_data(&rec.trace, &seg, setup.brake_lever_m);
             let inertia = match seg.motion {
-                Motion::Translation => setup.mass_kg,
-                Motion::Rotation => setup.inertia_kg_m2,
+                CoastMotion::Translation => setup.mass_kg,
+                CoastMotion::Rotation => setup.inertia_kg_m2,
             };
             match fit_coast_data(&label, seg, &data, inertia) {
                 Ok(f) => {
@@ -1243,7 +1243,7 @@ pub fn analyse(
             reason: format!("no usable coast-down ({})", skipped.join("; ")),
         });
     }
-    let pool = |motion: Motion, inertia: f64| -> Result<Option<PooledFit>, DampingError> {
+    let pool = |motion: CoastMotion, inertia: f64| -> Result<Option<PooledFit>, DampingError> {
         let trials: Vec<TrialData> = fits
             .iter()
             .zip(&datas)
@@ -1256,8 +1256,8 @@ pub fn analyse(
             fit_pooled(motion, &trials, inertia).map(Some)
         }
     };
-    let translation = pool(Motion::Translation, setup.mass_kg)?;
-    let rotation = pool(Motion::Rotation, setup.inertia_kg_m2)?;
+    let translation = pool(CoastMotion::Translation, setup.mass_kg)?;
+    let rotation = pool(CoastMotion::Rotation, setup.inertia_kg_m2)?;
     Ok(DampingReport {
         mass_kg: setup.mass_kg,
         inertia_kg_m2: setup.inertia_kg_m2,
@@ -1292,7 +1292,7 @@ pub fn floor_by_name(name: &str) -> Option<FloorCondition> {
 /// let go and wait until it has stopped.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimTrial {
-    pub motion: Motion,
+    pub motion: CoastMotion,
     /// Target speed at release (m/s for a push, rad/s for a spin), signed.
     pub speed: f64,
 }
@@ -1320,7 +1320,7 @@ pub fn simulate_coast_downs(
     let p = sim.params().clone();
     let mut t = 0.0;
     let mut record = |sim: &mut WalkerSim,
-                      f: HandleForces,
+                      f: AppliedHandleForces,
                       dur: f64,
                       t: &mut f64,
                       readings: &mut Vec<EncoderReading>,
@@ -1344,7 +1344,7 @@ pub fn simulate_coast_downs(
     // At rest first.
     record(
         &mut sim,
-        HandleForces::default(),
+        AppliedHandleForces::default(),
         1.0,
         &mut t,
         &mut readings,
@@ -1356,12 +1356,12 @@ pub fn simulate_coast_downs(
         // Force that reaches the target speed in push_s with friction and damping accounted for
         // (constant force on a first-order system from rest).
         let (m, d, fc) = match tr.motion {
-            Motion::Translation => (
+            CoastMotion::Translation => (
                 p.mass_kg,
                 p.linear_damping_n_s_per_m,
                 p.rolling_friction_n + 2.0 * brakes.drag_torque_n_m() / p.wheel_radius_m,
             ),
-            Motion::Rotation => (
+            CoastMotion::Rotation => (
                 p.inertia_kg_m2,
                 p.angular_damping_n_m_s_per_rad,
                 p.brake_lever_m
@@ -1375,11 +1375,11 @@ pub fn simulate_coast_downs(
         };
         let drive = target.abs() / gain + fc;
         let f = match tr.motion {
-            Motion::Translation => HandleForces::both(0.5 * drive * target.signum()),
-            Motion::Rotation => {
+            CoastMotion::Translation => AppliedHandleForces::both(0.5 * drive * target.signum()),
+            CoastMotion::Rotation => {
                 // Opposite pushes: moment r_b alpha (F_R - F_L) = drive.
                 let each = drive / (2.0 * p.brake_lever_m * p.alpha.max(1e-6));
-                HandleForces::new(-each * target.signum(), each * target.signum())
+                AppliedHandleForces::new(-each * target.signum(), each * target.signum())
             }
         };
         record(&mut sim, f, push_s, &mut t, &mut readings, &mut commands)?;
@@ -1388,7 +1388,7 @@ pub fn simulate_coast_downs(
         while waited < 30.0 {
             record(
                 &mut sim,
-                HandleForces::default(),
+                AppliedHandleForces::default(),
                 0.1,
                 &mut t,
                 &mut readings,
@@ -1402,7 +1402,7 @@ pub fn simulate_coast_downs(
         }
         record(
             &mut sim,
-            HandleForces::default(),
+            AppliedHandleForces::default(),
             1.5,
             &mut t,
             &mut readings,
@@ -1454,7 +1454,7 @@ mod tests {
         (ts, ys)
     }
 
-    fn seg(motion: Motion) -> Segment {
+    fn seg(motion: CoastMotion) -> Segment {
         Segment {
             motion,
             direction: 1.0,
@@ -1482,7 +1482,7 @@ mod tests {
     #[test]
     fn a_quantised_coast_down_gives_back_its_parameters() {
         let d = two_wheels(1.03, 0.127, 0.188, (0.37, 0.81));
-        let f = fit_coast_data("test", seg(Motion::Translation), &d, 31.5).unwrap();
+        let f = fit_coast_data("test", seg(CoastMotion::Translation), &d, 31.5).unwrap();
         assert!(f.identified, "{f:?}");
         assert!(f.decay_rate.contains(0.127), "{:?}", f.decay_rate);
         assert!(
@@ -1505,7 +1505,7 @@ mod tests {
             let v0: f64 = rng.random_range(0.7..1.3);
             let phases = (rng.random_range(0.0..1.0), rng.random_range(0.0..1.0));
             let d = two_wheels(v0, k, c, phases);
-            let f = fit_coast_data("mc", seg(Motion::Translation), &d, 31.5).unwrap();
+            let f = fit_coast_data("mc", seg(CoastMotion::Translation), &d, 31.5).unwrap();
             hit_k += f.decay_rate.contains(k) as usize;
             hit_c += f.coulomb_deceleration.contains(c) as usize;
         }
@@ -1516,15 +1516,15 @@ mod tests {
     #[test]
     fn scaling_mass_and_time_behaves_as_physics_says() {
         let (t, y) = synthetic(1.0, 0.2, 0.15, 0.01, 0.0025);
-        let a = fit_coast_down("a", seg(Motion::Translation), &t, &y, 30.0).unwrap();
+        let a = fit_coast_down("a", seg(CoastMotion::Translation), &t, &y, 30.0).unwrap();
         // Twice the mass, same motion: D and F_c double, the rates do not change.
-        let b = fit_coast_down("b", seg(Motion::Translation), &t, &y, 60.0).unwrap();
+        let b = fit_coast_down("b", seg(CoastMotion::Translation), &t, &y, 60.0).unwrap();
         assert!((b.damping.value - 2.0 * a.damping.value).abs() < 1e-6 * a.damping.value);
         assert!((b.coulomb.value - 2.0 * a.coulomb.value).abs() < 1e-6 * a.coulomb.value);
         assert!((b.decay_rate.value - a.decay_rate.value).abs() < 1e-9);
         // The same distances recorded at half speed (time stretched by 2): k halves, c quarters.
         let t2: Vec<f64> = t.iter().map(|t| 2.0 * t).collect();
-        let s = fit_coast_down("s", seg(Motion::Translation), &t2, &y, 30.0).unwrap();
+        let s = fit_coast_down("s", seg(CoastMotion::Translation), &t2, &y, 30.0).unwrap();
         assert!((s.decay_rate.value - 0.5 * a.decay_rate.value).abs() < 1e-4 * a.decay_rate.value);
         assert!(
             (s.coulomb_deceleration.value - 0.25 * a.coulomb_deceleration.value).abs()
@@ -1536,7 +1536,7 @@ mod tests {
     fn friction_dominated_coast_downs_are_not_identified() {
         // D/m = 0.0005 1/s: over 5 s the decay is linear to within a fraction of a count.
         let d = two_wheels(1.0, 0.0005, 0.2, (0.2, 0.7));
-        let f = fit_coast_data("f", seg(Motion::Translation), &d, 31.5).unwrap();
+        let f = fit_coast_data("f", seg(CoastMotion::Translation), &d, 31.5).unwrap();
         assert!(!f.identified, "{f:?}");
         let c = f.coulomb_only.expect("the alternative estimate");
         assert!(c.deceleration.contains(0.2) || (c.deceleration.value - 0.2).abs() < 0.002);
@@ -1548,7 +1548,7 @@ mod tests {
 
     #[test]
     fn bad_input_is_an_error_not_a_panic() {
-        let s = seg(Motion::Translation);
+        let s = seg(CoastMotion::Translation);
         let t: Vec<f64> = (0..5).map(|i| i as f64).collect();
         assert!(matches!(
             fit_coast_down("x", s, &t, &t, 1.0),

@@ -17,7 +17,7 @@
 //! (`axis_offset_m`, zero when the centre of mass is taken on the axle as in the thesis).
 
 use super::lm::{levenberg_marquardt, t_quantile_975, FitStatus, LmError, LmOptions, Problem};
-use crate::sim::GRAVITY_M_PER_S2;
+use crate::geometry::GRAVITY_M_PER_S2;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};

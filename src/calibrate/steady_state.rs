@@ -29,7 +29,7 @@ use crate::config::{
     WalkerCalibration,
 };
 use crate::sensors::{BrakeCommand, EncoderReading};
-use crate::sim::{EncoderSim, FloorCondition, HandleForces, WalkerSim};
+use crate::sim::{AppliedHandleForces, EncoderSim, FloorCondition, WalkerSim};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -655,7 +655,7 @@ pub fn simulate_driven_run(
     brakes: &BrakeCalibration,
     encoders: &EncoderCalibration,
     floor: FloorCondition,
-    handles: HandleForces,
+    handles: AppliedHandleForces,
     left_duty: f64,
     right_duty: f64,
     duration_s: f64,
@@ -684,9 +684,9 @@ pub fn simulate_driven_run(
             commands.push(cmd);
         }
         let f = if t < 0.5 {
-            HandleForces::default()
+            AppliedHandleForces::default()
         } else {
-            HandleForces::new(handles.left_n * factor, handles.right_n * factor)
+            AppliedHandleForces::new(handles.left_n * factor, handles.right_n * factor)
         };
         sim.step(dt, f, &cmd).map_err(|e| serr(e.to_string()))?;
         t += dt;

@@ -23,9 +23,11 @@ use super::controller::BrakeLaw;
 use super::decision::Side;
 use super::Motion;
 
-/// The user's forward push on each handle (N).
+/// The user's forward push on each handle (N) as the closed-loop law estimates it from the measured
+/// motion and the applied brakes (eq. 5.11). The simulated user's actual push, the dynamics'
+/// input, is [`crate::sim::AppliedHandleForces`].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct HandleForces {
+pub struct EstimatedHandleForces {
     pub left_n: f64,
     pub right_n: f64,
 }
@@ -51,11 +53,11 @@ pub struct ClosedLoop {
 
 impl ClosedLoop {
     /// Eq. 5.11: the handle forces that explain the measured motion under the applied brakes.
-    pub fn handle_forces(&self, motion: &Motion, brakes: &BrakeForces) -> HandleForces {
+    pub fn handle_forces(&self, motion: &Motion, brakes: &BrakeForces) -> EstimatedHandleForces {
         let (d, dphi, rb, a) = self.model();
         let sum = d * motion.speed_m_per_s + brakes.left_n + brakes.right_n;
         let diff = (dphi * motion.yaw_rate_rad_per_s / rb + (brakes.right_n - brakes.left_n)) / a;
-        HandleForces {
+        EstimatedHandleForces {
             left_n: 0.5 * (sum - diff),
             right_n: 0.5 * (sum + diff),
         }
@@ -63,7 +65,11 @@ impl ClosedLoop {
 
     /// The brake forces that turn the walker onto `curvature` (1/m, left positive) with the least
     /// total braking, for the given handle forces, clamped to the brakes' range.
-    pub fn brakes_for_curvature(&self, curvature: f64, hands: &HandleForces) -> BrakeForces {
+    pub fn brakes_for_curvature(
+        &self,
+        curvature: f64,
+        hands: &EstimatedHandleForces,
+    ) -> BrakeForces {
         let (d, dphi, rb, a) = self.model();
         let (fmin, fmax) = (self.min_force_n, self.max_force_n);
         let clamp = |f: f64| {
@@ -119,7 +125,11 @@ impl ClosedLoop {
 
     /// The curvature (1/m, left positive) the model predicts in steady state for these forces:
     /// eq. 5.9 as w / v. `None` when the model's walker would not move forward.
-    pub fn steady_curvature(&self, hands: &HandleForces, brakes: &BrakeForces) -> Option<f64> {
+    pub fn steady_curvature(
+        &self,
+        hands: &EstimatedHandleForces,
+        brakes: &BrakeForces,
+    ) -> Option<f64> {
         let (d, dphi, rb, a) = self.model();
         let v = (hands.left_n + hands.right_n - brakes.left_n - brakes.right_n) / d;
         let w = rb * (a * (hands.right_n - hands.left_n) - (brakes.right_n - brakes.left_n)) / dphi;

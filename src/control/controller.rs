@@ -3,7 +3,7 @@
 //! behind them, chosen by `[control] controller`. A new law is a new `BrakeLaw`.
 
 use super::actuator::{BrakeActuator, BrakeDuties, BrakeForces};
-use super::closed_loop::{ClosedLoop, ClosedLoopLaw, HandleForces};
+use super::closed_loop::{ClosedLoop, ClosedLoopLaw, EstimatedHandleForces};
 use super::decision::{Decision, Side};
 use super::open_loop::OpenLoopLaw;
 use super::Motion;
@@ -124,7 +124,7 @@ impl BrakeController {
 
     /// Eq. 5.11: the user's handle forces that explain the measured motion under the `applied`
     /// duties.
-    pub fn handle_forces(&self, motion: &Motion, applied: &BrakeDuties) -> HandleForces {
+    pub fn handle_forces(&self, motion: &Motion, applied: &BrakeDuties) -> EstimatedHandleForces {
         self.model
             .handle_forces(motion, &self.actuator.forces(applied))
     }

@@ -371,7 +371,7 @@ pub struct UserIntent {
 }
 
 impl UserIntent {
-    pub fn of(&self, hands: &super::HandleForces) -> Option<(Side, f64)> {
+    pub fn of(&self, hands: &super::EstimatedHandleForces) -> Option<(Side, f64)> {
         // Pushing the right handle harder turns left (eq. 5.2).
         let d = hands.right_n - hands.left_n;
         if self.weight <= 0.0 || !d.is_finite() || d.abs() < self.min_difference_n {

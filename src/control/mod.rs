@@ -14,7 +14,7 @@ mod decision;
 mod open_loop;
 
 pub use actuator::{BrakeActuator, BrakeDuties, BrakeForces, Pwm};
-pub use closed_loop::{ClosedLoop, ClosedLoopLaw, HandleForces};
+pub use closed_loop::{ClosedLoop, ClosedLoopLaw, EstimatedHandleForces};
 pub use controller::{BrakeController, BrakeLaw, Released};
 pub use decider::Decider;
 pub use decision::{

@@ -73,7 +73,7 @@ fn a_left_turn_brakes_the_left_wheel_by_eq_5_17_and_meets_eq_5_9() {
     // 15 N on each handle, R = 1.5 m: g = (7 / 1.5) / (16 * 0.32) = 0.911458,
     // F_bL = (0.911458 * 30 + 0.088542 * 0.6667) / 1.911458 = 14.336 N.
     let l = law();
-    let hands = HandleForces {
+    let hands = EstimatedHandleForces {
         left_n: 15.0,
         right_n: 15.0,
     };
@@ -94,7 +94,7 @@ fn the_law_inverts_the_steady_state_model_for_any_unclamped_case() {
     let l = law();
     let mut checked = 0;
     for _ in 0..2000 {
-        let hands = HandleForces {
+        let hands = EstimatedHandleForces {
             left_n: rng.random_range(0.0..40.0),
             right_n: rng.random_range(0.0..40.0),
         };
@@ -119,14 +119,14 @@ fn right_and_left_turns_are_mirror_images() {
     for (hl, hr, k) in [(15.0, 15.0, 0.7), (10.0, 20.0, 0.4), (25.0, 12.0, 1.2)] {
         let left = l.brakes_for_curvature(
             k,
-            &HandleForces {
+            &EstimatedHandleForces {
                 left_n: hl,
                 right_n: hr,
             },
         );
         let right = l.brakes_for_curvature(
             -k,
-            &HandleForces {
+            &EstimatedHandleForces {
                 left_n: hr,
                 right_n: hl,
             },
@@ -175,7 +175,7 @@ fn a_user_already_turning_enough_is_not_braked() {
     let l = law();
     let b = l.brakes_for_curvature(
         0.2,
-        &HandleForces {
+        &EstimatedHandleForces {
             left_n: 5.0,
             right_n: 25.0,
         },
@@ -448,7 +448,7 @@ fn the_users_own_turn_tips_a_close_choice_but_not_a_clear_one() {
         min_difference_n: 4.0,
         weight: 3.0,
     };
-    let hands = |l: f64, r: f64| HandleForces {
+    let hands = |l: f64, r: f64| EstimatedHandleForces {
         left_n: l,
         right_n: r,
     };

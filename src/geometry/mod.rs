@@ -12,6 +12,10 @@ pub use pose3::{pose2_from_pose3, pose3_from_pose2, pose3_from_tum, Pose3};
 
 use std::f64::consts::PI;
 
+/// Standard gravity, m/s^2 (the CGPM's conventional value). The one value of `g` in the crate:
+/// the simulator's normal loads and accelerometer, the floor estimate, the calibrations.
+pub const GRAVITY_M_PER_S2: f64 = 9.80665;
+
 /// Wraps an angle into (-pi, pi].
 pub fn wrap_angle(a: f64) -> f64 {
     if !a.is_finite() {

@@ -3,8 +3,6 @@
 use crate::geometry::Pose3;
 use nalgebra::{UnitQuaternion, Vector3};
 
-/// Standard gravity, m/s^2.
-pub const GRAVITY_M_PER_S2: f64 = 9.80665;
 /// Accelerometer readings with a norm outside [`MIN_ACCEL_NORM`, `MAX_ACCEL_NORM`] are not
 /// gravity alone: the walker is bumping over a threshold or being jerked, and the direction
 /// would tilt the floor by tens of degrees. Such frames keep the nominal mount.

@@ -16,7 +16,7 @@
 mod floor;
 mod projector;
 
-pub use floor::{FloorEstimate, FloorSource, GRAVITY_M_PER_S2, MAX_ACCEL_NORM, MIN_ACCEL_NORM};
+pub use floor::{FloorEstimate, FloorSource, MAX_ACCEL_NORM, MIN_ACCEL_NORM};
 pub use projector::{DepthProjector, ProjectionCounts};
 
 use crate::config::{DepthCamera, KinectCalibration, PerceptionConfig};

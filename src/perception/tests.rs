@@ -1,5 +1,6 @@
 use super::*;
 use crate::config::{CameraMount, PinholeIntrinsics};
+use crate::geometry::GRAVITY_M_PER_S2;
 use nalgebra::{Point3, Vector3};
 
 fn camera() -> DepthCamera {

@@ -10,8 +10,8 @@
 //! estimate lags, trust the mount rather than a single reading.
 
 use crate::control::Motion;
-use crate::geometry::Pose3;
-use crate::perception::{GRAVITY_M_PER_S2, MAX_ACCEL_NORM, MIN_ACCEL_NORM};
+use crate::geometry::{Pose3, GRAVITY_M_PER_S2};
+use crate::perception::{MAX_ACCEL_NORM, MIN_ACCEL_NORM};
 
 /// A single reading further than this from the current estimate is a jolt, not a tilt.
 const MAX_STEP_TILT_RAD: f64 = 0.15;
@@ -114,7 +114,7 @@ mod tests {
         let mut g = GravityFilter::new(&mount, 0.5);
         // Gravity plus a steady 1.5 m/s^2 deceleration, as the camera feels it.
         let decel = Vector3::new(-1.5, 0.0, 0.0);
-        let f_walker = decel + Vector3::new(0.0, 0.0, 9.80665);
+        let f_walker = decel + Vector3::new(0.0, 0.0, GRAVITY_M_PER_S2);
         let f_camera = mount.rotation.inverse() * f_walker;
         let mut out = None;
         for k in 0..30 {

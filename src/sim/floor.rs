@@ -40,9 +40,6 @@
 
 use thiserror::Error;
 
-/// Standard gravity (m/s^2).
-pub const GRAVITY_M_PER_S2: f64 = 9.81;
-
 /// How the floor and the rear tyres grip each other.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FloorCondition {

@@ -23,8 +23,8 @@ pub mod world;
 
 pub use brakes::BrakeSim;
 pub use encoders::{EncoderSim, EncoderSimError};
-pub use floor::{FloorCondition, FloorError, Traction, GRAVITY_M_PER_S2};
+pub use floor::{FloorCondition, FloorError, Traction};
 pub use walker::{
-    DynamicsError, DynamicsParams, HandleForces, SteadyState, StepReport, WalkerSim, WalkerState,
-    WheelReport, WheelState, DEFAULT_MAX_STEP_S,
+    AppliedHandleForces, DynamicsError, DynamicsParams, SteadyState, WalkerSim, WalkerState,
+    WalkerStepReport, WheelReport, WheelState, DEFAULT_MAX_STEP_S,
 };

@@ -6,7 +6,7 @@ use super::contact::{body_parts, BodyPart, CollisionEvent, CollisionTracker, Tou
 use super::kinect::{KinectRenderer, RenderOptions, MAX_DEPTH_DECIMATION};
 use super::user::{ObstacleSense, SimUser, UserFeel, UserPhase, UserProfile};
 use super::world::{self, World};
-use super::{EncoderSim, FloorCondition, HandleForces, WalkerSim, WalkerState};
+use super::{AppliedHandleForces, EncoderSim, FloorCondition, WalkerSim, WalkerState};
 use crate::config::Calibration;
 use crate::geometry::pose3_from_pose2;
 use crate::sensors::{
@@ -393,7 +393,7 @@ impl Simulator {
         let push = self.user.push(&feel, &Sight(&self.world));
         self.walker.step(
             dt,
-            HandleForces::new(push.left_n, push.right_n),
+            AppliedHandleForces::new(push.left_n, push.right_n),
             &self.brakes,
         )?;
         // Contact impedes motion: a step that would push a part into a solid is taken back and

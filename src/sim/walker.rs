@@ -41,9 +41,9 @@
 //! `docs/DYNAMICS.md`). The pose follows the end-of-step velocities along an exact arc.
 
 use super::brakes::BrakeSim;
-use super::floor::{FloorCondition, FloorError, Traction, GRAVITY_M_PER_S2};
+use super::floor::{FloorCondition, FloorError, Traction};
 use crate::config::{BrakeCalibration, WalkerCalibration};
-use crate::geometry::Pose2;
+use crate::geometry::{Pose2, GRAVITY_M_PER_S2};
 use crate::sensors::{BrakeCommand, Time};
 use thiserror::Error;
 
@@ -68,23 +68,25 @@ pub enum DynamicsError {
     NotFinite(&'static str),
 }
 
-/// Forward push on each handle along the walker's x axis (N); negative pulls back.
+/// The (simulated) user's forward push on each handle along the walker's x axis (N), the
+/// dynamics' input; negative pulls back. The controller's estimate of it from the motion is
+/// [`crate::control::EstimatedHandleForces`].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct HandleForces {
+pub struct AppliedHandleForces {
     pub left_n: f64,
     pub right_n: f64,
 }
 
-impl HandleForces {
+impl AppliedHandleForces {
     pub fn new(left_n: f64, right_n: f64) -> Self {
-        HandleForces { left_n, right_n }
+        AppliedHandleForces { left_n, right_n }
     }
     /// The same push on both handles.
     pub fn both(f: f64) -> Self {
-        HandleForces::new(f, f)
+        AppliedHandleForces::new(f, f)
     }
     pub fn mirrored(&self) -> Self {
-        HandleForces::new(self.right_n, self.left_n)
+        AppliedHandleForces::new(self.right_n, self.left_n)
     }
 }
 
@@ -251,12 +253,13 @@ pub struct WheelReport {
     pub stuck: bool,
 }
 
-/// What a call of [`WalkerSim::step`] did (contact values from its last sub-step).
+/// What a call of [`WalkerSim::step`] did (contact values from its last sub-step); not to be
+/// confused with [`crate::pipeline::StepReport`], what one pipeline step did.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct StepReport {
+pub struct WalkerStepReport {
     pub t: Time,
     pub substeps: u32,
-    pub handles: HandleForces,
+    pub handles: AppliedHandleForces,
     pub left: WheelReport,
     pub right: WheelReport,
     /// Net force along the walker's x (N) and net yaw moment (N m), damping included.
@@ -427,7 +430,7 @@ impl WalkerSim {
     /// wheel would stop or roll backwards, `|R| <= r_b`).
     pub fn steady_state(
         &self,
-        handles: HandleForces,
+        handles: AppliedHandleForces,
         brakes: &BrakeCommand,
     ) -> Option<SteadyState> {
         let p = &self.params;
@@ -469,9 +472,9 @@ impl WalkerSim {
     pub fn step(
         &mut self,
         dt: f64,
-        handles: HandleForces,
+        handles: AppliedHandleForces,
         brakes: &BrakeCommand,
-    ) -> Result<StepReport, DynamicsError> {
+    ) -> Result<WalkerStepReport, DynamicsError> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(DynamicsError::InvalidStep(dt));
         }
@@ -485,7 +488,7 @@ impl WalkerSim {
         let n = n as u32;
         let h = dt / n as f64;
         let t0 = self.state.t;
-        let mut report = StepReport::default();
+        let mut report = WalkerStepReport::default();
         for k in 0..n {
             report = self.substep(h, handles, brakes);
             // Times from the start of the call: no drift from repeated addition of h.
@@ -497,7 +500,12 @@ impl WalkerSim {
         Ok(report)
     }
 
-    fn substep(&mut self, h: f64, handles: HandleForces, cmd: &BrakeCommand) -> StepReport {
+    fn substep(
+        &mut self,
+        h: f64,
+        handles: AppliedHandleForces,
+        cmd: &BrakeCommand,
+    ) -> WalkerStepReport {
         let p = &self.params;
         let r = p.brake_lever_m;
         let normal = p.wheel_normal_load_n();
@@ -640,7 +648,7 @@ impl WalkerSim {
         st.right = ws[1];
 
         let f = contact.force;
-        StepReport {
+        WalkerStepReport {
             t: st.t,
             substeps: 1,
             handles,

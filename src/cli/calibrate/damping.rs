@@ -4,8 +4,8 @@
 
 use anyhow::{anyhow, bail, Context, Result};
 use rollator::calibrate::damping::{
-    analyse, floor_by_name, simulate_coast_downs, CoastFit, DampingReport, DampingSetup, Estimate,
-    Motion, PooledFit, Recording, SegmentOptions, SimTrial, WheelTrace,
+    analyse, floor_by_name, simulate_coast_downs, CoastDownRecording, CoastFit, CoastMotion,
+    DampingReport, DampingSetup, Estimate, PooledFit, SegmentOptions, SimTrial, WheelTrace,
 };
 use rollator::config::{
     load_toml, parse_toml, BrakeCalibration, Calibration, EncoderCalibration, OdometryCalibration,
@@ -195,11 +195,11 @@ fn simulate(
         truth.damping.rolling_friction_n = f;
     }
     let push = |v: f64| SimTrial {
-        motion: Motion::Translation,
+        motion: CoastMotion::Translation,
         speed: v,
     };
     let spin = |w: f64| SimTrial {
-        motion: Motion::Rotation,
+        motion: CoastMotion::Rotation,
         speed: w,
     };
     let sets = [
@@ -294,7 +294,7 @@ pub fn run(args: &DampingArgs) -> Result<()> {
     }
     let mut recordings = Vec::new();
     for d in &datasets {
-        recordings.push(Recording {
+        recordings.push(CoastDownRecording {
             label: d.display().to_string(),
             trace: dataset_trace(d, &walker, &encoders)?,
             windows: args.windows.clone(),
@@ -343,8 +343,8 @@ fn ci(e: &Estimate) -> String {
 
 fn print_trial(f: &CoastFit) {
     let (du, cu) = match f.segment.motion {
-        Motion::Translation => ("N s/m", "N"),
-        Motion::Rotation => ("N m s/rad", "N m"),
+        CoastMotion::Translation => ("N s/m", "N"),
+        CoastMotion::Rotation => ("N m s/rad", "N m"),
     };
     println!("  {}", f.label);
     println!(

@@ -10,7 +10,7 @@ use rollator::calibrate::steady_state::{
     SteadyReport,
 };
 use rollator::config::{parse_toml, WalkerCalibration};
-use rollator::sim::HandleForces;
+use rollator::sim::AppliedHandleForces;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, clap::Args)]
@@ -80,7 +80,7 @@ fn simulate(args: &SteadyStateArgs, dir: &Path) -> Result<PathBuf> {
             &brakes,
             &encoders,
             floor,
-            HandleForces::both(0.5 * force),
+            AppliedHandleForces::both(0.5 * force),
             lp as f64 / steps,
             rp as f64 / steps,
             args.sim_duration,

@@ -21,12 +21,11 @@ use super::disparity::{metres_to_raw, RAW_MAX_VALID};
 use super::ffi::{FreenectRawTiltState, FREENECT_COUNTS_PER_G};
 use super::{camera_to_mks, HEIGHT, WIDTH};
 use crate::dataset::{Dataset, DatasetError, ReadOptions, Record};
+use crate::geometry::GRAVITY_M_PER_S2;
 use crate::sensors::Sample;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// Gravity fakenect and libfreenect use to scale accelerometer counts (`GRAVITY` in fakenect.c).
-pub const GRAVITY: f64 = 9.80665;
 /// The device clock the written timestamps assume: the Kinect's 60 MHz frame clock.
 pub const DEVICE_TICKS_PER_S: f64 = 60e6;
 /// Host seconds of the dump's first record (fakenect does not sleep before a record when the
@@ -160,7 +159,8 @@ pub fn write_dump(dataset: &Dataset, out: &Path) -> Result<DumpStats, FakenectEr
             Record::Sample(Sample::Accel(a)) => {
                 let (x, y, z) = camera_to_mks(&a.specific_force);
                 let counts = |v: f64| {
-                    let c = (v / GRAVITY * FREENECT_COUNTS_PER_G).round();
+                    // fakenect.c and libfreenect scale the counts by standard gravity (their `GRAVITY`).
+                    let c = (v / GRAVITY_M_PER_S2 * FREENECT_COUNTS_PER_G).round();
                     if c.is_finite() {
                         c.clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16
                     } else {

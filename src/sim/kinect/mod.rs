@@ -44,7 +44,7 @@ mod rgb;
 pub mod test_scenes;
 
 use crate::config::{CameraMount, DepthCamera, KinectCalibration, PinholeIntrinsics};
-use crate::geometry::{pose3_from_pose2, Pose2, Pose3};
+use crate::geometry::{pose3_from_pose2, Pose2, Pose3, GRAVITY_M_PER_S2};
 use crate::landmarks::{tag_bitmap, TagBitmap, TagFamily};
 use crate::sensors::{DepthImage, RgbImage};
 use crate::sim::scene::{Scene, SceneHit};
@@ -53,9 +53,6 @@ use rand::Rng;
 use rand_distr::StandardNormal;
 use std::collections::HashMap;
 use std::sync::{Arc, RwLock};
-
-/// Standard gravity, m/s^2.
-pub const GRAVITY_M_PER_S2: f64 = 9.80665;
 
 /// The largest [`DepthOptions::decimation`].
 pub const MAX_DEPTH_DECIMATION: u32 = 64;
