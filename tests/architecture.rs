@@ -149,6 +149,18 @@ const WALLS: &[(&str, &[&str])] = &[
         ],
     ),
     (
+        "calibrate",
+        &[
+            "sim",
+            "hw",
+            "pipeline",
+            "runs",
+            "deploy",
+            "experiment",
+            "plot",
+        ],
+    ),
+    (
         "hw",
         &[
             "pipeline",

@@ -6,13 +6,15 @@
 //! the thesis's published inputs; nothing expected is taken from the code under test.
 
 use rollator::calibrate::damping::{
-    analyse, simulate_coast_downs, CoastDownRecording, CoastMotion, DampingSetup, SegmentOptions,
-    SimTrial, WheelTrace, IDEAL_FLOOR,
+    analyse, CoastDownRecording, CoastMotion, DampingSetup, SegmentOptions, WheelTrace,
 };
 use rollator::calibrate::steady_state::{
-    fit_steady_state, simulate_driven_run, steady_speeds, RunForces, SteadyGeometry,
+    fit_steady_state, steady_speeds, RunForces, SteadyGeometry,
 };
 use rollator::config::{Calibration, OdometryCalibration};
+use rollator::runs::calibration::{
+    simulate_coast_downs, simulate_driven_run, SimTrial, IDEAL_FLOOR,
+};
 use rollator::sim::{AppliedHandleForces, FloorCondition};
 
 /// Tests of the method run on a floor without creep; `clean` shows the bias creep adds.

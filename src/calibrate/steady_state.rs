@@ -24,15 +24,7 @@
 
 use super::damping::{windowed_rate, DampingError, Estimate, WheelTrace};
 use super::lm::{levenberg_marquardt, FitStatus, LmError, LmOptions, Problem};
-use crate::config::{
-    parse_toml_with, BrakeCalibration, ConfigError, EncoderCalibration, Validate, Validator,
-    WalkerCalibration,
-};
-use crate::sensors::{BrakeCommand, EncoderReading};
-use crate::sim::{AppliedHandleForces, EncoderSim, FloorCondition, WalkerSim};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
+use crate::config::{parse_toml_with, BrakeCalibration, ConfigError, Validate, Validator};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -644,57 +636,6 @@ pub fn fit_steady_state(
         angular_status,
         notes,
     })
-}
-
-/// A simulated driven run: constant handle forces (with a seeded 2% ripple every 0.1 s, as a
-/// motor would give) and brake duties held for `duration_s`, through [`WalkerSim`] and
-/// [`EncoderSim`]. Returns the encoder readings and brake commands.
-#[allow(clippy::too_many_arguments)]
-pub fn simulate_driven_run(
-    walker: &WalkerCalibration,
-    brakes: &BrakeCalibration,
-    encoders: &EncoderCalibration,
-    floor: FloorCondition,
-    handles: AppliedHandleForces,
-    left_duty: f64,
-    right_duty: f64,
-    duration_s: f64,
-    seed: u64,
-) -> Result<(Vec<EncoderReading>, Vec<BrakeCommand>), SteadyError> {
-    let serr = |e: String| SteadyError::Simulation(e);
-    let mut sim = WalkerSim::new(walker, brakes, floor).map_err(|e| serr(e.to_string()))?;
-    let mut enc = EncoderSim::new(encoders).map_err(|e| serr(e.to_string()))?;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let ripple = Normal::new(0.0, 0.02).expect("valid");
-    let mut readings = Vec::new();
-    let mut commands = Vec::new();
-    let dt = 0.005;
-    let mut t = 0.0;
-    // Half a second at rest, brakes set, then the drive on.
-    let steps = ((duration_s + 0.5) / dt).round() as usize;
-    let mut factor = 1.0;
-    for k in 0..steps {
-        let cmd = BrakeCommand {
-            t,
-            left: left_duty,
-            right: right_duty,
-        };
-        if k % 20 == 0 {
-            factor = 1.0 + ripple.sample(&mut rng);
-            commands.push(cmd);
-        }
-        let f = if t < 0.5 {
-            AppliedHandleForces::default()
-        } else {
-            AppliedHandleForces::new(handles.left_n * factor, handles.right_n * factor)
-        };
-        sim.step(dt, f, &cmd).map_err(|e| serr(e.to_string()))?;
-        t += dt;
-        let s = sim.state();
-        enc.update(s.t, s.left.angle_rad, s.right.angle_rad, &mut readings)
-            .map_err(|e| serr(e.to_string()))?;
-    }
-    Ok((readings, commands))
 }
 
 #[cfg(test)]

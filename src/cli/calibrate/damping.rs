@@ -4,14 +4,15 @@
 
 use anyhow::{anyhow, bail, Context, Result};
 use rollator::calibrate::damping::{
-    analyse, floor_by_name, simulate_coast_downs, CoastDownRecording, CoastFit, CoastMotion,
-    DampingReport, DampingSetup, Estimate, PooledFit, SegmentOptions, SimTrial, WheelTrace,
+    analyse, CoastDownRecording, CoastFit, CoastMotion, DampingReport, DampingSetup, Estimate,
+    PooledFit, SegmentOptions, WheelTrace,
 };
 use rollator::config::{
     load_toml, parse_toml, BrakeCalibration, Calibration, EncoderCalibration, OdometryCalibration,
     WalkerCalibration,
 };
 use rollator::dataset::{Dataset, DatasetConfig, DatasetWriter, WriterOptions};
+use rollator::runs::calibration::{floor_by_name, simulate_coast_downs, SimTrial};
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, clap::Args)]

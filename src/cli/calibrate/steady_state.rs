@@ -4,12 +4,12 @@
 
 use super::damping::{dataset_trace, load_calibration, update_damping_text, write_sim_dataset};
 use anyhow::{anyhow, bail, Context, Result};
-use rollator::calibrate::damping::{floor_by_name, Estimate};
+use rollator::calibrate::damping::Estimate;
 use rollator::calibrate::steady_state::{
-    fit_steady_state, simulate_driven_run, steady_speeds, RunList, RunSpec, SteadyGeometry,
-    SteadyReport,
+    fit_steady_state, steady_speeds, RunList, RunSpec, SteadyGeometry, SteadyReport,
 };
 use rollator::config::{parse_toml, WalkerCalibration};
+use rollator::runs::calibration::{floor_by_name, simulate_driven_run};
 use rollator::sim::AppliedHandleForces;
 use std::path::{Path, PathBuf};
 
