@@ -142,6 +142,9 @@ pub fn drive(
                 next = assembler.push(s);
             }
             if assembler.has_ready() {
+                // A deterministic source's frame is complete when it is stepped: its latency is
+                // the step and the send (what the loop waited for before is the source's pace).
+                let arrived = if real_time { arrived } else { Instant::now() };
                 // The colour frame goes to the detector: before the step when its tags are
                 // used by this very frame, else after it.
                 let mut rgb = assembler.take_ready_rgb();
