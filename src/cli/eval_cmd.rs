@@ -164,6 +164,32 @@ pub fn run_eval(args: &EvalArgs) -> Result<()> {
         rows.push(metrics(gt, &run, &opts)?);
         runs.push(run);
     }
+    // Said, never silently used: a ground truth that does not cover an estimate, odometry gaps.
+    for m in &rows {
+        let c = &m.coverage;
+        if c.partial() {
+            eprintln!(
+                "warning: the ground truth covers {:.0} % of {}'s estimate ({:.1}-{:.1} s of {:.1}-{:.1} s): every metric is over that span only",
+                100.0 * c.fraction,
+                m.localizer,
+                c.evaluated_start_s,
+                c.evaluated_end_s,
+                c.estimate_start_s,
+                c.estimate_end_s
+            );
+        }
+    }
+    let gaps = rollator::eval::report::odometry_gaps(&dataset);
+    if gaps.count > 0 {
+        eprintln!(
+            "warning: the odometry has {} gap{} over {:.2} s (longest {:.2} s, {:.2} s in all): each is one long increment",
+            gaps.count,
+            if gaps.count == 1 { "" } else { "s" },
+            gaps.threshold_s,
+            gaps.longest_s,
+            gaps.total_s
+        );
+    }
     // Each row names the configuration it was made with.
     let rows_written: Vec<WithConfig<_>> = rows
         .iter()

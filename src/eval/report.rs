@@ -84,6 +84,76 @@ pub struct Metrics {
     pub dragged_fraction: Option<f64>,
     /// What the localizer used and refused (landmarks gated, ids unknown, recoveries, ...).
     pub counts: LocalizerCounts,
+    /// The span every metric above is computed over: where the ground truth covers the estimate.
+    pub coverage: Coverage,
+}
+
+/// How much of an estimate the ground truth covers. Every metric is restricted to the covered
+/// span; a ground truth that ends (or starts) inside the estimate is said, never silently used.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Coverage {
+    /// The estimate's first and last stamps (s).
+    pub estimate_start_s: f64,
+    pub estimate_end_s: f64,
+    /// The span the metrics cover (s): the estimate's poses that the ground truth brackets.
+    pub evaluated_start_s: f64,
+    pub evaluated_end_s: f64,
+    /// Evaluated span over the estimate's span (1 when the ground truth covers all of it).
+    pub fraction: f64,
+}
+
+impl Coverage {
+    /// Whether less than 99 % of the estimate is evaluated.
+    pub fn partial(&self) -> bool {
+        self.fraction < 0.99
+    }
+}
+
+/// Gaps in an odometry stream: intervals longer than `threshold_s` between consecutive samples.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct GapStats {
+    pub threshold_s: f64,
+    pub count: usize,
+    pub longest_s: f64,
+    pub total_s: f64,
+}
+
+/// The gaps of a stream of sample times: intervals over five times the median interval (and over
+/// 0.1 s), where the odometry said nothing and the motion in between is one long increment.
+pub fn gaps(stamps: &[f64]) -> GapStats {
+    let mut intervals: Vec<f64> = stamps
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|d| d.is_finite())
+        .collect();
+    if intervals.is_empty() {
+        return GapStats::default();
+    }
+    let mut sorted = intervals.clone();
+    sorted.sort_by(f64::total_cmp);
+    let threshold = (5.0 * sorted[sorted.len() / 2]).max(0.1);
+    intervals.retain(|d| *d > threshold);
+    GapStats {
+        threshold_s: threshold,
+        count: intervals.len(),
+        longest_s: intervals.iter().copied().fold(0.0, f64::max),
+        total_s: intervals.iter().sum(),
+    }
+}
+
+/// The gaps of the odometry [`run_localizer`] uses (encoders, else velocities).
+pub fn odometry_gaps(dataset: &Dataset) -> GapStats {
+    match odometry_source(dataset) {
+        Some(OdometrySource::Encoders) => {
+            let t: Vec<f64> = dataset.encoder_readings().iter().map(|r| r.t).collect();
+            gaps(&t)
+        }
+        Some(OdometrySource::Velocity) => {
+            let t: Vec<f64> = dataset.velocities().iter().map(|v| v.t).collect();
+            gaps(&t)
+        }
+        None => GapStats::default(),
+    }
 }
 
 /// What running a localizer over a dataset produced.
@@ -356,7 +426,28 @@ pub fn metrics(
             break;
         }
     }
-    let t_start = run.estimate.stamps[0] + opts.offset;
+    let mut t_start = run.estimate.stamps[0] + opts.offset;
+    for t in &run.estimate.stamps {
+        if interpolate_pose(gt, t + opts.offset).is_some() {
+            t_start = t + opts.offset;
+            break;
+        }
+    }
+    let (e0, e1) = (
+        run.estimate.stamps[0] + opts.offset,
+        run.estimate.stamps[run.estimate.stamps.len() - 1] + opts.offset,
+    );
+    let coverage = Coverage {
+        estimate_start_s: e0,
+        estimate_end_s: e1,
+        evaluated_start_s: t_start,
+        evaluated_end_s: t_end,
+        fraction: if e1 > e0 {
+            ((t_end - t_start) / (e1 - e0)).clamp(0.0, 1.0)
+        } else {
+            1.0
+        },
+    };
     let mut span = Trajectory::default();
     for (t, p) in gt.stamps.iter().zip(&gt.poses) {
         if *t >= t_start && *t <= t_end {
@@ -385,6 +476,7 @@ pub fn metrics(
         matched: ate.matched,
         dragged_fraction: run.map.map(|m| m.dragged_fraction),
         counts: run.counts,
+        coverage,
     })
 }
 
