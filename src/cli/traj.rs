@@ -1,7 +1,7 @@
 //! `rollator ate` and `rollator rpe`: evo_ape / evo_rpe compatible metrics of TUM trajectory files.
 
 use anyhow::Context;
-use rollator::dataset::{read_tum_trajectory, Trajectory};
+use rollator::dataset::{read_tum_as_recorded, Trajectory};
 use rollator::eval::{
     ape, rpe, Alignment, ApeOptions, DeltaUnit, ErrorStats, RpeOptions, RpeRelation,
 };
@@ -108,10 +108,19 @@ pub struct RpeArgs {
     pub json: bool,
 }
 
+/// A trajectory in file order, as evo reads it; repeated or backward timestamps are said.
 fn load(path: &Path) -> anyhow::Result<Trajectory> {
-    let t = read_tum_trajectory(path)?;
+    let (t, order) = read_tum_as_recorded(path)?;
     if t.is_empty() {
         anyhow::bail!("{}: no poses in the file", path.display());
+    }
+    if let Some(line) = order.first_line {
+        eprintln!(
+            "note: {}: {} timestamps repeat the previous one and {} go back (first at line {line}); read in file order, as evo reads them",
+            path.display(),
+            order.repeated,
+            order.backwards
+        );
     }
     Ok(t)
 }

@@ -27,7 +27,8 @@ pub use reader::{Dataset, DepthRef, ReadOptions, Record, Records, RgbRef, Stream
 pub use source::DatasetSource;
 pub use text::ImageEntry;
 pub use tum::{
-    parse_tum_trajectory, read_tum_trajectory, tum_line, write_tum_trajectory, Trajectory,
+    parse_tum_as_recorded, parse_tum_trajectory, read_tum_as_recorded, read_tum_trajectory,
+    tum_line, write_tum_trajectory, StampOrder, Trajectory,
 };
 pub use validate::{validate, ValidationReport};
 pub use writer::{DatasetWriter, WriteStats, WriterOptions};

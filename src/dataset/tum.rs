@@ -32,9 +32,46 @@ impl Trajectory {
     }
 }
 
-/// Parses TUM trajectory text. `file` only names the source in errors.
+/// Parses TUM trajectory text. `file` only names the source in errors. Timestamps must increase
+/// (a recorded dataset's ground truth); [`parse_tum_as_recorded`] takes them as they come.
 pub fn parse_tum_trajectory(file: &Path, text: &str) -> Result<Trajectory, DatasetError> {
+    parse_tum(file, text, true).map(|(t, _)| t)
+}
+
+/// Where a trajectory's timestamps do not increase: read in file order all the same.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct StampOrder {
+    /// Lines whose timestamp equals the previous line's.
+    pub repeated: usize,
+    /// Lines whose timestamp is before the previous line's.
+    pub backwards: usize,
+    /// The first such line (1-based), if any.
+    pub first_line: Option<usize>,
+}
+
+/// Parses TUM trajectory text as evo reads it: every pose in file order, timestamps repeated or
+/// going back included (they are counted). Files from other people's tools do both.
+pub fn parse_tum_as_recorded(
+    file: &Path,
+    text: &str,
+) -> Result<(Trajectory, StampOrder), DatasetError> {
+    parse_tum(file, text, false)
+}
+
+/// Reads a TUM trajectory file as evo does ([`parse_tum_as_recorded`]).
+pub fn read_tum_as_recorded(file: &Path) -> Result<(Trajectory, StampOrder), DatasetError> {
+    let text = std::fs::read_to_string(file)
+        .map_err(|e| DatasetError::file(file, format!("cannot read: {e}")))?;
+    parse_tum_as_recorded(file, &text)
+}
+
+fn parse_tum(
+    file: &Path,
+    text: &str,
+    strict: bool,
+) -> Result<(Trajectory, StampOrder), DatasetError> {
     let mut traj = Trajectory::default();
+    let mut order = StampOrder::default();
     for (i, raw) in text.lines().enumerate() {
         let line_no = i + 1;
         let line = raw.trim();
@@ -81,7 +118,14 @@ pub fn parse_tum_trajectory(file: &Path, text: &str) -> Result<Trajectory, Datas
                 )
             })?;
         if let Some(&last) = traj.stamps.last() {
-            if v[0] <= last {
+            if v[0] <= last && !strict {
+                if v[0] == last {
+                    order.repeated += 1;
+                } else {
+                    order.backwards += 1;
+                }
+                order.first_line.get_or_insert(line_no);
+            } else if v[0] <= last {
                 return Err(DatasetError::line(
                     file,
                     line_no,
@@ -94,7 +138,7 @@ pub fn parse_tum_trajectory(file: &Path, text: &str) -> Result<Trajectory, Datas
         }
         traj.push(v[0], pose);
     }
-    Ok(traj)
+    Ok((traj, order))
 }
 
 /// Reads a TUM trajectory file.
