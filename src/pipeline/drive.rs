@@ -102,163 +102,213 @@ pub struct DriveSummary {
     pub detection: Option<DetectionStats>,
 }
 
+/// Why the walk ended early: a device's error or an observer stopping it.
+type Ended = Result<(), String>;
+
+const STOPPED: &str = "stopped by an observer";
+
 /// Runs the walk until the source is finished, a device fails or an observer stops it.
 pub fn drive(
     io: &mut dyn WalkerIo,
     pipeline: &mut Pipeline,
     options: DriveOptions<'_>,
 ) -> DriveSummary {
-    let DriveOptions {
-        brake,
-        mut tags,
-        mut observers,
-        release_at_end,
-    } = options;
-    let real_time = io.real_time();
-    let mut assembler = FrameAssembler::new(real_time);
-    let mut summary = DriveSummary::default();
-    let mut latencies = Vec::new();
-    let mut step_total_ms = 0.0;
-    let ended: Result<(), String> = 'walk: loop {
-        let finished = io.finished();
-        let mut next = if finished {
-            None
-        } else {
-            match io.next_sample(0.05) {
-                Ok(s) => s,
-                Err(e) => break 'walk Err(e.to_string()),
-            }
-        };
-        let arrived = io.arrived().unwrap_or_else(Instant::now);
-        if next.is_none() {
-            // The source paused or ended: a held frame is complete.
-            assembler.flush();
-        }
-        loop {
-            if let Some(s) = next.take() {
-                if !matches!(s, Sample::Depth(_)) && notify(&mut observers, |o| o.sample(&s)) {
-                    break 'walk Err("stopped by an observer".into());
-                }
-                next = assembler.push(s);
-            }
-            if assembler.has_ready() {
-                // A deterministic source's frame is complete when it is stepped: its latency is
-                // the step and the send (what the loop waited for before is the source's pace).
-                let arrived = if real_time { arrived } else { Instant::now() };
-                // The colour frame goes to the detector: before the step when its tags are
-                // used by this very frame, else after it.
-                let mut rgb = assembler.take_ready_rgb();
-                let mut detected = Vec::new();
-                if let Some(stage) = tags.as_mut() {
-                    if stage.handoff() == Handoff::SameFrame {
-                        if let Some((rgb, depth)) = rgb.take() {
-                            stage.submit(rgb, depth, arrived);
-                        }
-                    }
-                    detected = stage.take();
-                }
-                let rgb = rgb.map(|(rgb, _)| rgb);
-                let now = io.now();
-                let stepped = assembler.step_ready(now, &detected, |input| {
-                    let clock = Instant::now();
-                    let report = pipeline.step(input);
-                    let step_ms = clock.elapsed().as_secs_f64() * 1e3;
-                    // A real-time walker stamps a command when it is sent (a frame may have
-                    // waited in the driver's queue); a deterministic run at the frame's instant.
-                    let t = if real_time {
-                        io.now()
-                    } else {
-                        report.command.t
-                    };
-                    let command = if brake {
-                        BrakeCommand {
-                            t,
-                            ..report.command
-                        }
-                    } else {
-                        BrakeCommand::released(t)
-                    };
-                    if let Err(e) = io.send_brakes(&command) {
-                        return Err(e.to_string());
-                    }
-                    let latency_ms = arrived.elapsed().as_secs_f64() * 1e3;
-                    latencies.push(latency_ms);
-                    step_total_ms += step_ms;
-                    summary.step_ms_max = summary.step_ms_max.max(step_ms);
-                    summary.frames += 1;
-                    if command.left.max(command.right) > 0.05 {
-                        summary.braking_frames += 1;
-                    }
-                    let view = StepView {
-                        now,
-                        input,
-                        report: &report,
-                        command: &command,
-                        pipeline,
-                        truth: io.truth(),
-                        step_ms,
-                        latency_ms,
-                    };
-                    let stop = notify(&mut observers, |o| o.step(&view))
-                        | notify(&mut observers, |o| o.command(&command));
-                    Ok(stop)
-                });
-                if let Some((result, depth)) = stepped {
-                    let stop = match result {
-                        Ok(r) => r,
-                        Err(e) => break 'walk Err(e),
-                    };
-                    if let (Some(stage), Some(rgb)) = (tags.as_mut(), rgb) {
-                        stage.submit(rgb, &depth, arrived);
-                    }
-                    let depth = Sample::Depth(depth);
-                    let stop = stop | notify(&mut observers, |o| o.sample(&depth));
-                    if stop {
-                        break 'walk Err("stopped by an observer".into());
-                    }
-                }
-            }
-            if next.is_none() {
-                break;
-            }
-        }
-        if let Some(release) = pipeline.watchdog(io.now()) {
-            summary.releases_by_watchdog += 1;
-            if let Err(e) = io.send_brakes(&release) {
-                break 'walk Err(e.to_string());
-            }
-            if notify(&mut observers, |o| o.command(&release)) {
-                break 'walk Err("stopped by an observer".into());
-            }
-        }
-        if finished {
-            break Ok(());
-        }
+    let release_at_end = options.release_at_end;
+    let mut walk = Walk {
+        real_time: io.real_time(),
+        io,
+        brake: options.brake,
+        tags: options.tags,
+        observers: options.observers,
+        summary: DriveSummary::default(),
+        latencies: Vec::new(),
+        step_total_ms: 0.0,
     };
+    let mut assembler = FrameAssembler::new(walk.real_time);
+    let ended = walk.run(pipeline, &mut assembler);
     // Whatever ended the walk, the brakes end released (a finished simulation or recording has
     // nothing left to brake).
     if ended.is_err() || release_at_end {
-        let release = BrakeCommand::released(io.now());
-        if io.send_brakes(&release).is_ok() {
-            notify(&mut observers, |o| o.command(&release));
+        let release = BrakeCommand::released(walk.io.now());
+        if walk.io.send_brakes(&release).is_ok() {
+            notify(&mut walk.observers, |o| o.command(&release));
         }
         pipeline.release_brakes();
     }
-    summary.ended_by = ended.err();
-    if summary.frames > 0 {
-        summary.step_ms_mean = step_total_ms / summary.frames as f64;
+    walk.summary.ended_by = ended.err();
+    walk.finish()
+}
+
+/// The loop's state between samples.
+struct Walk<'a, 'o> {
+    io: &'a mut dyn WalkerIo,
+    real_time: bool,
+    brake: bool,
+    tags: Option<TagStage>,
+    observers: Vec<&'o mut dyn Observer>,
+    summary: DriveSummary,
+    latencies: Vec<f64>,
+    step_total_ms: f64,
+}
+
+impl Walk<'_, '_> {
+    /// Sample by sample until the source is finished (`Ok`) or the walk must end (`Err`).
+    fn run(&mut self, pipeline: &mut Pipeline, assembler: &mut FrameAssembler) -> Ended {
+        loop {
+            let finished = self.io.finished();
+            let mut next = if finished {
+                None
+            } else {
+                self.io.next_sample(0.05).map_err(|e| e.to_string())?
+            };
+            let arrived = self.io.arrived().unwrap_or_else(Instant::now);
+            if next.is_none() {
+                // The source paused or ended: a held frame is complete.
+                assembler.flush();
+            }
+            loop {
+                if let Some(s) = next.take() {
+                    if !matches!(s, Sample::Depth(_))
+                        && notify(&mut self.observers, |o| o.sample(&s))
+                    {
+                        return Err(STOPPED.into());
+                    }
+                    next = assembler.push(s);
+                }
+                if assembler.has_ready() {
+                    self.step_frame(pipeline, assembler, arrived)?;
+                }
+                if next.is_none() {
+                    break;
+                }
+            }
+            if let Some(release) = pipeline.watchdog(self.io.now()) {
+                self.summary.releases_by_watchdog += 1;
+                self.io.send_brakes(&release).map_err(|e| e.to_string())?;
+                if notify(&mut self.observers, |o| o.command(&release)) {
+                    return Err(STOPPED.into());
+                }
+            }
+            if finished {
+                return Ok(());
+            }
+        }
     }
-    latencies.sort_by(f64::total_cmp);
-    summary.latency_ms_median = latencies.get(latencies.len() / 2).copied().unwrap_or(0.0);
-    summary.latency_ms_max = latencies.last().copied().unwrap_or(0.0);
-    if !latencies.is_empty() {
-        summary.latency_ms_mean = latencies.iter().sum::<f64>() / latencies.len() as f64;
+
+    /// Steps the assembler's ready frame: its tags to or from the detector, the pipeline, the
+    /// command sent, the observers told.
+    fn step_frame(
+        &mut self,
+        pipeline: &mut Pipeline,
+        assembler: &mut FrameAssembler,
+        arrived: Instant,
+    ) -> Ended {
+        // A deterministic source's frame is complete when it is stepped: its latency is the step
+        // and the send (what the loop waited for before is the source's pace).
+        let arrived = if self.real_time {
+            arrived
+        } else {
+            Instant::now()
+        };
+        // The colour frame goes to the detector: before the step when its tags are used by this
+        // very frame, else after it.
+        let mut rgb = assembler.take_ready_rgb();
+        let mut detected = Vec::new();
+        if let Some(stage) = self.tags.as_mut() {
+            if stage.handoff() == Handoff::SameFrame {
+                if let Some((rgb, depth)) = rgb.take() {
+                    stage.submit(rgb, depth, arrived);
+                }
+            }
+            detected = stage.take();
+        }
+        let rgb = rgb.map(|(rgb, _)| rgb);
+        let now = self.io.now();
+        let Some((stepped, depth)) = assembler.step_ready(now, &detected, |input| {
+            self.step(pipeline, input, now, arrived)
+        }) else {
+            return Ok(());
+        };
+        let stop = stepped?;
+        if let (Some(stage), Some(rgb)) = (self.tags.as_mut(), rgb) {
+            stage.submit(rgb, &depth, arrived);
+        }
+        let depth = Sample::Depth(depth);
+        if stop | notify(&mut self.observers, |o| o.sample(&depth)) {
+            return Err(STOPPED.into());
+        }
+        Ok(())
     }
-    if let Some(stage) = &tags {
-        summary.tags = Some(stage.counts());
-        summary.detection = Some(stage.stats().clone());
+
+    /// One pipeline step and its command; `Ok(true)` when an observer stops the walk.
+    fn step(
+        &mut self,
+        pipeline: &mut Pipeline,
+        input: &FrameInput<'_>,
+        now: Time,
+        arrived: Instant,
+    ) -> Result<bool, String> {
+        let clock = Instant::now();
+        let report = pipeline.step(input);
+        let step_ms = clock.elapsed().as_secs_f64() * 1e3;
+        // A real-time walker stamps a command when it is sent (a frame may have waited in the
+        // driver's queue); a deterministic run at the frame's instant.
+        let t = if self.real_time {
+            self.io.now()
+        } else {
+            report.command.t
+        };
+        let command = if self.brake {
+            BrakeCommand {
+                t,
+                ..report.command
+            }
+        } else {
+            BrakeCommand::released(t)
+        };
+        self.io.send_brakes(&command).map_err(|e| e.to_string())?;
+        let latency_ms = arrived.elapsed().as_secs_f64() * 1e3;
+        self.latencies.push(latency_ms);
+        self.step_total_ms += step_ms;
+        let s = &mut self.summary;
+        s.step_ms_max = s.step_ms_max.max(step_ms);
+        s.frames += 1;
+        if command.left.max(command.right) > 0.05 {
+            s.braking_frames += 1;
+        }
+        let view = StepView {
+            now,
+            input,
+            report: &report,
+            command: &command,
+            pipeline,
+            truth: self.io.truth(),
+            step_ms,
+            latency_ms,
+        };
+        Ok(notify(&mut self.observers, |o| o.step(&view))
+            | notify(&mut self.observers, |o| o.command(&command)))
     }
-    summary
+
+    /// The summary with its timing statistics and the detector's counts.
+    fn finish(mut self) -> DriveSummary {
+        let s = &mut self.summary;
+        if s.frames > 0 {
+            s.step_ms_mean = self.step_total_ms / s.frames as f64;
+        }
+        let l = &mut self.latencies;
+        l.sort_by(f64::total_cmp);
+        s.latency_ms_median = l.get(l.len() / 2).copied().unwrap_or(0.0);
+        s.latency_ms_max = l.last().copied().unwrap_or(0.0);
+        if !l.is_empty() {
+            s.latency_ms_mean = l.iter().sum::<f64>() / l.len() as f64;
+        }
+        if let Some(stage) = &self.tags {
+            s.tags = Some(stage.counts());
+            s.detection = Some(stage.stats().clone());
+        }
+        self.summary
+    }
 }
 
 /// Tells every observer; `true` when one of them stops the walk.
