@@ -122,3 +122,89 @@ impl FrameAssembler {
         Some((out, depth))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sensors::{DepthImage, RgbImage};
+    use nalgebra::Vector3;
+
+    fn enc(t: Time) -> Sample {
+        Sample::Encoder(EncoderReading {
+            t,
+            left: (t * 100.0) as i64,
+            right: 0,
+        })
+    }
+    fn depth(t: Time) -> Sample {
+        Sample::Depth(DepthFrame {
+            t,
+            image: DepthImage::new(2, 2),
+        })
+    }
+    fn accel(t: Time) -> Sample {
+        Sample::Accel(AccelSample {
+            t,
+            specific_force: Vector3::new(0.0, -9.8, t),
+        })
+    }
+    fn rgb(t: Time) -> Sample {
+        Sample::Rgb(RgbFrame {
+            t,
+            image: RgbImage::new(1, 1),
+        })
+    }
+
+    /// What a step got: (frame time, encoder times, accel time, had rgb).
+    fn step(a: &mut FrameAssembler) -> Option<(Time, Vec<Time>, Option<Time>, bool)> {
+        let rgb = a.take_ready_rgb().is_some();
+        a.step_ready(9.0, &[], |input| {
+            (
+                input.depth.t,
+                input.encoders.iter().map(|r| r.t).collect(),
+                input.accel.map(|x| x.t),
+                rgb,
+            )
+        })
+        .map(|(r, _)| r)
+    }
+
+    #[test]
+    fn a_deterministic_frame_waits_for_its_instant_and_keeps_later_readings_for_the_next() {
+        let mut a = FrameAssembler::new(false);
+        for s in [enc(0.0), enc(0.01), depth(0.01), rgb(0.01)] {
+            assert!(a.push(s).is_none());
+            assert!(!a.has_ready(), "not before its own accelerometer sample");
+        }
+        // The frame's own accelerometer sample completes it.
+        assert!(a.push(accel(0.01)).is_none());
+        assert_eq!(
+            step(&mut a),
+            Some((0.01, vec![0.0, 0.01], Some(0.01), true))
+        );
+        // The next frame: a later encoder reading makes it ready and is handed back.
+        assert!(a.push(depth(0.04)).is_none());
+        let held = a.push(enc(0.05)).expect("handed back");
+        assert_eq!(step(&mut a), Some((0.04, vec![], Some(0.01), false)));
+        assert!(a.push(held).is_none());
+        // The pause of a source completes a frame without an accelerometer sample.
+        assert!(a.push(depth(0.06)).is_none());
+        a.flush();
+        assert_eq!(step(&mut a), Some((0.06, vec![0.05], Some(0.01), false)));
+        assert_eq!(step(&mut a), None);
+    }
+
+    #[test]
+    fn a_real_time_frame_is_ready_on_arrival_and_a_later_colour_frame_waits() {
+        let mut a = FrameAssembler::new(true);
+        a.push(enc(0.0));
+        a.push(rgb(0.02));
+        a.push(enc(0.02));
+        a.push(depth(0.01));
+        assert!(a.has_ready());
+        // The reading after the frame's instant and the colour frame after it wait.
+        assert_eq!(step(&mut a), Some((0.01, vec![0.0], None, false)));
+        a.push(depth(0.03));
+        assert_eq!(step(&mut a), Some((0.03, vec![0.02], None, true)));
+    }
+}
