@@ -217,3 +217,62 @@ impl Drop for TagStage {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::LoadedConfig;
+    use crate::sensors::{DepthImage, RgbImage};
+
+    fn stage(handoff: Handoff) -> TagStage {
+        let loaded = LoadedConfig::builtin();
+        TagStage::start(&loaded.run.landmarks, &loaded.calibration.kinect, handoff).unwrap()
+    }
+
+    fn frames(t: f64) -> (RgbFrame, DepthFrame) {
+        let k = LoadedConfig::builtin().calibration.kinect;
+        let (w, h) = (k.rgb.width_px as usize, k.rgb.height_px as usize);
+        (
+            RgbFrame {
+                t,
+                image: RgbImage::new(w, h),
+            },
+            DepthFrame {
+                t,
+                image: DepthImage::new(w, h),
+            },
+        )
+    }
+
+    #[test]
+    fn when_ready_a_busy_detector_skips_the_frame_and_a_step_never_waits_for_it() {
+        let mut s = stage(Handoff::WhenReady);
+        let (rgb, depth) = frames(0.0);
+        s.submit(rgb.clone(), &depth, Instant::now());
+        // Its result not taken yet: the next colour frame is skipped, not queued.
+        s.submit(rgb, &depth, Instant::now());
+        assert_eq!((s.stats().submitted, s.stats().skipped_busy), (1, 1));
+        // Steps take whatever is finished; the blank frame's result comes, with no tags.
+        let mut polls = 0;
+        while s.stats().used == 0 {
+            assert!(s.take().is_empty());
+            polls += 1;
+            assert!(polls < 100_000, "the detector never answered");
+            std::thread::yield_now();
+        }
+        assert_eq!(s.counts().accepted, 0);
+    }
+
+    #[test]
+    fn next_frame_hands_every_result_to_the_following_step() {
+        let mut s = stage(Handoff::NextFrame);
+        assert!(s.take().is_empty(), "nothing submitted, nothing waited for");
+        for k in 0..3 {
+            let (rgb, depth) = frames(k as f64);
+            s.submit(rgb, &depth, Instant::now());
+            s.take();
+        }
+        assert_eq!((s.stats().submitted, s.stats().used), (3, 3));
+        assert_eq!(s.stats().skipped_busy, 0);
+    }
+}
