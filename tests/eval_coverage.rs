@@ -7,6 +7,13 @@ use std::process::Command;
 /// The shipped kinematic loop (21 s, encoders at 100 Hz) with its ground truth cut at 1010 s and
 /// the encoders silent from 1005.0 to 1006.2 s.
 fn cut_dataset(dir: &Path) {
+    cut(dir, &|t| t <= 1010.0 + 1e-9, &|t| {
+        !(t > 1005.0 + 1e-9 && t < 1006.2 - 1e-9)
+    });
+}
+
+/// The kinematic loop with the lines of each stream kept where `gt` and `enc` say.
+fn cut(dir: &Path, gt: &dyn Fn(f64) -> bool, enc: &dyn Fn(f64) -> bool) {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/kinematic-loop");
     std::fs::copy(src.join("dataset.toml"), dir.join("dataset.toml")).unwrap();
     let keep = |file: &str, keep: &dyn Fn(f64) -> bool| {
@@ -24,10 +31,46 @@ fn cut_dataset(dir: &Path) {
             .collect();
         std::fs::write(dir.join(file), kept).unwrap();
     };
-    keep("groundtruth.txt", &|t| t <= 1010.0 + 1e-9);
-    keep("encoders.txt", &|t| {
-        !(t > 1005.0 + 1e-9 && t < 1006.2 - 1e-9)
-    });
+    keep("groundtruth.txt", gt);
+    keep("encoders.txt", enc);
+}
+
+fn eval(ds: &Path, out: &Path) -> (serde_json::Value, String) {
+    let run = Command::new(env!("CARGO_BIN_EXE_rollator"))
+        .args(["eval", "--dataset"])
+        .arg(ds)
+        .args(["--localizer", "dead-reckoning", "--out"])
+        .arg(out)
+        .current_dir(ds.parent().unwrap())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr).to_string();
+    assert!(run.status.success(), "{stderr}");
+    let m = serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap());
+    (m.unwrap(), stderr)
+}
+
+#[test]
+fn eval_says_when_the_odometry_stops_before_the_ground_truth() {
+    let tmp = tempfile::tempdir().unwrap();
+    let ds = tmp.path().join("short");
+    std::fs::create_dir_all(&ds).unwrap();
+    cut(&ds, &|_| true, &|t| t <= 1012.0 + 1e-9);
+    let (m, stderr) = eval(&ds, &tmp.path().join("eval"));
+    let c = &m["coverage"];
+    assert!(
+        (c["estimate_end_s"].as_f64().unwrap() - 1012.0).abs() < 0.011,
+        "{c}"
+    );
+    assert!(c["truth_end_s"].as_f64().unwrap() > 1021.0, "{c}");
+    assert!(
+        stderr.contains("estimate ends at 1012.0 s, the ground truth goes on to 1021.2 s"),
+        "{stderr}"
+    );
+    // The whole loop, for comparison: no warning of either kind.
+    let full = Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/kinematic-loop");
+    let (_, stderr) = eval(&full, &tmp.path().join("full"));
+    assert!(!stderr.contains("warning"), "{stderr}");
 }
 
 #[test]

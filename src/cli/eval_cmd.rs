@@ -179,6 +179,15 @@ pub fn run_eval(args: &EvalArgs) -> Result<()> {
             );
         }
     }
+    for m in &rows {
+        let c = &m.coverage;
+        if c.ends_early() {
+            eprintln!(
+                "warning: {}'s estimate ends at {:.1} s, the ground truth goes on to {:.1} s (the odometry stopped): the rest of the walk is not evaluated",
+                m.localizer, c.estimate_end_s, c.truth_end_s
+            );
+        }
+    }
     let gaps = rollator::eval::report::odometry_gaps(&dataset);
     if gaps.count > 0 {
         eprintln!(

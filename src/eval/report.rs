@@ -100,12 +100,22 @@ pub struct Coverage {
     pub evaluated_end_s: f64,
     /// Evaluated span over the estimate's span (1 when the ground truth covers all of it).
     pub fraction: f64,
+    /// The ground truth's first and last stamps (s), to see an estimate (its odometry) that
+    /// stops before the truth does.
+    pub truth_start_s: f64,
+    pub truth_end_s: f64,
 }
 
 impl Coverage {
     /// Whether less than 99 % of the estimate is evaluated.
     pub fn partial(&self) -> bool {
         self.fraction < 0.99
+    }
+
+    /// Whether the estimate ends before the ground truth by more than 1 % of the truth's span
+    /// (its odometry stopped early): the rest of the walk is not evaluated.
+    pub fn ends_early(&self) -> bool {
+        self.truth_end_s - self.estimate_end_s > 0.01 * (self.truth_end_s - self.truth_start_s)
     }
 }
 
@@ -447,6 +457,8 @@ pub fn metrics(
         } else {
             1.0
         },
+        truth_start_s: gt.stamps[0],
+        truth_end_s: gt.stamps[gt.stamps.len() - 1],
     };
     let mut span = Trajectory::default();
     for (t, p) in gt.stamps.iter().zip(&gt.poses) {
