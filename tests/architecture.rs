@@ -5,123 +5,51 @@
 
 use std::path::{Path, PathBuf};
 
-/// Rooms (top-level modules of the library) and the rooms they must not name.
+/// Everything but geometry and sensors, which the rest is built on.
+const ALL_BUT_THE_BASE: &[&str] = &[
+    "config",
+    "dataset",
+    "perception",
+    "landmarks",
+    "localize",
+    "map",
+    "control",
+    "pipeline",
+    "sim",
+    "hw",
+    "eval",
+    "plot",
+    "runs",
+    "deploy",
+    "experiment",
+    "calibrate",
+    "import",
+];
+
+/// The pipeline's parts never name the pipeline or anything above it.
+const PARTS: &[&str] = &[
+    "pipeline",
+    "sim",
+    "hw",
+    "eval",
+    "plot",
+    "runs",
+    "deploy",
+    "experiment",
+    "calibrate",
+];
+
+/// Rooms (top-level modules of the library) and the rooms they must not name (a room may have
+/// several entries).
 const WALLS: &[(&str, &[&str])] = &[
-    (
-        "geometry",
-        &[
-            "sensors",
-            "config",
-            "dataset",
-            "perception",
-            "landmarks",
-            "localize",
-            "map",
-            "control",
-            "pipeline",
-            "sim",
-            "hw",
-            "eval",
-            "plot",
-            "runs",
-            "deploy",
-            "experiment",
-            "calibrate",
-            "import",
-        ],
-    ),
-    (
-        "sensors",
-        &[
-            "config",
-            "dataset",
-            "perception",
-            "landmarks",
-            "localize",
-            "map",
-            "control",
-            "pipeline",
-            "sim",
-            "hw",
-            "eval",
-            "plot",
-            "runs",
-            "deploy",
-            "experiment",
-            "calibrate",
-            "import",
-        ],
-    ),
-    (
-        "perception",
-        &[
-            "pipeline",
-            "sim",
-            "hw",
-            "eval",
-            "plot",
-            "runs",
-            "deploy",
-            "experiment",
-            "calibrate",
-        ],
-    ),
-    (
-        "map",
-        &[
-            "pipeline",
-            "sim",
-            "hw",
-            "eval",
-            "plot",
-            "runs",
-            "deploy",
-            "experiment",
-            "calibrate",
-        ],
-    ),
-    (
-        "localize",
-        &[
-            "pipeline",
-            "sim",
-            "hw",
-            "eval",
-            "plot",
-            "runs",
-            "deploy",
-            "experiment",
-            "calibrate",
-        ],
-    ),
-    (
-        "control",
-        &[
-            "pipeline",
-            "sim",
-            "hw",
-            "eval",
-            "plot",
-            "runs",
-            "deploy",
-            "experiment",
-            "calibrate",
-        ],
-    ),
-    (
-        "landmarks",
-        &[
-            "pipeline",
-            "sim",
-            "hw",
-            "eval",
-            "plot",
-            "runs",
-            "deploy",
-            "experiment",
-            "calibrate",
-        ],
-    ),
+    ("geometry", ALL_BUT_THE_BASE),
+    ("geometry", &["sensors"]),
+    ("sensors", ALL_BUT_THE_BASE),
+    ("perception", PARTS),
+    ("map", PARTS),
+    ("localize", PARTS),
+    ("control", PARTS),
+    ("landmarks", PARTS),
     (
         "pipeline",
         &[
@@ -263,9 +191,14 @@ fn no_room_reaches_through_its_walls() {
         let Some(room) = room(&src, file) else {
             continue;
         };
-        let Some((_, forbidden)) = WALLS.iter().find(|(r, _)| *r == room) else {
+        let forbidden: Vec<&str> = WALLS
+            .iter()
+            .filter(|(r, _)| *r == room)
+            .flat_map(|(_, names)| names.iter().copied())
+            .collect();
+        if forbidden.is_empty() {
             continue;
-        };
+        }
         checked += 1;
         let text = std::fs::read_to_string(file).unwrap();
         for (n, line) in text.lines().enumerate() {

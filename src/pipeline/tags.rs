@@ -198,21 +198,11 @@ impl TagStage {
 
 impl Drop for TagStage {
     fn drop(&mut self) {
+        // Closing the job queue ends the worker after its current job; taking what it still
+        // hands over until it hangs up keeps it from blocking on a result nobody will take.
         self.jobs = None;
-        // Unblock a worker waiting to hand over a result nobody will take.
-        while self.done.try_recv().is_ok() {}
+        while self.done.recv().is_ok() {}
         if let Some(w) = self.worker.take() {
-            // Drain until the worker has seen the closed job queue and ended.
-            while !w.is_finished() {
-                if self
-                    .done
-                    .recv_timeout(std::time::Duration::from_millis(5))
-                    .is_err()
-                    && w.is_finished()
-                {
-                    break;
-                }
-            }
             let _ = w.join();
         }
     }
