@@ -180,11 +180,40 @@ pub struct MapLayers<'a> {
 
 /// Draws a map picture seen from above, at equal scale.
 pub fn plot_layers(file: &Path, map: &MapLayers<'_>) -> Result<(), PlotError> {
+    plot_layers_side_by_side(file, std::slice::from_ref(map), (1100, 800))
+}
+
+/// Draws several map pictures in one row, each `panel_px` (width, height) pixels, each at its
+/// own equal scale (for comparing maps of one walk).
+pub fn plot_layers_side_by_side(
+    file: &Path,
+    maps: &[MapLayers<'_>],
+    panel_px: (u32, u32),
+) -> Result<(), PlotError> {
     register_fonts();
     let err = |e: String| PlotError {
         file: file.display().to_string(),
         message: e,
     };
+    if maps.is_empty() {
+        return Err(err("nothing to plot".into()));
+    }
+    let size = (panel_px.0 * maps.len() as u32, panel_px.1);
+    let root = BitMapBackend::new(file, size).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    for (area, map) in root.split_evenly((1, maps.len())).iter().zip(maps) {
+        draw_layers(area, map, panel_px).map_err(err)?;
+    }
+    root.present().map_err(|e| err(e.to_string()))?;
+    Ok(())
+}
+
+/// One map picture on `root` (`(w_px, h_px)` pixels).
+fn draw_layers<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    map: &MapLayers<'_>,
+    (w_px, h_px): (u32, u32),
+) -> Result<(), String> {
     let dots: Vec<(f64, f64)> = map.dots.iter().map(|d| (d.x, d.y)).collect();
     let all = map
         .cells
@@ -193,19 +222,16 @@ pub fn plot_layers(file: &Path, map: &MapLayers<'_>) -> Result<(), PlotError> {
         .chain(map.series.iter().flat_map(|s| s.points.iter()))
         .chain(map.outlines.iter().flat_map(|o| o.points.iter()))
         .chain(dots.iter());
-    let (w_px, h_px) = (1100u32, 800u32);
     let Some((xs, ys, span)) = equal_scale_window(all, (w_px, h_px), map.cell_m, 1.05) else {
-        return Err(err("nothing to plot".into()));
+        return Err("nothing to plot".into());
     };
-    let root = BitMapBackend::new(file, (w_px, h_px)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-    let mut chart = ChartBuilder::on(&root)
+    let mut chart = ChartBuilder::on(root)
         .caption(map.title, ("sans-serif", 22))
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(60)
         .build_cartesian_2d(xs.clone(), ys.clone())
-        .map_err(|e| err(e.to_string()))?;
+        .map_err(|e| e.to_string())?;
     chart
         .configure_mesh()
         .x_desc("x [m]")
@@ -213,12 +239,9 @@ pub fn plot_layers(file: &Path, map: &MapLayers<'_>) -> Result<(), PlotError> {
         .label_style(("sans-serif", 15))
         .light_line_style(WHITE)
         .draw()
-        .map_err(|e| err(e.to_string()))?;
+        .map_err(|e| e.to_string())?;
     if let Some(c) = map.background {
-        chart
-            .plotting_area()
-            .fill(&c)
-            .map_err(|e| err(e.to_string()))?;
+        chart.plotting_area().fill(&c).map_err(|e| e.to_string())?;
     }
     let h = 0.5 * map.cell_m;
     for layer in map.cells {
@@ -226,7 +249,7 @@ pub fn plot_layers(file: &Path, map: &MapLayers<'_>) -> Result<(), PlotError> {
             .draw_series(layer.cells.iter().map(|&(x, y)| {
                 Rectangle::new([(x - h, y - h), (x + h, y + h)], layer.color.filled())
             }))
-            .map_err(|e| err(e.to_string()))?;
+            .map_err(|e| e.to_string())?;
     }
     for o in map.outlines {
         chart
@@ -234,13 +257,13 @@ pub fn plot_layers(file: &Path, map: &MapLayers<'_>) -> Result<(), PlotError> {
                 o.points.to_vec(),
                 o.color.stroke_width(2),
             )))
-            .map_err(|e| err(e.to_string()))?;
+            .map_err(|e| e.to_string())?;
     }
     for s in map.series {
         let color = s.color;
         let line = thin_out(s.points, span);
         let quads = thick_segments(&line, 0.5 * span * s.width.max(1) as f64, color);
-        let drawn = chart.draw_series(quads).map_err(|e| err(e.to_string()))?;
+        let drawn = chart.draw_series(quads).map_err(|e| e.to_string())?;
         // Unnamed series (individual trials under their mean) stay out of the legend.
         if !s.name.is_empty() {
             drawn.label(s.name).legend(move |(x, y)| {
@@ -254,14 +277,14 @@ pub fn plot_layers(file: &Path, map: &MapLayers<'_>) -> Result<(), PlotError> {
                 .iter()
                 .map(|d| Circle::new((d.x, d.y), d.radius_px, d.color.filled())),
         )
-        .map_err(|e| err(e.to_string()))?;
+        .map_err(|e| e.to_string())?;
     chart
         .draw_series(
             map.markers
                 .iter()
                 .map(|m| Cross::new((m.x, m.y), 7, m.color.stroke_width(3))),
         )
-        .map_err(|e| err(e.to_string()))?;
+        .map_err(|e| e.to_string())?;
     if map.series.iter().any(|s| !s.name.is_empty()) {
         chart
             .configure_series_labels()
@@ -270,9 +293,8 @@ pub fn plot_layers(file: &Path, map: &MapLayers<'_>) -> Result<(), PlotError> {
             .label_font(("sans-serif", 16))
             .position(SeriesLabelPosition::UpperRight)
             .draw()
-            .map_err(|e| err(e.to_string()))?;
+            .map_err(|e| e.to_string())?;
     }
-    root.present().map_err(|e| err(e.to_string()))?;
     Ok(())
 }
 

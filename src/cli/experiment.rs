@@ -67,6 +67,39 @@ pub enum Which {
         #[command(flatten)]
         common: Common,
     },
+    /// The localization sweeps (issue 14): every localizer on seeded walks of the obstacle course
+    /// in mapping mode, dead reckoning driving and the others as shadows on the same frames.
+    /// Writes localization.md (median, worst and every seed, the targets checked),
+    /// localization.json and the worst seed's maps side by side.
+    Localization {
+        /// Which sweep: a (no braking, clean and dusty floors, 90 s), b (open-loop braking on
+        /// dead reckoning, dusty floor, 180 s) or both.
+        #[arg(long, value_enum, default_value = "both")]
+        sweep: SweepArg,
+        /// Walks per sweep and floor.
+        #[arg(long, default_value_t = 20)]
+        seeds: u64,
+        /// Seed of the first walk (walk i uses first-seed + i).
+        #[arg(long, default_value_t = 1)]
+        first_seed: u64,
+        /// Simulated seconds of every walk, instead of each sweep's own (90 s, 180 s).
+        #[arg(long)]
+        duration: Option<f64>,
+        /// The localizers to compare, comma separated; every one when not given (dead
+        /// reckoning always runs: it drives, and the ratios are to it).
+        #[arg(long, value_delimiter = ',', value_parser = named::<LocalizerKind>("localizer"))]
+        localizers: Vec<LocalizerKind>,
+        #[command(flatten)]
+        common: Common,
+    },
+}
+
+/// `--sweep` of `experiment localization`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SweepArg {
+    A,
+    B,
+    Both,
 }
 
 impl Common {
@@ -85,6 +118,14 @@ impl Common {
 
 pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
     match &args.which {
+        Which::Localization {
+            sweep,
+            seeds,
+            first_seed,
+            duration,
+            localizers,
+            common,
+        } => run_localization(*sweep, *seeds, *first_seed, *duration, localizers, common),
         Which::Corner { trials, common } => {
             let (loaded, flag, used) = common.load()?;
             let Common { threads, out, .. } = common;
@@ -190,6 +231,80 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// `rollator experiment localization`.
+fn run_localization(
+    sweep: SweepArg,
+    seeds: u64,
+    first_seed: u64,
+    duration: Option<f64>,
+    localizers: &[LocalizerKind],
+    common: &Common,
+) -> Result<()> {
+    use rollator::experiment::localization::{run, Plan, Sweep};
+    let (loaded, flag, used) = common.load()?;
+    let Common { threads, out, .. } = common;
+    let plan = Plan {
+        sweeps: match sweep {
+            SweepArg::A => vec![Sweep::A],
+            SweepArg::B => vec![Sweep::B],
+            SweepArg::Both => vec![Sweep::A, Sweep::B],
+        },
+        seeds,
+        first_seed,
+        duration_s: duration,
+        localizers: if localizers.is_empty() {
+            LocalizerKind::ALL.to_vec()
+        } else {
+            localizers.to_vec()
+        },
+    };
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
+    let command = format!(
+        "# Localization sweeps\n\nCommand: `rollator experiment localization --sweep {} --seeds {seeds} --first-seed {first_seed}{}{}{flag}` (localizers {}{used}; trial settings: depth decimation {}, RGB at most 10 Hz, tags handed to the next frame).",
+        match sweep {
+            SweepArg::A => "a",
+            SweepArg::B => "b",
+            SweepArg::Both => "both",
+        },
+        duration.map_or(String::new(), |d| format!(" --duration {d}")),
+        if localizers.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " --localizers {}",
+                localizers.iter().map(|k| k.name()).collect::<Vec<_>>().join(",")
+            )
+        },
+        plan.kinds().iter().map(|k| k.name()).collect::<Vec<_>>().join(", "),
+        rollator::runs::closed_loop::TRIAL_DECIMATION,
+    );
+    let bar = crate::cli::bar_with(
+        "localization walks [{bar:40}] {pos}/{len} x 0.1 s simulated ({elapsed}, eta {eta})",
+    );
+    let report = run(
+        &loaded.run,
+        &loaded.calibration,
+        &plan,
+        *threads,
+        out,
+        &command,
+        &crate::cli::Bar(bar.clone()),
+    )?;
+    bar.finish_and_clear();
+    print!("{}", std::fs::read_to_string(out.join("localization.md"))?);
+    println!(
+        "wrote {}: localization.md, localization.json, {}",
+        out.display(),
+        report
+            .cases
+            .iter()
+            .map(|c| c.picture.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    Ok(())
 }
 
 /// A progress bar counting finished trials.

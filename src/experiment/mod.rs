@@ -4,6 +4,7 @@
 
 pub mod corner;
 pub mod course;
+pub mod localization;
 pub mod stats;
 
 use crate::config::{Calibration, RunConfig};
