@@ -7,6 +7,7 @@
 //! - [`inertia`]: the bifilar pendulum (eq. 6.1 with the right cable offset).
 //! - [`brakes`]: the PWM -> torque curve of the magnetic particle brakes.
 //! - [`tag_survey`]: the tag map (tags.toml) from mapping runs, merged.
+//! - [`motion_noise`], [`landmark_noise`]: the filters' noise models by maximum likelihood.
 //! - `intrinsics` (feature `opencv`): camera intrinsics from board images with OpenCV.
 
 pub mod brakes;
@@ -15,5 +16,8 @@ pub mod inertia;
 #[cfg(feature = "opencv")]
 pub mod intrinsics;
 pub mod lm;
+pub mod ml;
 pub mod steady_state;
+pub mod landmark_noise;
+pub mod motion_noise;
 pub mod tag_survey;

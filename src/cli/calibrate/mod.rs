@@ -7,8 +7,11 @@ pub mod brakes;
 pub mod damping;
 pub mod inertia;
 pub mod intrinsics;
+pub mod landmark_noise;
+pub mod motion_noise;
 pub mod steady_state;
 pub mod tags;
+mod toml_keys;
 
 #[derive(Debug, clap::Args)]
 pub struct CalibrateArgs {
@@ -30,6 +33,12 @@ pub enum CalibrateCommand {
     Intrinsics(intrinsics::IntrinsicsArgs),
     /// The tag map (tags.toml) from mapping runs, merging repeated runs.
     Tags(tags::TagsArgs),
+    /// The odometry motion model's noise ([localizer.motion]) by maximum likelihood from a
+    /// recording with ground truth.
+    MotionNoise(motion_noise::MotionNoiseArgs),
+    /// The tag range and bearing noise ([landmarks]) by maximum likelihood from tags seen from
+    /// known poses.
+    LandmarkNoise(landmark_noise::LandmarkNoiseArgs),
 }
 
 pub fn run_calibrate(args: &CalibrateArgs) -> Result<()> {
@@ -40,5 +49,7 @@ pub fn run_calibrate(args: &CalibrateArgs) -> Result<()> {
         CalibrateCommand::Brakes(a) => brakes::run(a),
         CalibrateCommand::Intrinsics(a) => intrinsics::run(a),
         CalibrateCommand::Tags(a) => tags::run(a),
+        CalibrateCommand::MotionNoise(a) => motion_noise::run(a),
+        CalibrateCommand::LandmarkNoise(a) => landmark_noise::run(a),
     }
 }

@@ -1,0 +1,491 @@
+//! The odometry motion model's noise ([`crate::config::MotionNoiseConfig`]) fitted by maximum
+//! likelihood from a recording with ground truth (`rollator calibrate motion-noise`).
+//!
+//! The run is cut into windows of about `window_s` of continuous encoder increments. For each,
+//! the odometry's relative pose (the increments composed as [`Increment::add`] does) is compared
+//! with the true relative pose (ground truth interpolated at the window's ends); the error
+//! `e = (dx, dy, dheading)` in the window's start frame is, under the model, zero-mean Gaussian
+//! with covariance `Sigma(theta) = Sigma_0 + sum_k theta_k C_k`: the first-order propagation is
+//! linear in the five parameters, so each `C_k` is the propagation with parameter k at 1 and the
+//! others at 0. `Sigma_0` is the encoders' quantisation (a count's fraction at both ends).
+//! Non-overlapping windows are independent under the model (its noise is a random walk), so the
+//! log-likelihood is a sum over windows, maximised over `theta >= 0` by Fisher scoring with an
+//! active set and a backtracking line search. Standard deviations come from the observed Fisher
+//! information; 95% intervals from the profile likelihood (where it drops by 1.92, chi-square
+//! with one degree of freedom), which stays honest near the `theta = 0` boundary.
+//!
+//! The model has no mean: a calibration error (wheel diameters, track) makes a deterministic
+//! error that grows with the square of the window's travel, which the fit would take for noise.
+//! [`Bias`] reports it; a fit whose values change with the window length is fitting bias.
+
+use super::ml::{maximise, profile_interval, standard_deviations, Derivatives, LogLikelihood};
+use crate::config::MotionNoiseConfig;
+use crate::dataset::Trajectory;
+use crate::eval::report::interpolate_pose;
+use crate::geometry::{angle_diff, pose2_from_pose3, Pose2};
+use crate::localize::{Increment, MotionModel, OdometryDelta};
+use crate::sensors::BrakeCommand;
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use serde::Serialize;
+
+/// The five parameters, in the order of [`to_array`] and of `[localizer.motion]`.
+pub const PARAMETERS: [&str; 5] = [
+    "rot_var_per_rad",
+    "rot_var_per_m",
+    "travel_var_per_m",
+    "travel_var_per_rad",
+    "brake_slip_var_per_m",
+];
+
+/// The parameters as an array in [`PARAMETERS`] order.
+pub fn to_array(n: &MotionNoiseConfig) -> [f64; 5] {
+    [
+        n.rot_var_per_rad,
+        n.rot_var_per_m,
+        n.travel_var_per_m,
+        n.travel_var_per_rad,
+        n.brake_slip_var_per_m,
+    ]
+}
+
+/// The inverse of [`to_array`].
+pub fn from_array(a: [f64; 5]) -> MotionNoiseConfig {
+    MotionNoiseConfig {
+        rot_var_per_rad: a[0],
+        rot_var_per_m: a[1],
+        travel_var_per_m: a[2],
+        travel_var_per_rad: a[3],
+        brake_slip_var_per_m: a[4],
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MotionNoiseError {
+    #[error("{dataset}: too little motion to fit: {windows} windows moved (at least {needed} needed, each at least {min_travel_m} m or {min_turn_rad} rad in {window_s} s)")]
+    TooLittleMotion {
+        dataset: String,
+        windows: usize,
+        needed: usize,
+        min_travel_m: f64,
+        min_turn_rad: f64,
+        window_s: f64,
+    },
+    #[error("{dataset}: no ground truth covers the odometry")]
+    NoGroundTruth { dataset: String },
+    #[error("{dataset}: the likelihood could not be maximised ({message})")]
+    NoFit { dataset: String, message: String },
+    #[error("invalid option {name} = {value}: {expected}")]
+    BadOption {
+        name: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
+}
+
+/// How the run is cut into windows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MotionNoiseOptions {
+    /// Target window length, s (a window ends at the first increment at or past it).
+    pub window_s: f64,
+    /// A window that moved less than this and turned less than `min_turn_rad` is skipped.
+    pub min_travel_m: f64,
+    pub min_turn_rad: f64,
+    /// Fewer moving windows than this: too little motion, an error.
+    pub min_windows: usize,
+    /// Travel of one encoder count, m (0: no quantisation term).
+    pub metres_per_count: f64,
+    /// Values of parameters the data cannot determine (e.g. the brake term with no braking).
+    pub fallback: MotionNoiseConfig,
+}
+
+impl Default for MotionNoiseOptions {
+    fn default() -> Self {
+        MotionNoiseOptions {
+            window_s: 1.0,
+            min_travel_m: 0.05,
+            min_turn_rad: 0.05,
+            min_windows: 20,
+            metres_per_count: 0.0,
+            fallback: MotionNoiseConfig::default(),
+        }
+    }
+}
+
+/// One window's comparison.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Window {
+    pub t0: f64,
+    pub t1: f64,
+    /// True minus odometry relative pose (x, y, heading), in the window's start frame.
+    pub error: Vector3<f64>,
+    pub odometry: Pose2,
+    /// Covariance per unit of each parameter, [`PARAMETERS`] order.
+    pub parts: [Matrix3<f64>; 5],
+    pub travel_m: f64,
+    pub turn_rad: f64,
+    /// Signed travel and turn.
+    pub ds_m: f64,
+    pub dphi_rad: f64,
+    /// Sum over increments of duty^2 times the faster wheel's travel, both wheels, m.
+    pub braked_m: f64,
+}
+
+/// Each delta with the brake duty in force at its start (zero-order hold of the commands).
+pub fn with_brakes(deltas: &mut [OdometryDelta], commands: &[BrakeCommand]) {
+    let mut k = 0;
+    let mut duty = (0.0, 0.0);
+    for d in deltas {
+        let start = d.t - d.dt;
+        while k < commands.len() && commands[k].t <= start {
+            duty = (commands[k].left, commands[k].right);
+            k += 1;
+        }
+        d.brake_left = duty.0;
+        d.brake_right = duty.1;
+    }
+}
+
+fn unit_models(track_m: f64) -> [MotionModel; 5] {
+    std::array::from_fn(|k| {
+        let mut a = [0.0; 5];
+        a[k] = 1.0;
+        MotionModel::new(from_array(a), track_m)
+    })
+}
+
+/// Cuts the deltas into windows and compares each with the ground truth (walker frame). A gap
+/// (a delta not starting where the previous ended: a rejected reading) ends a window; windows
+/// the ground truth does not cover, or that hardly moved, are left out. Returns the windows and
+/// the number skipped for not moving.
+pub fn windows(
+    deltas: &[OdometryDelta],
+    truth: &Trajectory,
+    track_m: f64,
+    options: &MotionNoiseOptions,
+) -> (Vec<Window>, usize) {
+    let units = unit_models(track_m);
+    let mut out = Vec::new();
+    let mut still = 0;
+    let mut i = 0;
+    while i < deltas.len() {
+        let t0 = deltas[i].t - deltas[i].dt;
+        let mut incs: [Increment; 5] = Default::default();
+        let mut braked = 0.0;
+        let mut ds = 0.0;
+        let mut j = i;
+        while j < deltas.len() {
+            let d = &deltas[j];
+            if j > i && (d.t - d.dt - deltas[j - 1].t).abs() > 1e-6 {
+                break;
+            }
+            for (inc, m) in incs.iter_mut().zip(&units) {
+                inc.add(d, m);
+            }
+            let travel = d.left_m.abs().max(d.right_m.abs());
+            if travel.is_finite() {
+                ds += d.distance();
+                let duty = |x: f64| if x.is_finite() { x.clamp(0.0, 1.0) } else { 1.0 };
+                braked += (duty(d.brake_left).powi(2) + duty(d.brake_right).powi(2)) * travel;
+            }
+            j += 1;
+            if d.t - t0 >= options.window_s - 1e-9 {
+                break;
+            }
+        }
+        let t1 = deltas[j - 1].t;
+        i = j;
+        let inc = &incs[0];
+        if inc.travel_m < options.min_travel_m && inc.turn_rad < options.min_turn_rad {
+            still += 1;
+            continue;
+        }
+        let (Some(a), Some(b)) = (interpolate_pose(truth, t0), interpolate_pose(truth, t1)) else {
+            continue;
+        };
+        let truth_rel = pose2_from_pose3(&a).relative_to(&pose2_from_pose3(&b));
+        let o = inc.relative;
+        let error = Vector3::new(
+            truth_rel.x - o.x,
+            truth_rel.y - o.y,
+            angle_diff(truth_rel.heading, o.heading),
+        );
+        if !error.iter().all(|v| v.is_finite()) {
+            continue;
+        }
+        out.push(Window {
+            t0,
+            t1,
+            error,
+            odometry: o,
+            parts: std::array::from_fn(|k| incs[k].covariance),
+            travel_m: inc.travel_m,
+            turn_rad: inc.turn_rad,
+            ds_m: ds,
+            dphi_rad: o.heading,
+            braked_m: braked,
+        });
+    }
+    (out, still)
+}
+
+/// One parameter's estimate.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ParameterFit {
+    pub name: &'static str,
+    pub value: f64,
+    /// Standard deviation from the observed Fisher information (`None` at the boundary or when
+    /// the information is not positive there).
+    pub sd: Option<f64>,
+    /// The 95% profile-likelihood interval.
+    pub lower: f64,
+    pub upper: f64,
+    /// False when the data carry no information on it (no braking for the slip term): `value`
+    /// is then the fallback and the interval spans it only.
+    pub determined: bool,
+}
+
+/// The deterministic part of the errors, which the zero-mean model cannot represent.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Bias {
+    /// Mean window error (x m, y m, heading rad).
+    pub mean_error: [f64; 3],
+    /// True over odometry travel, minus 1 (least squares of the along-track error).
+    pub travel_scale: f64,
+    /// Heading error per metre of signed travel (rad/m): wheel diameters that differ.
+    pub heading_per_m: f64,
+    /// Heading error per radian of signed turn: a track width that is off.
+    pub heading_per_rad: f64,
+    /// Share of the errors' normalised square (under the fit) that these three terms explain:
+    /// near 0 for pure noise, towards 1 when the odometry is mis-calibrated.
+    pub explained: f64,
+}
+
+/// The fit's result.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MotionNoiseFit {
+    /// In [`PARAMETERS`] order.
+    pub parameters: Vec<ParameterFit>,
+    pub windows: usize,
+    /// Windows left out for hardly moving.
+    pub still_windows: usize,
+    pub window_s: f64,
+    pub travel_m: f64,
+    pub turn_rad: f64,
+    /// Braked travel, duty^2-weighted, m.
+    pub braked_m: f64,
+    pub log_likelihood: f64,
+    pub iterations: usize,
+    pub bias: Bias,
+}
+
+impl MotionNoiseFit {
+    /// The fitted values as a `[localizer.motion]` table.
+    pub fn noise(&self) -> MotionNoiseConfig {
+        from_array(std::array::from_fn(|k| self.parameters[k].value))
+    }
+
+    /// True when the bias explains more than half of the errors: fix the odometry calibration
+    /// first, the fitted variances then depend on the window length.
+    pub fn bias_dominates(&self) -> bool {
+        self.bias.explained > 0.5
+    }
+}
+
+/// The Gaussian log-likelihood of the windows' errors as a function of the parameters.
+struct Likelihood<'a> {
+    windows: &'a [Window],
+    sigma0: Matrix3<f64>,
+}
+
+impl Likelihood<'_> {
+    fn sigma(&self, w: &Window, theta: &[f64]) -> Matrix3<f64> {
+        let mut s = self.sigma0;
+        for (c, t) in w.parts.iter().zip(theta) {
+            s += c * *t;
+        }
+        s
+    }
+}
+
+impl LogLikelihood for Likelihood<'_> {
+    fn value(&self, theta: &[f64]) -> f64 {
+        let mut l = 0.0;
+        for w in self.windows {
+            let Some(ch) = self.sigma(w, theta).cholesky() else {
+                return f64::NEG_INFINITY;
+            };
+            let det = ch.l().diagonal().iter().map(|d| d * d).product::<f64>();
+            l -= 0.5 * (det.ln() + w.error.dot(&ch.solve(&w.error)));
+        }
+        if l.is_finite() {
+            l
+        } else {
+            f64::NEG_INFINITY
+        }
+    }
+
+    fn derivatives(&self, theta: &[f64]) -> Option<Derivatives> {
+        let mut d = Derivatives {
+            score: DVector::zeros(5),
+            expected: DMatrix::zeros(5, 5),
+            observed: DMatrix::zeros(5, 5),
+        };
+        for w in self.windows {
+            let s_inv = self.sigma(w, theta).try_inverse()?;
+            let a = s_inv * w.error;
+            let m: [Matrix3<f64>; 5] = std::array::from_fn(|k| s_inv * w.parts[k]);
+            let ca: [Vector3<f64>; 5] = std::array::from_fn(|k| w.parts[k] * a);
+            for k in 0..5 {
+                d.score[k] += 0.5 * (a.dot(&ca[k]) - m[k].trace());
+                for l in 0..5 {
+                    let tr = (m[k] * m[l]).trace();
+                    d.expected[(k, l)] += 0.5 * tr;
+                    d.observed[(k, l)] += ca[k].dot(&(s_inv * ca[l])) - 0.5 * tr;
+                }
+            }
+        }
+        Some(d)
+    }
+}
+
+/// Fits the parameters to `windows` (from [`windows`]). `dataset` names the recording in errors.
+pub fn fit(
+    windows: &[Window],
+    still_windows: usize,
+    options: &MotionNoiseOptions,
+    track_m: f64,
+    dataset: &str,
+) -> Result<MotionNoiseFit, MotionNoiseError> {
+    check_options(options)?;
+    if windows.len() < options.min_windows {
+        return Err(MotionNoiseError::TooLittleMotion {
+            dataset: dataset.to_string(),
+            windows: windows.len(),
+            needed: options.min_windows,
+            min_travel_m: options.min_travel_m,
+            min_turn_rad: options.min_turn_rad,
+            window_s: options.window_s,
+        });
+    }
+    // A count's fraction at each end of the window, on each wheel (uniform, variance q^2/12).
+    let q2 = options.metres_per_count.powi(2) / 6.0;
+    let sigma0 = Matrix3::from_diagonal(&Vector3::new(
+        0.5 * q2 + 1e-12,
+        0.5 * q2 + 1e-12,
+        2.0 * q2 / (track_m * track_m) + 1e-12,
+    ));
+    let lik = Likelihood { windows, sigma0 };
+    let excited: [bool; 5] =
+        std::array::from_fn(|k| windows.iter().map(|w| w.parts[k].trace()).sum::<f64>() > 1e-12);
+    let fallback = to_array(&options.fallback);
+    let start: [f64; 5] = std::array::from_fn(|k| {
+        if excited[k] {
+            fallback[k].max(1e-6)
+        } else {
+            fallback[k]
+        }
+    });
+    let (theta, l, iterations) = maximise(&lik, &start, &excited);
+    if !l.is_finite() {
+        return Err(MotionNoiseError::NoFit {
+            dataset: dataset.to_string(),
+            message: "the likelihood is not finite at any point tried".into(),
+        });
+    }
+    let sd = standard_deviations(&lik, &theta, &excited);
+    let mut parameters = Vec::new();
+    for k in 0..5 {
+        let (lower, upper) = if excited[k] {
+            profile_interval(&lik, &theta, l, &excited, k, sd[k])
+        } else {
+            (theta[k], theta[k])
+        };
+        parameters.push(ParameterFit {
+            name: PARAMETERS[k],
+            value: theta[k],
+            sd: sd[k],
+            lower,
+            upper,
+            determined: excited[k],
+        });
+    }
+    Ok(MotionNoiseFit {
+        parameters,
+        windows: windows.len(),
+        still_windows,
+        window_s: options.window_s,
+        travel_m: windows.iter().map(|w| w.travel_m).sum(),
+        turn_rad: windows.iter().map(|w| w.turn_rad).sum(),
+        braked_m: windows.iter().map(|w| w.braked_m).sum(),
+        log_likelihood: l,
+        iterations,
+        bias: bias(&lik, &theta),
+    })
+}
+
+fn check_options(o: &MotionNoiseOptions) -> Result<(), MotionNoiseError> {
+    let bad = |name, value, expected| Err(MotionNoiseError::BadOption {
+        name,
+        value,
+        expected,
+    });
+    if !(o.window_s.is_finite() && o.window_s > 0.0) {
+        return bad("window_s", o.window_s, "a positive number of seconds");
+    }
+    if !(o.metres_per_count.is_finite() && o.metres_per_count >= 0.0) {
+        return bad("metres_per_count", o.metres_per_count, "0 or more");
+    }
+    if !(o.min_travel_m >= 0.0 && o.min_turn_rad >= 0.0) {
+        return bad("min_travel_m", o.min_travel_m, "0 or more");
+    }
+    Ok(())
+}
+
+fn bias(lik: &Likelihood, theta: &[f64]) -> Bias {
+    let ws = lik.windows;
+    let n = ws.len().max(1) as f64;
+    let mut mean = [0.0; 3];
+    let (mut eo, mut oo) = (0.0, 0.0);
+    let mut a = nalgebra::Matrix2::zeros();
+    let mut b = nalgebra::Vector2::zeros();
+    for w in ws {
+        for (m, e) in mean.iter_mut().zip(w.error.iter()) {
+            *m += e / n;
+        }
+        eo += w.error.x * w.odometry.x + w.error.y * w.odometry.y;
+        oo += w.odometry.x.powi(2) + w.odometry.y.powi(2);
+        let x = nalgebra::Vector2::new(w.ds_m, w.dphi_rad);
+        a += x * x.transpose();
+        b += x * w.error.z;
+    }
+    let scale = if oo > 0.0 { eo / oo } else { 0.0 };
+    let h = a
+        .try_inverse()
+        .map(|ai| ai * b)
+        .unwrap_or(nalgebra::Vector2::zeros());
+    let (mut raw, mut rest) = (0.0, 0.0);
+    for w in ws {
+        let Some(s_inv) = lik.sigma(w, theta).try_inverse() else {
+            continue;
+        };
+        let predicted = Vector3::new(
+            scale * w.odometry.x,
+            scale * w.odometry.y,
+            h.x * w.ds_m + h.y * w.dphi_rad,
+        );
+        let r = w.error - predicted;
+        raw += w.error.dot(&(s_inv * w.error));
+        rest += r.dot(&(s_inv * r));
+    }
+    Bias {
+        mean_error: mean,
+        travel_scale: scale,
+        heading_per_m: h.x,
+        heading_per_rad: h.y,
+        explained: if raw > 0.0 {
+            (1.0 - rest / raw).max(0.0)
+        } else {
+            0.0
+        },
+    }
+}
