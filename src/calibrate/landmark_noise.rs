@@ -341,3 +341,58 @@ fn residuals(x: &[f64], er: &[f64], eb: &[f64]) -> Residuals {
         rms_bearing_rad: rms(eb),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::MappedTag;
+    use crate::geometry::{pose3_from_pose2, Pose2};
+
+    #[test]
+    fn sightings_compare_with_the_tag_seen_from_the_true_pose() {
+        let mut truth = Trajectory::default();
+        truth.push(0.0, pose3_from_pose2(&Pose2::new(1.0, 1.0, std::f64::consts::FRAC_PI_2)));
+        truth.push(1.0, pose3_from_pose2(&Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2)));
+        let tags = TagMap {
+            source: String::new(),
+            tag: vec![MappedTag {
+                id: 4,
+                position_m: [0.0, 4.0],
+                covariance_m2: [0.0; 3],
+                observations: 0,
+            }],
+        };
+        let obs = |t, id, range, bearing| LandmarkObservation { t, id, range, bearing };
+        let (s, skipped) = sightings(
+            &[
+                // At t = 0.5 the walker is at (1, 1.5) facing +y: the tag 2.5 ahead, 1 to its left.
+                obs(0.5, 4, 2.7, 0.38),
+                obs(0.5, 9, 2.0, 0.0),
+                obs(2.0, 4, 2.0, 0.0),
+                obs(0.5, 4, 0.0, 0.0),
+                obs(0.5, 4, 5.0, 0.0),
+            ],
+            &truth,
+            &tags,
+            &LandmarkNoiseOptions::default(),
+        );
+        assert_eq!(s.len(), 1);
+        assert!((s[0].true_range - 2.5f64.hypot(1.0)).abs() < 1e-9);
+        assert!((s[0].true_bearing - (1.0f64).atan2(2.5)).abs() < 1e-9);
+        assert_eq!(
+            skipped,
+            Skipped {
+                unknown_tag: 1,
+                no_truth: 1,
+                invalid: 1,
+                outliers: 1
+            }
+        );
+    }
+
+    #[test]
+    fn too_few_observations_name_the_dataset() {
+        let e = fit(&[], Skipped::default(), &LandmarkNoiseOptions::default(), "/rec/x").unwrap_err();
+        assert!(e.to_string().contains("/rec/x"), "{e}");
+    }
+}

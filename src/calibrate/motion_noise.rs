@@ -3,11 +3,16 @@
 //!
 //! The run is cut into windows of about `window_s` of continuous encoder increments. For each,
 //! the odometry's relative pose (the increments composed as [`Increment::add`] does) is compared
-//! with the true relative pose (ground truth interpolated at the window's ends); the error
-//! `e = (dx, dy, dheading)` in the window's start frame is, under the model, zero-mean Gaussian
-//! with covariance `Sigma(theta) = Sigma_0 + sum_k theta_k C_k`: the first-order propagation is
+//! with the true relative pose (ground truth interpolated at the window's ends): the error of
+//! the chord's length (start to end position) and of the heading change (heading alone for a
+//! chord under `min_chord_m`, a pivot). Under the model it is zero-mean Gaussian with covariance
+//! `Sigma(theta) = Sigma_0 + sum_k theta_k C_k`: the first-order propagation of [`Increment`] is
 //! linear in the five parameters, so each `C_k` is the propagation with parameter k at 1 and the
-//! others at 0. `Sigma_0` is the encoders' quantisation (a count's fraction at both ends).
+//! others at 0, projected on (chord, heading). `Sigma_0` is the encoders' quantisation (a count's
+//! fraction at both ends). The full (x, y, heading) error is not used: its covariance is nearly
+//! singular across the path, where the first-order model misses second-order terms (travel
+//! noise times heading noise) badly at realistic noise; a test over many seeds showed its
+//! intervals covering the truth 71% of the time instead of 95%.
 //! Non-overlapping windows are independent under the model (its noise is a random walk), so the
 //! log-likelihood is a sum over windows, maximised over `theta >= 0` by Fisher scoring with an
 //! active set and a backtracking line search. Standard deviations come from the observed Fisher
@@ -90,6 +95,8 @@ pub struct MotionNoiseOptions {
     /// A window that moved less than this and turned less than `min_turn_rad` is skipped.
     pub min_travel_m: f64,
     pub min_turn_rad: f64,
+    /// A window whose chord (start to end) is shorter than this is compared on its heading only.
+    pub min_chord_m: f64,
     /// Fewer moving windows than this: too little motion, an error.
     pub min_windows: usize,
     /// Travel of one encoder count, m (0: no quantisation term).
@@ -104,6 +111,7 @@ impl Default for MotionNoiseOptions {
             window_s: 1.0,
             min_travel_m: 0.05,
             min_turn_rad: 0.05,
+            min_chord_m: 0.2,
             min_windows: 20,
             metres_per_count: 0.0,
             fallback: MotionNoiseConfig::default(),
@@ -119,6 +127,7 @@ pub struct Window {
     /// True minus odometry relative pose (x, y, heading), in the window's start frame.
     pub error: Vector3<f64>,
     pub odometry: Pose2,
+    pub truth: Pose2,
     /// Covariance per unit of each parameter, [`PARAMETERS`] order.
     pub parts: [Matrix3<f64>; 5],
     pub travel_m: f64,
@@ -217,6 +226,7 @@ pub fn windows(
             t1,
             error,
             odometry: o,
+            truth: truth_rel,
             parts: std::array::from_fn(|k| incs[k].covariance),
             travel_m: inc.travel_m,
             turn_rad: inc.turn_rad,
@@ -258,6 +268,9 @@ pub struct Bias {
     /// Share of the errors' normalised square (under the fit) that these three terms explain:
     /// near 0 for pure noise, towards 1 when the odometry is mis-calibrated.
     pub explained: f64,
+    /// The drop in that normalised square from removing the three terms: chi-square with 3
+    /// degrees of freedom when there is no bias.
+    pub chi2: f64,
 }
 
 /// The fit's result.
@@ -284,22 +297,67 @@ impl MotionNoiseFit {
         from_array(std::array::from_fn(|k| self.parameters[k].value))
     }
 
-    /// True when the bias explains more than half of the errors: fix the odometry calibration
-    /// first, the fitted variances then depend on the window length.
+    /// True when the bias is beyond chance (chi-square(3) above its 99.9% quantile).
+    pub fn bias_significant(&self) -> bool {
+        self.bias.chi2 > 16.266
+    }
+
+    /// True when the bias is significant and explains more than a quarter of the errors: fix
+    /// the odometry calibration first, the fitted variances then depend on the window length.
     pub fn bias_dominates(&self) -> bool {
-        self.bias.explained > 0.5
+        self.bias_significant() && self.bias.explained > 0.25
+    }
+}
+
+/// What the likelihood compares per window: the chord's length (start to end position) and the
+/// heading change, or the heading change alone when the chord is shorter than `min_chord_m`.
+/// Not the full (x, y, heading): its covariance is nearly singular across the path (lateral
+/// error follows from heading error), and there the first-order model misses the second-order
+/// terms (travel noise times heading noise) by a large factor at realistic noise. The chord
+/// length and the heading change are nearly linear in the noise (the heading exactly).
+struct Reduced {
+    error: DVector<f64>,
+    parts: [DMatrix<f64>; 5],
+    sigma0: DMatrix<f64>,
+    /// Rows of the map from (x, y, heading): for the bias' predictions.
+    map: DMatrix<f64>,
+}
+
+fn reduce(w: &Window, sigma0: &Matrix3<f64>, min_chord_m: f64) -> Reduced {
+    let chord = w.odometry.x.hypot(w.odometry.y);
+    let dh = w.error.z;
+    let (map, error) = if chord >= min_chord_m {
+        let (ux, uy) = (w.odometry.x / chord, w.odometry.y / chord);
+        (
+            DMatrix::from_row_slice(2, 3, &[ux, uy, 0.0, 0.0, 0.0, 1.0]),
+            DVector::from_vec(vec![w.truth.x.hypot(w.truth.y) - chord, dh]),
+        )
+    } else {
+        (
+            DMatrix::from_row_slice(1, 3, &[0.0, 0.0, 1.0]),
+            DVector::from_vec(vec![dh]),
+        )
+    };
+    let project = |m: &Matrix3<f64>| {
+        let m = DMatrix::from_fn(3, 3, |i, j| m[(i, j)]);
+        &map * m * map.transpose()
+    };
+    Reduced {
+        error,
+        parts: std::array::from_fn(|k| project(&w.parts[k])),
+        sigma0: project(sigma0),
+        map,
     }
 }
 
 /// The Gaussian log-likelihood of the windows' errors as a function of the parameters.
-struct Likelihood<'a> {
-    windows: &'a [Window],
-    sigma0: Matrix3<f64>,
+struct Likelihood {
+    windows: Vec<Reduced>,
 }
 
-impl Likelihood<'_> {
-    fn sigma(&self, w: &Window, theta: &[f64]) -> Matrix3<f64> {
-        let mut s = self.sigma0;
+impl Likelihood {
+    fn sigma(&self, w: &Reduced, theta: &[f64]) -> DMatrix<f64> {
+        let mut s = w.sigma0.clone();
         for (c, t) in w.parts.iter().zip(theta) {
             s += c * *t;
         }
@@ -307,10 +365,10 @@ impl Likelihood<'_> {
     }
 }
 
-impl LogLikelihood for Likelihood<'_> {
+impl LogLikelihood for Likelihood {
     fn value(&self, theta: &[f64]) -> f64 {
         let mut l = 0.0;
-        for w in self.windows {
+        for w in &self.windows {
             let Some(ch) = self.sigma(w, theta).cholesky() else {
                 return f64::NEG_INFINITY;
             };
@@ -330,17 +388,17 @@ impl LogLikelihood for Likelihood<'_> {
             expected: DMatrix::zeros(5, 5),
             observed: DMatrix::zeros(5, 5),
         };
-        for w in self.windows {
+        for w in &self.windows {
             let s_inv = self.sigma(w, theta).try_inverse()?;
-            let a = s_inv * w.error;
-            let m: [Matrix3<f64>; 5] = std::array::from_fn(|k| s_inv * w.parts[k]);
-            let ca: [Vector3<f64>; 5] = std::array::from_fn(|k| w.parts[k] * a);
+            let a = &s_inv * &w.error;
+            let m: Vec<DMatrix<f64>> = w.parts.iter().map(|c| &s_inv * c).collect();
+            let ca: Vec<DVector<f64>> = w.parts.iter().map(|c| c * &a).collect();
             for k in 0..5 {
                 d.score[k] += 0.5 * (a.dot(&ca[k]) - m[k].trace());
                 for l in 0..5 {
-                    let tr = (m[k] * m[l]).trace();
+                    let tr = (&m[k] * &m[l]).trace();
                     d.expected[(k, l)] += 0.5 * tr;
-                    d.observed[(k, l)] += ca[k].dot(&(s_inv * ca[l])) - 0.5 * tr;
+                    d.observed[(k, l)] += ca[k].dot(&(&s_inv * &ca[l])) - 0.5 * tr;
                 }
             }
         }
@@ -374,7 +432,12 @@ pub fn fit(
         0.5 * q2 + 1e-12,
         2.0 * q2 / (track_m * track_m) + 1e-12,
     ));
-    let lik = Likelihood { windows, sigma0 };
+    let lik = Likelihood {
+        windows: windows
+            .iter()
+            .map(|w| reduce(w, &sigma0, options.min_chord_m))
+            .collect(),
+    };
     let excited: [bool; 5] =
         std::array::from_fn(|k| windows.iter().map(|w| w.parts[k].trace()).sum::<f64>() > 1e-12);
     let fallback = to_array(&options.fallback);
@@ -419,7 +482,7 @@ pub fn fit(
         braked_m: windows.iter().map(|w| w.braked_m).sum(),
         log_likelihood: l,
         iterations,
-        bias: bias(&lik, &theta),
+        bias: bias(windows, &lik, &theta),
     })
 }
 
@@ -441,8 +504,7 @@ fn check_options(o: &MotionNoiseOptions) -> Result<(), MotionNoiseError> {
     Ok(())
 }
 
-fn bias(lik: &Likelihood, theta: &[f64]) -> Bias {
-    let ws = lik.windows;
+fn bias(ws: &[Window], lik: &Likelihood, theta: &[f64]) -> Bias {
     let n = ws.len().max(1) as f64;
     let mut mean = [0.0; 3];
     let (mut eo, mut oo) = (0.0, 0.0);
@@ -464,18 +526,19 @@ fn bias(lik: &Likelihood, theta: &[f64]) -> Bias {
         .map(|ai| ai * b)
         .unwrap_or(nalgebra::Vector2::zeros());
     let (mut raw, mut rest) = (0.0, 0.0);
-    for w in ws {
-        let Some(s_inv) = lik.sigma(w, theta).try_inverse() else {
+    for (w, red) in ws.iter().zip(&lik.windows) {
+        let Some(s_inv) = lik.sigma(red, theta).try_inverse() else {
             continue;
         };
-        let predicted = Vector3::new(
-            scale * w.odometry.x,
-            scale * w.odometry.y,
-            h.x * w.ds_m + h.y * w.dphi_rad,
-        );
-        let r = w.error - predicted;
-        raw += w.error.dot(&(s_inv * w.error));
-        rest += r.dot(&(s_inv * r));
+        let predicted = &red.map
+            * DVector::from_vec(vec![
+                scale * w.odometry.x,
+                scale * w.odometry.y,
+                h.x * w.ds_m + h.y * w.dphi_rad,
+            ]);
+        let r = &red.error - predicted;
+        raw += red.error.dot(&(&s_inv * &red.error));
+        rest += r.dot(&(&s_inv * &r));
     }
     Bias {
         mean_error: mean,
@@ -487,5 +550,73 @@ fn bias(lik: &Likelihood, theta: &[f64]) -> Bias {
         } else {
             0.0
         },
+        chi2: raw - rest,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::pose3_from_pose2;
+    use crate::localize::integrate_arc;
+
+    fn delta(t: f64, l: f64, r: f64) -> OdometryDelta {
+        OdometryDelta {
+            t,
+            dt: 0.01,
+            left_m: l,
+            right_m: r,
+            brake_left: 0.0,
+            brake_right: 0.0,
+        }
+    }
+
+    #[test]
+    fn brakes_hold_from_their_command_on() {
+        let mut d: Vec<OdometryDelta> = (1..=4).map(|k| delta(k as f64 * 0.01, 0.01, 0.01)).collect();
+        let c = |t, left| BrakeCommand { t, left, right: 0.0 };
+        with_brakes(&mut d, &[c(0.01, 0.5), c(0.025, 1.0)]);
+        let duty: Vec<f64> = d.iter().map(|d| d.brake_left).collect();
+        // Deltas start at 0, 0.01, 0.02, 0.03: the command in force at each start.
+        assert_eq!(duty, vec![0.0, 0.5, 0.5, 1.0]);
+    }
+
+    #[test]
+    fn the_covariance_is_linear_in_the_parameters_and_a_gap_ends_a_window() {
+        let theta = [0.003, 0.0005, 0.0002, 0.0004, 0.2];
+        let model = MotionModel::new(from_array(theta), 0.64);
+        let mut deltas = Vec::new();
+        let mut truth = Trajectory::default();
+        let mut pose = Pose2::IDENTITY;
+        truth.push(0.0, pose3_from_pose2(&pose));
+        let mut inc = Increment::default();
+        for k in 1..=200 {
+            let mut d = delta(k as f64 * 0.01, 0.008, 0.012);
+            d.brake_left = 0.7;
+            if k == 151 {
+                // A rejected reading: this delta starts later than the previous one ended.
+                d.dt = 0.005;
+            }
+            if k <= 100 {
+                inc.add(&d, &model);
+            }
+            pose = integrate_arc(&pose, d.left_m, d.right_m, 0.64);
+            truth.push(d.t, pose3_from_pose2(&pose));
+            deltas.push(d);
+        }
+        let options = MotionNoiseOptions::default();
+        let (w, still) = windows(&deltas, &truth, 0.64, &options);
+        assert_eq!(still, 0);
+        // 0-1 s, 1-1.5 s (cut by the gap), 1.505-2 s.
+        let spans: Vec<(f64, f64)> = w.iter().map(|w| (w.t0, w.t1)).collect();
+        assert_eq!(w.len(), 3, "{spans:?}");
+        assert!((w[1].t1 - 1.5).abs() < 1e-9 && (w[2].t0 - 1.505).abs() < 1e-9, "{spans:?}");
+        let mut sigma = Matrix3::zeros();
+        for (c, t) in w[0].parts.iter().zip(theta) {
+            sigma += c * t;
+        }
+        assert!((sigma - inc.covariance).norm() < 1e-12 * inc.covariance.norm());
+        // The truth is the odometry here: zero error.
+        assert!(w[0].error.norm() < 1e-9, "{}", w[0].error);
     }
 }

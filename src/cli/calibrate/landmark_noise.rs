@@ -126,7 +126,7 @@ pub fn run(args: &LandmarkNoiseArgs) -> Result<()> {
         if args.write.is_none() {
             println!("\n[landmarks]");
             for p in &result.parameters {
-                println!("{} = {}", p.name, round_sig(p.value));
+                println!("{} = {:?}", p.name, round_sig(p.value));
             }
         }
     }

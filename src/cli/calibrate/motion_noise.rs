@@ -95,7 +95,7 @@ pub fn run(args: &MotionNoiseArgs) -> Result<()> {
         if args.write.is_none() {
             println!("\n[localizer.motion]");
             for p in &result.parameters {
-                println!("{} = {}", p.name, round_sig(p.value));
+                println!("{} = {:?}", p.name, round_sig(p.value));
             }
         }
     }
@@ -158,10 +158,16 @@ fn print_fit(f: &MotionNoiseFit, long: Option<&MotionNoiseFit>, current: &Motion
             "warning: the odometry's bias explains {:.0} % of the errors: the fitted variances absorb a calibration error (wheel diameters, track) and grow with the window; calibrate the odometry first",
             100.0 * b.explained
         );
+    } else if f.bias_significant() {
+        println!(
+            "the bias is significant (chi-square {:.0} on 3 degrees of freedom) but explains only {:.0} % of the errors: the fit is mostly noise",
+            b.chi2,
+            100.0 * b.explained
+        );
     } else {
         println!(
-            "the bias explains {:.0} % of the errors: the fit is mostly noise",
-            100.0 * b.explained
+            "no significant bias (chi-square {:.1} on 3 degrees of freedom): the fit is noise",
+            b.chi2
         );
     }
 }
