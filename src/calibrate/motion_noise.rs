@@ -137,6 +137,8 @@ pub struct Window {
     pub dphi_rad: f64,
     /// Sum over increments of duty^2 times the faster wheel's travel, both wheels, m.
     pub braked_m: f64,
+    /// The same, right wheel's minus left wheel's.
+    pub braked_signed_m: f64,
 }
 
 /// Each delta with the brake duty in force at its start (zero-order hold of the commands).
@@ -180,6 +182,7 @@ pub fn windows(
         let t0 = deltas[i].t - deltas[i].dt;
         let mut incs: [Increment; 5] = Default::default();
         let mut braked = 0.0;
+        let mut braked_signed = 0.0;
         let mut ds = 0.0;
         let mut j = i;
         while j < deltas.len() {
@@ -194,7 +197,9 @@ pub fn windows(
             if travel.is_finite() {
                 ds += d.distance();
                 let duty = |x: f64| if x.is_finite() { x.clamp(0.0, 1.0) } else { 1.0 };
-                braked += (duty(d.brake_left).powi(2) + duty(d.brake_right).powi(2)) * travel;
+                let (l, r) = (duty(d.brake_left).powi(2), duty(d.brake_right).powi(2));
+                braked += (l + r) * travel;
+                braked_signed += (r - l) * travel;
             }
             j += 1;
             if d.t - t0 >= options.window_s - 1e-9 {
@@ -233,6 +238,7 @@ pub fn windows(
             ds_m: ds,
             dphi_rad: o.heading,
             braked_m: braked,
+            braked_signed_m: braked_signed,
         });
     }
     (out, still)
@@ -265,10 +271,13 @@ pub struct Bias {
     pub heading_per_m: f64,
     /// Heading error per radian of signed turn: a track width that is off.
     pub heading_per_rad: f64,
-    /// Share of the errors' normalised square (under the fit) that these three terms explain:
+    /// Heading error per metre braked (duty^2-weighted, right minus left): a braked wheel's
+    /// encoder under-reading on average, not only at random.
+    pub heading_per_braked_m: f64,
+    /// Share of the errors' normalised square (under the fit) that these four terms explain:
     /// near 0 for pure noise, towards 1 when the odometry is mis-calibrated.
     pub explained: f64,
-    /// The drop in that normalised square from removing the three terms: chi-square with 3
+    /// The drop in that normalised square from removing the four terms: chi-square with 4
     /// degrees of freedom when there is no bias.
     pub chi2: f64,
 }
@@ -297,9 +306,9 @@ impl MotionNoiseFit {
         from_array(std::array::from_fn(|k| self.parameters[k].value))
     }
 
-    /// True when the bias is beyond chance (chi-square(3) above its 99.9% quantile).
+    /// True when the bias is beyond chance (chi-square(4) above its 99.9% quantile).
     pub fn bias_significant(&self) -> bool {
-        self.bias.chi2 > 16.266
+        self.bias.chi2 > 18.467
     }
 
     /// True when the bias is significant and explains more than a quarter of the errors: fix
@@ -507,50 +516,60 @@ fn check_options(o: &MotionNoiseOptions) -> Result<(), MotionNoiseError> {
 fn bias(ws: &[Window], lik: &Likelihood, theta: &[f64]) -> Bias {
     let n = ws.len().max(1) as f64;
     let mut mean = [0.0; 3];
-    let (mut eo, mut oo) = (0.0, 0.0);
-    let mut a = nalgebra::Matrix2::zeros();
-    let mut b = nalgebra::Vector2::zeros();
     for w in ws {
         for (m, e) in mean.iter_mut().zip(w.error.iter()) {
             *m += e / n;
         }
-        eo += w.error.x * w.odometry.x + w.error.y * w.odometry.y;
-        oo += w.odometry.x.powi(2) + w.odometry.y.powi(2);
-        let x = nalgebra::Vector2::new(w.ds_m, w.dphi_rad);
-        a += x * x.transpose();
-        b += x * w.error.z;
     }
-    let scale = if oo > 0.0 { eo / oo } else { 0.0 };
-    let h = a
-        .try_inverse()
-        .map(|ai| ai * b)
-        .unwrap_or(nalgebra::Vector2::zeros());
-    let (mut raw, mut rest) = (0.0, 0.0);
+    // Generalised least squares of the errors on five deterministic terms, weighted by the fit.
+    let regressors = |w: &Window| {
+        DMatrix::from_row_slice(
+            3,
+            5,
+            &[
+                w.odometry.x, 0.0, 0.0, 0.0, 0.0, //
+                w.odometry.y, 0.0, 0.0, 0.0, 0.0, //
+                0.0, w.ds_m, w.dphi_rad, w.braked_signed_m, 0.0,
+            ],
+        )
+    };
+    let mut a = DMatrix::zeros(5, 5);
+    let mut b = DVector::zeros(5);
+    let mut raw = 0.0;
+    let mut inverses = Vec::new();
     for (w, red) in ws.iter().zip(&lik.windows) {
-        let Some(s_inv) = lik.sigma(red, theta).try_inverse() else {
-            continue;
-        };
-        let predicted = &red.map
-            * DVector::from_vec(vec![
-                scale * w.odometry.x,
-                scale * w.odometry.y,
-                h.x * w.ds_m + h.y * w.dphi_rad,
-            ]);
-        let r = &red.error - predicted;
+        let s_inv = lik
+            .sigma(red, theta)
+            .try_inverse()
+            .unwrap_or_else(|| DMatrix::zeros(red.error.len(), red.error.len()));
+        let x = &red.map * regressors(w);
+        a += x.transpose() * &s_inv * &x;
+        b += x.transpose() * &s_inv * &red.error;
         raw += red.error.dot(&(&s_inv * &red.error));
-        rest += r.dot(&(&s_inv * &r));
+        inverses.push((x, s_inv));
+    }
+    // The unused fifth column keeps the matrix square; a tiny ridge keeps it invertible.
+    for i in 0..5 {
+        a[(i, i)] += 1e-12 * (1.0 + a[(i, i)]);
+    }
+    let h = a.try_inverse().map(|ai| ai * &b).unwrap_or(DVector::zeros(5));
+    let mut rest = 0.0;
+    for ((x, s_inv), red) in inverses.iter().zip(&lik.windows) {
+        let r = &red.error - x * &h;
+        rest += r.dot(&(s_inv * &r));
     }
     Bias {
         mean_error: mean,
-        travel_scale: scale,
-        heading_per_m: h.x,
-        heading_per_rad: h.y,
+        travel_scale: h[0],
+        heading_per_m: h[1],
+        heading_per_rad: h[2],
+        heading_per_braked_m: h[3],
         explained: if raw > 0.0 {
             (1.0 - rest / raw).max(0.0)
         } else {
             0.0
         },
-        chi2: raw - rest,
+        chi2: (raw - rest).max(0.0),
     }
 }
 

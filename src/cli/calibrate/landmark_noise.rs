@@ -16,6 +16,9 @@ use rollator::sensors::LandmarkObservation;
 use rollator::sim::world::World;
 use std::path::PathBuf;
 
+/// The smallest range (m) or bearing (rad) sigma intercept written.
+const MIN_INTERCEPT: f64 = 1e-4;
+
 #[derive(Debug, clap::Args)]
 pub struct LandmarkNoiseArgs {
     /// A recording with rear-axle ground truth and landmarks.txt, or RGB frames (the tags are
@@ -131,7 +134,24 @@ pub fn run(args: &LandmarkNoiseArgs) -> Result<()> {
         }
     }
     if let Some(file) = &args.write {
-        let values: Vec<(&str, f64)> = result.parameters.iter().map(|p| (p.name, p.value)).collect();
+        // The intercepts must be positive in [landmarks] (a filter must not trust a near tag
+        // absolutely): a fit on the boundary is written as the floor.
+        let values: Vec<(&str, f64)> = result
+            .parameters
+            .iter()
+            .map(|p| match p.name {
+                "range_sigma_m" | "bearing_sigma_rad" if p.value < MIN_INTERCEPT => {
+                    if !args.json {
+                        println!(
+                            "{} fitted at {:.1e}: written as {MIN_INTERCEPT:e} ([landmarks] needs it positive)",
+                            p.name, p.value
+                        );
+                    }
+                    (p.name, MIN_INTERCEPT)
+                }
+                _ => (p.name, p.value),
+            })
+            .collect();
         set_keys(file, &["landmarks"], &values).map_err(|e| anyhow!("{e:#}"))?;
         if !args.json {
             println!("wrote 4 keys of [landmarks] to {}", file.display());

@@ -150,8 +150,8 @@ fn print_fit(f: &MotionNoiseFit, long: Option<&MotionNoiseFit>, current: &Motion
     }
     let b = &f.bias;
     println!(
-        "mean error per window: x {:+.4} m, y {:+.4} m, heading {:+.4} rad; travel scale {:+.2} %, heading {:+.4} rad/m, {:+.2} % of the turn",
-        b.mean_error[0], b.mean_error[1], b.mean_error[2], 100.0 * b.travel_scale, b.heading_per_m, 100.0 * b.heading_per_rad
+        "mean error per window: x {:+.4} m, y {:+.4} m, heading {:+.4} rad; bias fit: travel scale {:+.2} %, heading {:+.4} rad/m, {:+.2} % of the turn, {:+.4} rad per braked m (right - left)",
+        b.mean_error[0], b.mean_error[1], b.mean_error[2], 100.0 * b.travel_scale, b.heading_per_m, 100.0 * b.heading_per_rad, b.heading_per_braked_m
     );
     if f.bias_dominates() {
         println!(
@@ -160,13 +160,13 @@ fn print_fit(f: &MotionNoiseFit, long: Option<&MotionNoiseFit>, current: &Motion
         );
     } else if f.bias_significant() {
         println!(
-            "the bias is significant (chi-square {:.0} on 3 degrees of freedom) but explains only {:.0} % of the errors: the fit is mostly noise",
+            "the bias is significant (chi-square {:.0} on 4 degrees of freedom) but explains only {:.0} % of the errors: the fit is mostly noise",
             b.chi2,
             100.0 * b.explained
         );
     } else {
         println!(
-            "no significant bias (chi-square {:.1} on 3 degrees of freedom): the fit is noise",
+            "no significant bias (chi-square {:.1} on 4 degrees of freedom): the fit is noise",
             b.chi2
         );
     }
