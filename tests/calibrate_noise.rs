@@ -29,7 +29,11 @@ fn truth_noise() -> MotionNoiseConfig {
 /// A walk of `seconds` at 100 Hz: speed and turn rate changing every second or so (some pivots,
 /// some stops), one brake or the other on now and then; the true motion drawn per increment from
 /// the model's (travel, turn) covariance.
-fn synthetic_walk(seed: u64, seconds: f64, noise: &MotionNoiseConfig) -> (Vec<OdometryDelta>, Trajectory) {
+fn synthetic_walk(
+    seed: u64,
+    seconds: f64,
+    noise: &MotionNoiseConfig,
+) -> (Vec<OdometryDelta>, Trajectory) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let model = MotionModel::new(noise.clone(), TRACK);
     let dt = 0.01;
@@ -65,7 +69,12 @@ fn synthetic_walk(seed: u64, seconds: f64, noise: &MotionNoiseConfig) -> (Vec<Od
         let q = model.increment_covariance(&d);
         let e = sqrt2(&q) * Vector2::new(rng.sample(StandardNormal), rng.sample(StandardNormal));
         let (ds, dphi) = (d.distance() + e.x, d.rotation(TRACK) + e.y);
-        pose = integrate_arc(&pose, ds - 0.5 * TRACK * dphi, ds + 0.5 * TRACK * dphi, TRACK);
+        pose = integrate_arc(
+            &pose,
+            ds - 0.5 * TRACK * dphi,
+            ds + 0.5 * TRACK * dphi,
+            TRACK,
+        );
         truth.push(d.t, pose3_from_pose2(&pose));
         deltas.push(d);
     }
@@ -99,14 +108,9 @@ fn motion_noise_intervals_cover_the_truth_about_95_percent_of_the_time() {
             }
         }
     }
-    // Binomial(100, 0.95): P(X < 88) is about 0.1%.
-    for k in 0..5 {
-        assert!(
-            covered[k] >= 88 && covered[k] <= 100,
-            "{}: truth inside {} of {seeds} intervals",
-            motion_noise::PARAMETERS[k],
-            covered[k]
-        );
+    // Binomial(100, 0.95): P(X < 88) is 0.15%.
+    for (name, c) in motion_noise::PARAMETERS.iter().zip(covered) {
+        assert!(c >= 88, "{name}: truth inside {c} of {seeds} intervals");
     }
 }
 
@@ -180,7 +184,10 @@ fn standing_still_is_too_little_motion() {
     let (w, still) = motion_noise::windows(&deltas, &truth, TRACK, &options);
     let e = motion_noise::fit(&w, still, &options, TRACK, "/data/parked").unwrap_err();
     let text = e.to_string();
-    assert!(text.contains("/data/parked") && text.contains("too little motion"), "{text}");
+    assert!(
+        text.contains("/data/parked") && text.contains("too little motion"),
+        "{text}"
+    );
 }
 
 /// Observations of tags from 0.5 to 6 m, residuals drawn from the noise model.
@@ -221,9 +228,12 @@ fn landmark_noise_intervals_cover_the_truth_about_95_percent_of_the_time() {
             }
         }
     }
-    // Binomial(200, 0.95): P(X < 180) is about 0.2%.
+    // Binomial(200, 0.95): P(X < 180) is 0.12%.
     for (k, c) in covered.iter().enumerate() {
-        assert!(*c >= 180, "parameter {k}: truth inside {c} of {seeds} intervals");
+        assert!(
+            *c >= 180,
+            "parameter {k}: truth inside {c} of {seeds} intervals"
+        );
     }
 }
 
@@ -257,6 +267,9 @@ fn landmark_noise_converges_and_sees_a_range_bias() {
     }
     let f = landmark_noise::fit(&s, Skipped::default(), &options, "offset").unwrap();
     assert!(f.residuals.range_biased() && !f.residuals.bearing_biased());
-    assert!((f.residuals.mean_range_m - 0.05).abs() < 0.005, "{:?}", f.residuals);
+    assert!(
+        (f.residuals.mean_range_m - 0.05).abs() < 0.005,
+        "{:?}",
+        f.residuals
+    );
 }
-

@@ -24,7 +24,11 @@ fn ok(out: &Output) -> String {
 
 fn shipped_config_copy(dir: &Path) -> std::path::PathBuf {
     let file = dir.join("rollator.toml");
-    std::fs::copy(Path::new(env!("CARGO_MANIFEST_DIR")).join("rollator.toml"), &file).unwrap();
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("rollator.toml"),
+        &file,
+    )
+    .unwrap();
     file
 }
 
@@ -83,7 +87,10 @@ fn motion_noise_on_a_simulated_walk_writes_a_config_that_loads() {
             _ => m.brake_slip_var_per_m,
         };
         if p["determined"].as_bool().unwrap() {
-            assert!((got - v).abs() <= 1e-3 * v.abs() + 1e-15, "{name}: wrote {got}, fitted {v}");
+            assert!(
+                (got - v).abs() <= 1e-3 * v.abs() + 1e-15,
+                "{name}: wrote {got}, fitted {v}"
+            );
         } else {
             // No braking in a simulated walk: the brake term is left as it was.
             assert_eq!(name, "brake_slip_var_per_m");
@@ -96,12 +103,25 @@ fn motion_noise_on_a_simulated_walk_writes_a_config_that_loads() {
     assert!(after.contains("# alpha_3: travel variance per metre travelled"));
     assert_eq!(before.lines().count(), after.lines().count());
     // Everything outside [localizer.motion] is untouched.
-    let other = |s: &str| s.lines().filter(|l| !l.contains("_var_per_")).collect::<Vec<_>>().join("\n");
+    let other = |s: &str| {
+        s.lines()
+            .filter(|l| !l.contains("_var_per_"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
     assert_eq!(other(&before), other(&after));
 
     // The table and the snippet, without --write.
-    let table = ok(&rollator(&["calibrate", "motion-noise", "--dataset", walk.to_str().unwrap()]));
-    assert!(table.contains("95% interval") && table.contains("[localizer.motion]"), "{table}");
+    let table = ok(&rollator(&[
+        "calibrate",
+        "motion-noise",
+        "--dataset",
+        walk.to_str().unwrap(),
+    ]));
+    assert!(
+        table.contains("95% interval") && table.contains("[localizer.motion]"),
+        "{table}"
+    );
 }
 
 #[test]
@@ -118,11 +138,17 @@ fn landmark_noise_on_the_shipped_corner_recording() {
         "--write",
         config.to_str().unwrap(),
     ]));
-    assert!(table.contains("95% interval") && table.contains("mean range residual"), "{table}");
+    assert!(
+        table.contains("95% interval") && table.contains("mean range residual"),
+        "{table}"
+    );
     let written = load(&config).landmarks;
     let shipped = rollator::config::LandmarkConfig::default();
     // The renderer's tags are sharper than the shipped sigmas assume.
-    assert!(written.bearing_sigma_per_m < shipped.bearing_sigma_per_m, "{written:?}");
+    assert!(
+        written.bearing_sigma_per_m < shipped.bearing_sigma_per_m,
+        "{written:?}"
+    );
     assert!(written.range_sigma_per_m + written.range_sigma_m > 0.0);
     assert_eq!(written.family, shipped.family);
 }
@@ -133,14 +159,30 @@ fn datasets_without_ground_truth_or_motion_are_clear_errors() {
     let ds = dir.path().join("nogt");
     std::fs::create_dir(&ds).unwrap();
     std::fs::write(ds.join("encoders.txt"), "0.00 0 0\n0.01 1 1\n").unwrap();
-    let out = rollator(&["calibrate", "motion-noise", "--dataset", ds.to_str().unwrap()]);
+    let out = rollator(&[
+        "calibrate",
+        "motion-noise",
+        "--dataset",
+        ds.to_str().unwrap(),
+    ]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("nogt") && err.contains("ground truth"), "{err}");
-    let out = rollator(&["calibrate", "landmark-noise", "--dataset", ds.to_str().unwrap()]);
+    assert!(
+        err.contains("nogt") && err.contains("ground truth"),
+        "{err}"
+    );
+    let out = rollator(&[
+        "calibrate",
+        "landmark-noise",
+        "--dataset",
+        ds.to_str().unwrap(),
+    ]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("nogt") && err.contains("ground truth"), "{err}");
+    assert!(
+        err.contains("nogt") && err.contains("ground truth"),
+        "{err}"
+    );
 
     // Ground truth but standing still: too little motion.
     let still = dir.path().join("still");
@@ -159,8 +201,16 @@ fn datasets_without_ground_truth_or_motion_are_clear_errors() {
     }
     std::fs::write(still.join("encoders.txt"), enc).unwrap();
     std::fs::write(still.join("groundtruth.txt"), gt).unwrap();
-    let out = rollator(&["calibrate", "motion-noise", "--dataset", still.to_str().unwrap()]);
+    let out = rollator(&[
+        "calibrate",
+        "motion-noise",
+        "--dataset",
+        still.to_str().unwrap(),
+    ]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("still") && err.contains("too little motion"), "{err}");
+    assert!(
+        err.contains("still") && err.contains("too little motion"),
+        "{err}"
+    );
 }

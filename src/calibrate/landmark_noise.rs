@@ -214,7 +214,7 @@ impl LogLikelihood for LinearSigma {
         let mut l = 0.0;
         for i in 0..self.e.len() {
             let s = self.sigma(theta, i);
-            if !(s > 0.0) {
+            if s.is_nan() || s <= 0.0 {
                 return f64::NEG_INFINITY;
             }
             l -= s.ln() + 0.5 * (self.e[i] / s).powi(2);
@@ -230,7 +230,7 @@ impl LogLikelihood for LinearSigma {
         };
         for i in 0..self.e.len() {
             let s = self.sigma(theta, i);
-            if !(s > 0.0) {
+            if s.is_nan() || s <= 0.0 {
                 return None;
             }
             let z2 = (self.e[i] / s).powi(2);
@@ -325,7 +325,8 @@ pub fn fit(
 fn residuals(x: &[f64], er: &[f64], eb: &[f64]) -> Residuals {
     let n = er.len() as f64;
     let mean = |v: &[f64]| v.iter().sum::<f64>() / n;
-    let se = |v: &[f64], m: f64| (v.iter().map(|e| (e - m).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+    let se =
+        |v: &[f64], m: f64| (v.iter().map(|e| (e - m).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
     let rms = |v: &[f64]| (v.iter().map(|e| e * e).sum::<f64>() / n).sqrt();
     let (mr, mb) = (mean(er), mean(eb));
     let mx = mean(x);
@@ -351,8 +352,14 @@ mod tests {
     #[test]
     fn sightings_compare_with_the_tag_seen_from_the_true_pose() {
         let mut truth = Trajectory::default();
-        truth.push(0.0, pose3_from_pose2(&Pose2::new(1.0, 1.0, std::f64::consts::FRAC_PI_2)));
-        truth.push(1.0, pose3_from_pose2(&Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2)));
+        truth.push(
+            0.0,
+            pose3_from_pose2(&Pose2::new(1.0, 1.0, std::f64::consts::FRAC_PI_2)),
+        );
+        truth.push(
+            1.0,
+            pose3_from_pose2(&Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2)),
+        );
         let tags = TagMap {
             source: String::new(),
             tag: vec![MappedTag {
@@ -362,7 +369,12 @@ mod tests {
                 observations: 0,
             }],
         };
-        let obs = |t, id, range, bearing| LandmarkObservation { t, id, range, bearing };
+        let obs = |t, id, range, bearing| LandmarkObservation {
+            t,
+            id,
+            range,
+            bearing,
+        };
         let (s, skipped) = sightings(
             &[
                 // At t = 0.5 the walker is at (1, 1.5) facing +y: the tag 2.5 ahead, 1 to its left.
@@ -392,7 +404,13 @@ mod tests {
 
     #[test]
     fn too_few_observations_name_the_dataset() {
-        let e = fit(&[], Skipped::default(), &LandmarkNoiseOptions::default(), "/rec/x").unwrap_err();
+        let e = fit(
+            &[],
+            Skipped::default(),
+            &LandmarkNoiseOptions::default(),
+            "/rec/x",
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("/rec/x"), "{e}");
     }
 }

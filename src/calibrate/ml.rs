@@ -24,11 +24,7 @@ pub trait LogLikelihood {
 
 /// Maximises over the `free` parameters (the others stay as in `theta`), keeping each >= 0.
 /// Returns the maximum, its log-likelihood and the iterations taken.
-pub fn maximise(
-    lik: &dyn LogLikelihood,
-    theta: &[f64],
-    free: &[bool],
-) -> (Vec<f64>, f64, usize) {
+pub fn maximise(lik: &dyn LogLikelihood, theta: &[f64], free: &[bool]) -> (Vec<f64>, f64, usize) {
     let mut theta = theta.to_vec();
     let mut l = lik.value(&theta);
     let mut iterations = 0;
@@ -194,6 +190,9 @@ mod tests {
             let drop = 25.0 * ((b / 2.0).ln() + 2.0 / b - 1.0);
             assert!((drop - PROFILE_DROP).abs() < 1e-3, "{b}: {drop}");
         }
-        assert!(lo < 2.0 && hi > 2.0 && hi - 2.0 > 2.0 - lo, "skewed upwards: {lo} {hi}");
+        assert!(
+            lo < 2.0 && hi > 2.0 && hi - 2.0 > 2.0 - lo,
+            "skewed upwards: {lo} {hi}"
+        );
     }
 }

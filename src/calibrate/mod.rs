@@ -15,9 +15,9 @@ pub mod damping;
 pub mod inertia;
 #[cfg(feature = "opencv")]
 pub mod intrinsics;
+pub mod landmark_noise;
 pub mod lm;
 pub mod ml;
-pub mod steady_state;
-pub mod landmark_noise;
 pub mod motion_noise;
+pub mod steady_state;
 pub mod tag_survey;

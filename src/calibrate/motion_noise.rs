@@ -196,7 +196,13 @@ pub fn windows(
             let travel = d.left_m.abs().max(d.right_m.abs());
             if travel.is_finite() {
                 ds += d.distance();
-                let duty = |x: f64| if x.is_finite() { x.clamp(0.0, 1.0) } else { 1.0 };
+                let duty = |x: f64| {
+                    if x.is_finite() {
+                        x.clamp(0.0, 1.0)
+                    } else {
+                        1.0
+                    }
+                };
                 let (l, r) = (duty(d.brake_left).powi(2), duty(d.brake_right).powi(2));
                 braked += (l + r) * travel;
                 braked_signed += (r - l) * travel;
@@ -447,8 +453,12 @@ pub fn fit(
             .map(|w| reduce(w, &sigma0, options.min_chord_m))
             .collect(),
     };
-    let excited: [bool; 5] =
-        std::array::from_fn(|k| windows.iter().map(|w| w.parts[k].trace()).sum::<f64>() > 1e-12);
+    // A parameter the compared quantities do not depend on (the brake term without braking, the
+    // travel terms when every chord is too short) is not determined.
+    let excited: [bool; 5] = std::array::from_fn(|k| {
+        lik.windows.iter().map(|w| w.parts[k].trace()).sum::<f64>() > 1e-12
+    });
+
     let fallback = to_array(&options.fallback);
     let start: [f64; 5] = std::array::from_fn(|k| {
         if excited[k] {
@@ -496,11 +506,13 @@ pub fn fit(
 }
 
 fn check_options(o: &MotionNoiseOptions) -> Result<(), MotionNoiseError> {
-    let bad = |name, value, expected| Err(MotionNoiseError::BadOption {
-        name,
-        value,
-        expected,
-    });
+    let bad = |name, value, expected| {
+        Err(MotionNoiseError::BadOption {
+            name,
+            value,
+            expected,
+        })
+    };
     if !(o.window_s.is_finite() && o.window_s > 0.0) {
         return bad("window_s", o.window_s, "a positive number of seconds");
     }
@@ -527,9 +539,21 @@ fn bias(ws: &[Window], lik: &Likelihood, theta: &[f64]) -> Bias {
             3,
             5,
             &[
-                w.odometry.x, 0.0, 0.0, 0.0, 0.0, //
-                w.odometry.y, 0.0, 0.0, 0.0, 0.0, //
-                0.0, w.ds_m, w.dphi_rad, w.braked_signed_m, 0.0,
+                w.odometry.x,
+                0.0,
+                0.0,
+                0.0,
+                0.0, //
+                w.odometry.y,
+                0.0,
+                0.0,
+                0.0,
+                0.0, //
+                0.0,
+                w.ds_m,
+                w.dphi_rad,
+                w.braked_signed_m,
+                0.0,
             ],
         )
     };
@@ -552,7 +576,10 @@ fn bias(ws: &[Window], lik: &Likelihood, theta: &[f64]) -> Bias {
     for i in 0..5 {
         a[(i, i)] += 1e-12 * (1.0 + a[(i, i)]);
     }
-    let h = a.try_inverse().map(|ai| ai * &b).unwrap_or(DVector::zeros(5));
+    let h = a
+        .try_inverse()
+        .map(|ai| ai * &b)
+        .unwrap_or(DVector::zeros(5));
     let mut rest = 0.0;
     for ((x, s_inv), red) in inverses.iter().zip(&lik.windows) {
         let r = &red.error - x * &h;
@@ -592,8 +619,14 @@ mod tests {
 
     #[test]
     fn brakes_hold_from_their_command_on() {
-        let mut d: Vec<OdometryDelta> = (1..=4).map(|k| delta(k as f64 * 0.01, 0.01, 0.01)).collect();
-        let c = |t, left| BrakeCommand { t, left, right: 0.0 };
+        let mut d: Vec<OdometryDelta> = (1..=4)
+            .map(|k| delta(k as f64 * 0.01, 0.01, 0.01))
+            .collect();
+        let c = |t, left| BrakeCommand {
+            t,
+            left,
+            right: 0.0,
+        };
         with_brakes(&mut d, &[c(0.01, 0.5), c(0.025, 1.0)]);
         let duty: Vec<f64> = d.iter().map(|d| d.brake_left).collect();
         // Deltas start at 0, 0.01, 0.02, 0.03: the command in force at each start.
@@ -629,7 +662,10 @@ mod tests {
         // 0-1 s, 1-1.5 s (cut by the gap), 1.505-2 s.
         let spans: Vec<(f64, f64)> = w.iter().map(|w| (w.t0, w.t1)).collect();
         assert_eq!(w.len(), 3, "{spans:?}");
-        assert!((w[1].t1 - 1.5).abs() < 1e-9 && (w[2].t0 - 1.505).abs() < 1e-9, "{spans:?}");
+        assert!(
+            (w[1].t1 - 1.5).abs() < 1e-9 && (w[2].t0 - 1.505).abs() < 1e-9,
+            "{spans:?}"
+        );
         let mut sigma = Matrix3::zeros();
         for (c, t) in w[0].parts.iter().zip(theta) {
             sigma += c * t;

@@ -4,9 +4,7 @@
 use super::toml_keys::{round_sig, set_keys};
 use crate::cli::args::ConfigArg;
 use anyhow::{anyhow, bail, Result};
-use rollator::calibrate::landmark_noise::{
-    fit, sightings, LandmarkNoiseFit, LandmarkNoiseOptions,
-};
+use rollator::calibrate::landmark_noise::{fit, sightings, LandmarkNoiseFit, LandmarkNoiseOptions};
 use rollator::config::{load_toml, LoadedConfig, TagMap};
 use rollator::dataset::Dataset;
 use rollator::eval::report::walker_ground_truth;
@@ -43,9 +41,16 @@ pub struct LandmarkNoiseArgs {
 }
 
 /// The true tags: `--tags`, the configuration's map, or the simulated world's.
-fn true_tags(args: &LandmarkNoiseArgs, dataset: &Dataset, config: &LoadedConfig) -> Result<(TagMap, String)> {
+fn true_tags(
+    args: &LandmarkNoiseArgs,
+    dataset: &Dataset,
+    config: &LoadedConfig,
+) -> Result<(TagMap, String)> {
     if let Some(f) = &args.tags {
-        return Ok((load_toml(f).map_err(|e| anyhow!("{e}"))?, f.display().to_string()));
+        return Ok((
+            load_toml(f).map_err(|e| anyhow!("{e}"))?,
+            f.display().to_string(),
+        ));
     }
     if let Some(world) = dataset
         .config()

@@ -9,7 +9,9 @@ use rollator::calibrate::motion_noise::{
 };
 use rollator::config::MotionNoiseConfig;
 use rollator::dataset::Dataset;
-use rollator::eval::report::{odometry_source, resolve_odometry, walker_ground_truth, OdometrySource};
+use rollator::eval::report::{
+    odometry_source, resolve_odometry, walker_ground_truth, OdometrySource,
+};
 use rollator::localize::{velocity_deltas, Odometer, OdometryDelta};
 use std::path::PathBuf;
 
@@ -33,7 +35,10 @@ pub struct MotionNoiseArgs {
 }
 
 /// The dataset's odometry as wheel increments, with the brake duty in force.
-fn deltas(dataset: &Dataset, config: &rollator::config::LoadedConfig) -> Result<(Vec<OdometryDelta>, f64, f64)> {
+fn deltas(
+    dataset: &Dataset,
+    config: &rollator::config::LoadedConfig,
+) -> Result<(Vec<OdometryDelta>, f64, f64)> {
     let (odometry, _) = resolve_odometry(dataset, &config.calibration)?;
     let mut out = match odometry_source(dataset) {
         Some(OdometrySource::Encoders) => {
@@ -118,22 +123,45 @@ pub fn run(args: &MotionNoiseArgs) -> Result<()> {
     Ok(())
 }
 
-fn print_fit(f: &MotionNoiseFit, long: Option<&MotionNoiseFit>, current: &MotionNoiseConfig, name: &str) {
+fn print_fit(
+    f: &MotionNoiseFit,
+    long: Option<&MotionNoiseFit>,
+    current: &MotionNoiseConfig,
+    name: &str,
+) {
     println!(
         "{name}: {} windows of {} s ({} still ones left out), {:.1} m travelled, {:.1} rad turned, {:.2} m braked (duty^2-weighted)",
         f.windows, f.window_s, f.still_windows, f.travel_m, f.turn_rad, f.braked_m
     );
     println!(
         "{:<22} {:>11} {:>10} {:>25} {:>11} {:>8} {:>11}",
-        "parameter", "fitted", "sd", "95% interval (profile)", "configured", "ratio", format!("{}s windows", 4.0 * f.window_s)
+        "parameter",
+        "fitted",
+        "sd",
+        "95% interval (profile)",
+        "configured",
+        "ratio",
+        format!("{}s windows", 4.0 * f.window_s)
     );
     let cur = to_array(current);
     for (k, p) in f.parameters.iter().enumerate() {
-        let l = long.map_or("-".to_string(), |l| format!("{:.3e}", l.parameters[k].value));
+        let l = long.map_or("-".to_string(), |l| {
+            format!("{:.3e}", l.parameters[k].value)
+        });
         if !p.determined {
             println!(
                 "{:<22} {:>11} {:>10} {:>25} {:>11.3e} {:>8} {:>11}",
-                PARAMETERS[k], "-", "-", "not in the data", cur[k], "-", l
+                PARAMETERS[k],
+                "-",
+                "-",
+                if k == 4 {
+                    "no braking recorded"
+                } else {
+                    "no chord >= 0.2 m: longer --window"
+                },
+                cur[k],
+                "-",
+                l
             );
             continue;
         }
