@@ -192,6 +192,7 @@ impl ValueEnum for LocalizerChoice {
             LocalizerChoice::One(LocalizerKind::HistogramPf),
             LocalizerChoice::One(LocalizerKind::FastSlam1),
             LocalizerChoice::One(LocalizerKind::FastSlam2),
+            LocalizerChoice::One(LocalizerKind::ScanMatching),
             LocalizerChoice::All,
         ]
     }

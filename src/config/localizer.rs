@@ -19,6 +19,11 @@ pub struct LocalizerConfig {
     /// FastSLAM 1.0 and 2.0 share these.
     #[serde(default)]
     pub fastslam: FastSlamConfig,
+    #[serde(default)]
+    pub scan_matching: ScanMatchingConfig,
+    /// How encoder and scan-match increments are fused (scan matching, and the filters using it).
+    #[serde(default)]
+    pub fusion: FusionConfig,
 }
 
 /// Which localizer runs; the names are rollator.toml's and the command line's.
@@ -38,6 +43,9 @@ pub enum LocalizerKind {
     #[serde(rename = "fastslam2")]
     #[value(name = "fastslam2")]
     FastSlam2,
+    /// The depth frames' obstacle points registered against a local map (KISS-ICP style), fused
+    /// with the encoders.
+    ScanMatching,
 }
 
 impl LocalizerKind {
@@ -46,6 +54,7 @@ impl LocalizerKind {
         LocalizerKind::HistogramPf,
         LocalizerKind::FastSlam1,
         LocalizerKind::FastSlam2,
+        LocalizerKind::ScanMatching,
     ];
 
     /// The name used in rollator.toml and on the command line.
@@ -55,6 +64,7 @@ impl LocalizerKind {
             LocalizerKind::HistogramPf => "histogram-pf",
             LocalizerKind::FastSlam1 => "fastslam1",
             LocalizerKind::FastSlam2 => "fastslam2",
+            LocalizerKind::ScanMatching => "scan-matching",
         }
     }
 
@@ -195,6 +205,82 @@ impl Default for FastSlamConfig {
     }
 }
 
+/// Scan matching on the depth frames' obstacle points (KISS-ICP, Vizzo et al. 2023, in 2-D).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScanMatchingConfig {
+    /// Side of the local map's voxels; frames are downsampled at half of it.
+    pub voxel_m: f64,
+    /// Points a map voxel keeps.
+    pub max_points_per_voxel: usize,
+    /// Points farther than this from the walker are ignored, and map voxels farther are dropped.
+    pub max_range_m: f64,
+    pub icp_iterations: u32,
+    /// ICP stops when its step is below this (metres; a radian counts as a metre).
+    pub convergence_m: f64,
+    /// The correspondence distance before any frame was matched; then three times the RMS
+    /// deviation of the matches from the encoders' predictions (KISS-ICP's adaptive threshold),
+    /// kept within [min_threshold_m, 2 voxel_m].
+    pub initial_threshold_m: f64,
+    pub min_threshold_m: f64,
+    /// The Geman-McClure kernel's scale as a fraction of the correspondence distance.
+    pub kernel_fraction: f64,
+    /// Fewer downsampled points than this: the frame is not matched (encoders alone).
+    pub min_points: usize,
+    /// Fewer of the points than this fraction within the threshold: the match is refused.
+    pub min_inlier_fraction: f64,
+    /// A direction of the pose whose point-to-line information per inlier is below this (a
+    /// radian counts as a metre) is unconstrained: along a straight wall, the encoders decide.
+    pub degeneracy_threshold: f64,
+    /// Floor of the residuals' standard deviation along the normals (the depth noise).
+    pub min_residual_sigma_m: f64,
+    /// A frame's points are far from independent (neighbouring pixels, one surface): its
+    /// information counts as at most this many points.
+    pub independent_points: f64,
+}
+
+impl Default for ScanMatchingConfig {
+    fn default() -> Self {
+        ScanMatchingConfig {
+            voxel_m: 0.1,
+            max_points_per_voxel: 5,
+            max_range_m: 8.0,
+            icp_iterations: 20,
+            convergence_m: 1e-4,
+            initial_threshold_m: 0.2,
+            min_threshold_m: 0.1,
+            kernel_fraction: 0.33,
+            min_points: 20,
+            min_inlier_fraction: 0.3,
+            degeneracy_threshold: 0.02,
+            min_residual_sigma_m: 0.01,
+            independent_points: 50.0,
+        }
+    }
+}
+
+/// Fusing the encoders' increment with the scan match's between two frames.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FusionConfig {
+    /// Chi-square gate (3 degrees of freedom) on the two increments' difference: beyond it they
+    /// disagree (a braked wheel skidding) and the scan match is taken where it constrains.
+    pub gate_chi2: f64,
+    /// Floors of the encoders' increment standard deviation (a walker at rest can still slide).
+    pub min_encoder_sigma_m: f64,
+    pub min_encoder_sigma_rad: f64,
+}
+
+impl Default for FusionConfig {
+    fn default() -> Self {
+        FusionConfig {
+            gate_chi2: 11.34,
+            min_encoder_sigma_m: 0.002,
+            min_encoder_sigma_rad: 0.002,
+        }
+    }
+}
+
 impl LocalizerConfig {
     pub fn validate(&self, v: &mut Validator) {
         v.section("dead_reckoning", |v| {
@@ -252,6 +338,38 @@ impl LocalizerConfig {
                 1.0,
             );
             v.positive("gate_chi2", f.gate_chi2);
+        });
+        v.section("scan_matching", |v| {
+            let s = &self.scan_matching;
+            v.positive("voxel_m", s.voxel_m);
+            v.check(
+                (1..=100).contains(&s.max_points_per_voxel),
+                "max_points_per_voxel",
+                "an integer in [1, 100]",
+                s.max_points_per_voxel,
+            );
+            v.positive("max_range_m", s.max_range_m);
+            v.check(
+                (1..=1000).contains(&s.icp_iterations),
+                "icp_iterations",
+                "an integer in [1, 1000]",
+                s.icp_iterations,
+            );
+            v.positive("convergence_m", s.convergence_m);
+            v.positive("initial_threshold_m", s.initial_threshold_m);
+            v.positive("min_threshold_m", s.min_threshold_m);
+            v.within("kernel_fraction", s.kernel_fraction, 1e-3, 10.0);
+            v.check(s.min_points >= 3, "min_points", "at least 3", s.min_points);
+            v.within("min_inlier_fraction", s.min_inlier_fraction, 0.0, 1.0);
+            v.non_negative("degeneracy_threshold", s.degeneracy_threshold);
+            v.positive("min_residual_sigma_m", s.min_residual_sigma_m);
+            v.positive("independent_points", s.independent_points);
+        });
+        v.section("fusion", |v| {
+            let f = &self.fusion;
+            v.positive("gate_chi2", f.gate_chi2);
+            v.positive("min_encoder_sigma_m", f.min_encoder_sigma_m);
+            v.positive("min_encoder_sigma_rad", f.min_encoder_sigma_rad);
         });
     }
 }

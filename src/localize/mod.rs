@@ -6,25 +6,34 @@
 //! - `dead-reckoning`: the odometry alone (encoders, or velocities via [`velocity_deltas`]).
 //! - `histogram-pf`: particles weighted by how well the frame's obstacle points fit the map so far.
 //! - `fastslam1` / `fastslam2`: particles with a 2x2 EKF per AprilTag landmark (Montemerlo et al.).
+//! - `scan-matching`: each frame's obstacle points registered against a local map (KISS-ICP style),
+//!   fused with the encoders ([`FusedMotion`], the motion source the filters can share).
 
 mod dead_reckoning;
 mod fastslam;
+pub mod fused_motion;
 mod histogram_pf;
 mod likelihood_field;
 mod motion_model;
 mod odometry;
 mod particles;
 pub mod range_bearing;
+pub mod scan_match;
 mod velocity;
 
 pub use dead_reckoning::{integrate_arc, DeadReckoning};
 pub use fastslam::{FastSlam, FastSlamVersion, LandmarkEstimate, LandmarkMap};
+pub use fused_motion::{Fused, FusedMotion, MotionSource};
 pub use histogram_pf::HistogramPf;
 pub use likelihood_field::LikelihoodField;
 pub use motion_model::{symmetric_sqrt, Increment, IncrementSampler, MotionModel};
 pub use odometry::{Odometer, OdometryDelta, OdometryRejection, OdometryRejections};
 pub use particles::{
     effective_sample_size, normalize_log_weights, systematic_resample, weighted_pose,
+};
+pub use scan_match::{
+    FallbackReason, MatchQuality, MatchStatus, ScanIncrement, ScanMatchReport, ScanMatcher,
+    ScanMatching,
 };
 pub use velocity::{velocity_deltas, VelocityDeltas, MAX_VELOCITY_INTERVAL_S};
 
@@ -83,6 +92,15 @@ pub struct LocalizerCounts {
     pub resamples: u64,
     /// Times every weight collapsed and the particles were re-seeded around the last estimate.
     pub recoveries: u64,
+    /// Frames whose scan match was refused (too few points or inliers, no structure, diverged):
+    /// the encoders alone moved the walker.
+    pub fallbacks: u64,
+    /// Frames matched in some directions only (a single wall): the encoders filled the others.
+    pub degenerate: u64,
+    /// Frames where encoders and scan match disagreed beyond the fusion gate (scan match taken).
+    pub disagreements: u64,
+    /// Obstacle points skipped because a coordinate was not finite.
+    pub non_finite_points: u64,
 }
 
 /// The seam every localizer plugs into.
@@ -175,5 +193,10 @@ pub fn build_localizer(
                 setup.seed,
             ))
         }
+        LocalizerKind::ScanMatching => Box::new(ScanMatching::new(
+            c.scan_matching.clone(),
+            c.fusion.clone(),
+            motion,
+        )),
     })
 }

@@ -117,6 +117,36 @@ impl Increment {
         self.steps += 1;
     }
 
+    /// Appends `other` (a motion from where `self` ends) to `self`, with first-order covariance
+    /// propagation: the two are independent, `other`'s covariance is rotated into `self`'s start
+    /// frame, and `self`'s heading error swings `other`'s translation.
+    pub fn compose(&mut self, other: &Increment) {
+        let a = self.relative;
+        let b = other.relative;
+        let (s, c) = a.heading.sin_cos();
+        let ja = Matrix3::new(
+            1.0,
+            0.0,
+            -s * b.x - c * b.y,
+            0.0,
+            1.0,
+            c * b.x - s * b.y,
+            0.0,
+            0.0,
+            1.0,
+        );
+        let jb = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
+        let cov = ja * self.covariance * ja.transpose() + jb * other.covariance * jb.transpose();
+        self.covariance = 0.5 * (cov + cov.transpose());
+        self.relative = a * b;
+        self.travel_m += other.travel_m;
+        self.turn_rad += other.turn_rad;
+        if other.steps > 0 {
+            self.t = other.t;
+        }
+        self.steps += other.steps;
+    }
+
     /// Where the motion takes a walker at `pose`: the mean pose and its covariance in the world
     /// frame (the increment's covariance rotated by the start heading).
     pub fn predict(&self, pose: &Pose2) -> (Pose2, Matrix3<f64>) {
@@ -306,6 +336,40 @@ mod tests {
                 cov[(i, i)]
             );
         }
+    }
+
+    #[test]
+    fn composing_two_increments_is_adding_their_encoder_steps() {
+        // The steps of one run split in two halves, composed: the same mean and covariance
+        // (the propagation is the same first-order rule, applied in a different grouping).
+        let m = model();
+        let steps: Vec<_> = (0..200)
+            .map(|k| delta(0.01, 0.011 + 0.004 * (k as f64 * 0.05).sin(), 0.3, 0.0))
+            .collect();
+        let mut whole = Increment::default();
+        let (mut first, mut second) = (Increment::default(), Increment::default());
+        for (k, d) in steps.iter().enumerate() {
+            let d = OdometryDelta { t: k as f64, ..*d };
+            whole.add(&d, &m);
+            if k < 100 {
+                first.add(&d, &m);
+            } else {
+                second.add(&d, &m);
+            }
+        }
+        first.compose(&second);
+        let (a, b) = (first.relative, whole.relative);
+        assert!((a.x - b.x).abs() < 1e-12 && (a.y - b.y).abs() < 1e-12);
+        assert!((a.heading - b.heading).abs() < 1e-12);
+        let rel = (first.covariance - whole.covariance).abs().max() / whole.covariance.abs().max();
+        assert!(rel < 0.02, "{} vs {}", first.covariance, whole.covariance);
+        assert_eq!(first.steps, 200);
+        assert_eq!(first.t, 199.0);
+        assert!((first.travel_m - whole.travel_m).abs() < 1e-12);
+        // Composing an empty increment changes nothing.
+        let before = first.clone();
+        first.compose(&Increment::default());
+        assert_eq!(first, before);
     }
 
     #[test]

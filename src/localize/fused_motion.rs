@@ -1,0 +1,284 @@
+//! The walker's motion between two frames from both sources: the encoders' increment and the
+//! scan match's, fused by their information (a one-step information filter on the relative pose).
+//!
+//! The encoders' covariance comes from the [`MotionModel`]; a braked wheel inflates it steeply
+//! (`brake_slip_var_per_m`: at full duty 0.4 m^2 per metre walked, so a 0.1 m step gives that
+//! wheel a 0.2 m standard deviation), so on braked frames the fused motion is, in effect, the
+//! scan match's. Where the two disagree beyond a chi-square gate even so (a wheel slipping on an
+//! unbraked frame, a walker sliding at rest), the encoders' covariance is inflated until the
+//! difference is a one-sigma one (chi-square at most 1, the most likely scale for one
+//! discrepant direction): the scan match is then taken, within a fraction of its own standard
+//! deviation, in every direction it constrains; the encoders keep the rest.
+
+use super::motion_model::{Increment, MotionModel};
+use super::scan_match::ScanIncrement;
+use super::OdometryDelta;
+use crate::config::FusionConfig;
+use crate::geometry::{angle_diff, Pose2};
+use nalgebra::{Matrix3, Vector3};
+
+/// Inflation steps of the encoders' covariance on a disagreement (factor 2 each: up to 2^30).
+const MAX_INFLATIONS: u32 = 30;
+
+/// Where a fused increment came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MotionSource {
+    /// No usable scan match: the encoders' increment unchanged.
+    Encoders,
+    /// Both, information-weighted.
+    Fused,
+    /// They disagreed beyond the gate: the scan match where it constrains.
+    ScanOverruled,
+}
+
+/// One frame's fused motion.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fused {
+    /// The motion (relative pose + covariance), usable wherever an encoder [`Increment`] is.
+    pub increment: Increment,
+    pub source: MotionSource,
+    /// The disagreement's chi-square (3 degrees of freedom, fewer on a partial match).
+    pub chi2: f64,
+    /// What the encoders' covariance was multiplied by to agree (1 when it did).
+    pub inflation: f64,
+}
+
+/// Accumulates encoder increments between frames and fuses them with the frame's scan match.
+#[derive(Debug, Clone)]
+pub struct FusedMotion {
+    model: MotionModel,
+    config: FusionConfig,
+    encoder: Increment,
+}
+
+impl FusedMotion {
+    pub fn new(model: MotionModel, config: FusionConfig) -> Self {
+        FusedMotion {
+            model,
+            config,
+            encoder: Increment::default(),
+        }
+    }
+
+    /// Adds one encoder increment (non-finite travel is ignored, as by [`Increment::add`]).
+    pub fn add(&mut self, d: &OdometryDelta) {
+        self.encoder.add(d, &self.model);
+    }
+
+    /// The encoders' motion since the last [`FusedMotion::take`].
+    pub fn encoder(&self) -> &Increment {
+        &self.encoder
+    }
+
+    /// Drops the accumulated encoder motion.
+    pub fn clear(&mut self) {
+        self.encoder = Increment::default();
+    }
+
+    /// The motion since the last call, fused with `scan` (if any), and starts over.
+    pub fn take(&mut self, scan: Option<&ScanIncrement>) -> Fused {
+        let out = fuse(&self.encoder, scan, &self.config);
+        self.encoder = Increment::default();
+        out
+    }
+}
+
+fn vector(p: &Pose2) -> Vector3<f64> {
+    Vector3::new(p.x, p.y, p.heading)
+}
+
+/// Fuses an encoder increment with a scan increment from the same start pose.
+pub fn fuse(encoder: &Increment, scan: Option<&ScanIncrement>, config: &FusionConfig) -> Fused {
+    let alone = Fused {
+        increment: encoder.clone(),
+        source: MotionSource::Encoders,
+        chi2: 0.0,
+        inflation: 1.0,
+    };
+    let Some(scan) = scan else {
+        return alone;
+    };
+    let i_s = scan.information;
+    if !scan.relative.is_finite() || !i_s.iter().all(|v| v.is_finite()) {
+        return alone;
+    }
+    let floor = Matrix3::from_diagonal(&Vector3::new(
+        config.min_encoder_sigma_m.powi(2),
+        config.min_encoder_sigma_m.powi(2),
+        config.min_encoder_sigma_rad.powi(2),
+    ));
+    let Some(i_e) = (encoder.covariance + floor).try_inverse() else {
+        return alone;
+    };
+    let (xe, xs) = (vector(&encoder.relative), vector(&scan.relative));
+    let d = Vector3::new(
+        xs.x - xe.x,
+        xs.y - xe.y,
+        angle_diff(xs.z, xe.z),
+    );
+    // Chi-square of the difference: d^T (P_e + P_s)^-1 d, in information form so that a
+    // partial match (singular I_s) counts only its constrained directions.
+    let chi2_at = |k: f64| -> Option<(f64, Matrix3<f64>)> {
+        let i_ek = i_e / k;
+        let p = (i_s + i_ek).try_inverse()?;
+        let c = (d.transpose() * i_s * p * i_ek * d)[0];
+        Some((c, p))
+    };
+    let Some((chi2, mut p)) = chi2_at(1.0) else {
+        return alone;
+    };
+    let mut k = 1.0;
+    let mut source = MotionSource::Fused;
+    if chi2 > config.gate_chi2 {
+        source = MotionSource::ScanOverruled;
+        for _ in 0..MAX_INFLATIONS {
+            k *= 2.0;
+            match chi2_at(k) {
+                Some((c, pk)) => {
+                    p = pk;
+                    if c <= 1.0 {
+                        break;
+                    }
+                }
+                None => return alone,
+            }
+        }
+    }
+    let x = xe + p * i_s * d;
+    if !x.iter().all(|v| v.is_finite()) {
+        return alone;
+    }
+    let mut increment = encoder.clone();
+    increment.relative = Pose2::new(x.x, x.y, x.z);
+    increment.covariance = 0.5 * (p + p.transpose());
+    increment.steps = increment.steps.max(1);
+    Fused {
+        increment,
+        source,
+        chi2,
+        inflation: k,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::MotionNoiseConfig;
+
+    fn model() -> MotionModel {
+        MotionModel::new(MotionNoiseConfig::default(), 0.64)
+    }
+
+    fn walk(brake_left: f64) -> Increment {
+        // 0.1 m straight in ten encoder steps.
+        let m = model();
+        let mut inc = Increment::default();
+        for k in 0..10 {
+            inc.add(
+                &OdometryDelta {
+                    t: 0.01 * k as f64,
+                    dt: 0.01,
+                    left_m: 0.01,
+                    right_m: 0.01,
+                    brake_left,
+                    brake_right: 0.0,
+                },
+                &m,
+            );
+        }
+        inc
+    }
+
+    fn scan(x: f64, y: f64, h: f64, sigma_m: f64, sigma_rad: f64) -> ScanIncrement {
+        ScanIncrement {
+            relative: Pose2::new(x, y, h),
+            information: Matrix3::from_diagonal(&Vector3::new(
+                sigma_m.powi(-2),
+                sigma_m.powi(-2),
+                sigma_rad.powi(-2),
+            )),
+        }
+    }
+
+    #[test]
+    fn without_a_scan_the_encoders_pass_unchanged() {
+        let enc = walk(0.0);
+        let f = fuse(&enc, None, &FusionConfig::default());
+        assert_eq!(f.increment, enc);
+        assert_eq!(f.source, MotionSource::Encoders);
+    }
+
+    #[test]
+    fn agreeing_sources_average_by_information() {
+        // Equal information in x: the fused x is the midpoint, its variance halved.
+        let enc = walk(0.0);
+        let mut cfg = FusionConfig::default();
+        cfg.min_encoder_sigma_m = 1e-9;
+        cfg.min_encoder_sigma_rad = 1e-9;
+        let var_x = enc.covariance[(0, 0)];
+        let s = scan(0.1 + var_x.sqrt(), 0.0, 0.0, var_x.sqrt(), 1.0);
+        let f = fuse(&enc, Some(&s), &cfg);
+        assert_eq!(f.source, MotionSource::Fused);
+        assert!((f.increment.relative.x - (0.1 + 0.5 * var_x.sqrt())).abs() < 1e-6);
+        assert!((f.increment.covariance[(0, 0)] - 0.5 * var_x).abs() < 0.01 * var_x);
+        // Information only adds: no variance grows.
+        for i in 0..3 {
+            assert!(f.increment.covariance[(i, i)] <= enc.covariance[(i, i)] + 1e-15);
+        }
+    }
+
+    #[test]
+    fn a_braked_wheel_leaves_the_motion_to_the_scan_match() {
+        // The model's braked-wheel slip makes the encoders' heading a poor guess: a 1 cm, 1 mrad
+        // scan match is taken nearly as is, without any disagreement.
+        let enc = walk(1.0);
+        let free = walk(0.0);
+        assert!(enc.covariance[(2, 2)] > 100.0 * free.covariance[(2, 2)]);
+        let s = scan(0.13, 0.01, -0.08, 0.01, 0.001);
+        let f = fuse(&enc, Some(&s), &FusionConfig::default());
+        assert_eq!(f.source, MotionSource::Fused, "chi2 {}", f.chi2);
+        let r = f.increment.relative;
+        assert!((r.heading + 0.08).abs() < 0.001, "{r:?}");
+        assert!((r.x - 0.13).abs() < 0.01 && (r.y - 0.01).abs() < 0.01, "{r:?}");
+    }
+
+    #[test]
+    fn a_disagreement_beyond_the_gate_takes_the_scan_match() {
+        // Unbraked encoders say 0.1 m straight; the scan saw a 0.1 rad turn (a slipping wheel).
+        let enc = walk(0.0);
+        let s = scan(0.1, 0.0, 0.1, 0.002, 0.002);
+        let f = fuse(&enc, Some(&s), &FusionConfig::default());
+        assert_eq!(f.source, MotionSource::ScanOverruled);
+        assert!(f.chi2 > FusionConfig::default().gate_chi2);
+        assert!(f.inflation > 1.0);
+        assert!((f.increment.relative.heading - 0.1).abs() < 0.01);
+    }
+
+    #[test]
+    fn a_partial_match_leaves_its_free_direction_to_the_encoders() {
+        // The scan constrains y and heading only (a wall along x): x stays the encoders'.
+        let enc = walk(0.0);
+        let mut s = scan(0.5, 0.02, 0.01, 0.002, 0.002);
+        s.information[(0, 0)] = 0.0;
+        let f = fuse(&enc, Some(&s), &FusionConfig::default());
+        let r = f.increment.relative;
+        assert!((r.x - enc.relative.x).abs() < 1e-3, "{r:?}");
+        assert!((r.y - 0.02).abs() < 2e-3 && (r.heading - 0.01).abs() < 2e-3, "{r:?}");
+    }
+
+    #[test]
+    fn bad_scan_numbers_leave_the_encoders() {
+        let enc = walk(0.0);
+        let mut s = scan(0.1, 0.0, 0.0, 0.01, 0.01);
+        s.information[(1, 1)] = f64::NAN;
+        assert_eq!(
+            fuse(&enc, Some(&s), &FusionConfig::default()).source,
+            MotionSource::Encoders
+        );
+        let s = scan(f64::INFINITY, 0.0, 0.0, 0.01, 0.01);
+        assert_eq!(
+            fuse(&enc, Some(&s), &FusionConfig::default()).source,
+            MotionSource::Encoders
+        );
+    }
+}
