@@ -243,7 +243,7 @@ impl Default for ScanMatchingConfig {
     fn default() -> Self {
         ScanMatchingConfig {
             voxel_m: 0.1,
-            max_points_per_voxel: 5,
+            max_points_per_voxel: 20,
             max_range_m: 8.0,
             icp_iterations: 20,
             convergence_m: 1e-4,

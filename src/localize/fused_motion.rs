@@ -111,11 +111,7 @@ pub fn fuse(encoder: &Increment, scan: Option<&ScanIncrement>, config: &FusionCo
         return alone;
     };
     let (xe, xs) = (vector(&encoder.relative), vector(&scan.relative));
-    let d = Vector3::new(
-        xs.x - xe.x,
-        xs.y - xe.y,
-        angle_diff(xs.z, xe.z),
-    );
+    let d = Vector3::new(xs.x - xe.x, xs.y - xe.y, angle_diff(xs.z, xe.z));
     // Chi-square of the difference: d^T (P_e + P_s)^-1 d, in information form so that a
     // partial match (singular I_s) counts only its constrained directions.
     let chi2_at = |k: f64| -> Option<(f64, Matrix3<f64>)> {
@@ -239,7 +235,10 @@ mod tests {
         assert_eq!(f.source, MotionSource::Fused, "chi2 {}", f.chi2);
         let r = f.increment.relative;
         assert!((r.heading + 0.08).abs() < 0.001, "{r:?}");
-        assert!((r.x - 0.13).abs() < 0.01 && (r.y - 0.01).abs() < 0.01, "{r:?}");
+        assert!(
+            (r.x - 0.13).abs() < 0.01 && (r.y - 0.01).abs() < 0.01,
+            "{r:?}"
+        );
     }
 
     #[test]
@@ -263,7 +262,10 @@ mod tests {
         let f = fuse(&enc, Some(&s), &FusionConfig::default());
         let r = f.increment.relative;
         assert!((r.x - enc.relative.x).abs() < 1e-3, "{r:?}");
-        assert!((r.y - 0.02).abs() < 2e-3 && (r.heading - 0.01).abs() < 2e-3, "{r:?}");
+        assert!(
+            (r.y - 0.02).abs() < 2e-3 && (r.heading - 0.01).abs() < 2e-3,
+            "{r:?}"
+        );
     }
 
     #[test]

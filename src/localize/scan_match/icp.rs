@@ -72,11 +72,7 @@ pub fn register(
         if !step.iter().all(|v| v.is_finite()) {
             return None;
         }
-        pose = Pose2::new(
-            pose.x + step.x,
-            pose.y + step.y,
-            pose.heading + step.z,
-        );
+        pose = Pose2::new(pose.x + step.x, pose.y + step.y, pose.heading + step.z);
         let size = (step.x * step.x + step.y * step.y).sqrt() + (step.z * HEADING_SCALE_M).abs();
         if size < tolerance {
             return Some(IcpResult {

@@ -22,19 +22,28 @@ pub struct ScanMatching {
     t: f64,
     counts: LocalizerCounts,
     last: Option<ScanMatchReport>,
+    /// The last encoder increment, to carry the prediction from the last reading to the frame's
+    /// instant.
+    last_step: Option<OdometryDelta>,
+    track_m: f64,
 }
+
+/// Frames further than this from the last encoder reading are not extrapolated to (s).
+const MAX_EXTRAPOLATION_S: f64 = 0.1;
 
 impl ScanMatching {
     pub fn new(config: ScanMatchingConfig, fusion: FusionConfig, model: MotionModel) -> Self {
         ScanMatching {
             matcher: ScanMatcher::new(config),
-            motion: FusedMotion::new(model, fusion),
+            motion: FusedMotion::new(model.clone(), fusion),
             start: Pose2::IDENTITY,
             path: Increment::default(),
             pose: Pose2::IDENTITY,
             t: 0.0,
             counts: LocalizerCounts::default(),
             last: None,
+            last_step: None,
+            track_m: model.track_m,
         }
     }
 
@@ -45,6 +54,32 @@ impl ScanMatching {
 
     pub fn matcher(&self) -> &ScanMatcher {
         &self.matcher
+    }
+
+    /// The motion from the last encoder reading to `t` at the last reading's rate (identity when
+    /// unknown or too far): at 100 Hz encoders and 30 Hz frames a frame comes up to 10 ms after
+    /// the last reading, 7 mrad at a brisk turn, and a map built from poses that lag in a turn is
+    /// itself turned.
+    fn extrapolation(&self, t: f64) -> Pose2 {
+        let Some(d) = self.last_step else {
+            return Pose2::IDENTITY;
+        };
+        let lead = t - d.t;
+        if !(lead.is_finite() && d.dt > 0.0) || lead.abs() > MAX_EXTRAPOLATION_S {
+            return Pose2::IDENTITY;
+        }
+        let s = lead / d.dt;
+        let p = crate::localize::integrate_arc(
+            &Pose2::IDENTITY,
+            d.left_m * s,
+            d.right_m * s,
+            self.track_m,
+        );
+        if p.is_finite() {
+            p
+        } else {
+            Pose2::IDENTITY
+        }
     }
 }
 
@@ -61,20 +96,28 @@ impl Localizer for ScanMatching {
         self.pose = pose;
         self.t = t;
         self.last = None;
+        self.last_step = None;
     }
 
     fn predict(&mut self, odometry: &OdometryDelta) {
         self.motion.add(odometry);
+        if odometry.left_m.is_finite() && odometry.right_m.is_finite() && odometry.t.is_finite() {
+            self.last_step = Some(*odometry);
+        }
         if odometry.t.is_finite() {
             self.t = self.t.max(odometry.t);
         }
     }
 
     fn correct(&mut self, observations: &Observations<'_>) -> CorrectionReport {
-        let predicted = self.pose * self.motion.encoder().relative;
-        let report = self
+        // The points are of the frame's instant: registered and placed there, but the state
+        // stays at the last encoder reading (the rest of the way comes with the next readings).
+        let lead = self.extrapolation(observations.t);
+        let predicted = self.pose * self.motion.encoder().relative * lead;
+        let mut report = self
             .matcher
             .register(observations.obstacle_points, &predicted);
+        report.pose = report.pose * lead.inverse();
         let c = &mut self.counts;
         c.non_finite_points += report.non_finite as u64;
         match report.status {
@@ -93,7 +136,7 @@ impl Localizer for ScanMatching {
         }
         self.path.compose(&fused.increment);
         self.pose = self.start * self.path.relative;
-        self.matcher.commit(&self.pose);
+        self.matcher.commit(&(self.pose * lead));
         let q = report.quality;
         self.last = Some(report);
         CorrectionReport {

@@ -54,7 +54,9 @@ pub enum MatchStatus {
     Matched,
     /// Constrained in some directions only: `unconstrained` of the three (x, y, heading) eigen
     /// directions of the information are left to the encoders.
-    Partial { unconstrained: u8 },
+    Partial {
+        unconstrained: u8,
+    },
     Fallback(FallbackReason),
 }
 
@@ -255,13 +257,29 @@ impl ScanMatcher {
         // truth; a few point-to-line steps (in the constrained directions) finish the job.
         let mut pose = result.pose;
         let radius = 1.5 * c.voxel_m;
-        let mut fit = icp::line_fit(&self.map, &self.frame, &pose, threshold, kernel, radius, &mut self.scratch);
+        let mut fit = icp::line_fit(
+            &self.map,
+            &self.frame,
+            &pose,
+            threshold,
+            kernel,
+            radius,
+            &mut self.scratch,
+        );
         for _ in 0..POLISH_STEPS {
             let Some(step) = icp::constrained_step(&fit, c.degeneracy_threshold) else {
                 break;
             };
             pose = Pose2::new(pose.x + step.x, pose.y + step.y, pose.heading + step.z);
-            fit = icp::line_fit(&self.map, &self.frame, &pose, threshold, kernel, radius, &mut self.scratch);
+            fit = icp::line_fit(
+                &self.map,
+                &self.frame,
+                &pose,
+                threshold,
+                kernel,
+                radius,
+                &mut self.scratch,
+            );
             if step.xy().norm() + (step.z * HEADING_SCALE_M).abs() < c.convergence_m {
                 break;
             }
@@ -333,7 +351,9 @@ impl Information {
         let (min, max) = e
             .eigenvalues
             .iter()
-            .fold((f64::INFINITY, 0.0f64), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
+            .fold((f64::INFINITY, 0.0f64), |(lo, hi), v| {
+                (lo.min(*v), hi.max(*v))
+            });
         let var = fit.normal_var.max(c.min_residual_sigma_m.powi(2));
         // The information of `independent_points` points at most, per their weight.
         let points = fit.weight.min(c.independent_points);

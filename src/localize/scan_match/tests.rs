@@ -13,7 +13,13 @@ fn seg(ax: f64, ay: f64, bx: f64, by: f64) -> Segment {
 
 /// A depth-camera-like scan from `pose`: rays over `fov` every 0.2 degree to the nearest
 /// segment within 8 m, range noise `sigma`, in the walker frame.
-fn scan(walls: &[Segment], pose: &Pose2, fov: f64, sigma: f64, rng: &mut ChaCha8Rng) -> Vec<Vector2<f64>> {
+fn scan(
+    walls: &[Segment],
+    pose: &Pose2,
+    fov: f64,
+    sigma: f64,
+    rng: &mut ChaCha8Rng,
+) -> Vec<Vector2<f64>> {
     let n = (fov.to_degrees() / 0.2) as usize;
     let mut out = Vec::new();
     for i in 0..=n {
@@ -106,7 +112,10 @@ fn a_corner_displacement_is_recovered_to_millimetres() {
         assert_eq!(r.status, MatchStatus::Matched, "{r:?}");
         let (et, eh) = error(&r.pose, &truth);
         assert!(et < 0.003 && eh < 0.002, "error {et} m {eh} rad: {r:?}");
-        assert!(r.quality.inlier_fraction > 0.9 && r.quality.rms_residual_m < 0.03, "{r:?}");
+        assert!(
+            r.quality.inlier_fraction > 0.9 && r.quality.rms_residual_m < 0.03,
+            "{r:?}"
+        );
         assert!(r.quality.covariance.is_some() && r.quality.condition.is_finite());
     }
 }
@@ -126,7 +135,10 @@ fn a_room_displacement_is_recovered_despite_a_fifth_of_outliers() {
         let r = match_once(&room(), start, truth, guess, 1.0, 0.2, seed);
         assert_eq!(r.status, MatchStatus::Matched, "{r:?}");
         let (et, eh) = error(&r.pose, &truth);
-        assert!(et < 0.005 && eh < 0.003, "seed {seed}: error {et} m {eh} rad");
+        assert!(
+            et < 0.005 && eh < 0.003,
+            "seed {seed}: error {et} m {eh} rad"
+        );
         // Most of the outliers are recognised as such.
         assert!(r.quality.inlier_fraction < 0.9, "{r:?}");
     }
@@ -140,7 +152,10 @@ fn a_single_wall_constrains_only_the_motion_across_it() {
     let truth = Pose2::new(0.1, 0.05, 0.0);
     let guess = Pose2::new(0.13, 0.0, 0.0);
     let r = match_once(&wall, start, truth, guess, 1.0, 0.0, 7);
-    assert!(matches!(r.status, MatchStatus::Partial { unconstrained: 1 }), "{r:?}");
+    assert!(
+        matches!(r.status, MatchStatus::Partial { unconstrained: 1 }),
+        "{r:?}"
+    );
     assert!(r.quality.covariance.is_none());
     // Across the wall (x) the match is right; along it (y) it has no information.
     assert!((r.pose.x - truth.x).abs() < 0.003, "{r:?}");
@@ -163,7 +178,10 @@ fn a_single_wall_constrains_only_the_motion_across_it() {
     let inc = r.increment_from(&start).unwrap();
     let f = crate::localize::fused_motion::fuse(&enc, Some(&inc), &FusionConfig::default());
     let p = f.increment.relative;
-    assert!((p.x - truth.x).abs() < 0.004 && (p.y - guess.y).abs() < 0.002, "{p:?}");
+    assert!(
+        (p.x - truth.x).abs() < 0.004 && (p.y - guess.y).abs() < 0.002,
+        "{p:?}"
+    );
 }
 
 #[test]
@@ -188,7 +206,11 @@ fn frames_without_structure_fall_back_without_panicking() {
     ];
     for (what, pts) in cases {
         let r = m.register(&pts, &p);
-        assert_eq!(r.status, MatchStatus::Fallback(FallbackReason::TooFewPoints), "{what}");
+        assert_eq!(
+            r.status,
+            MatchStatus::Fallback(FallbackReason::TooFewPoints),
+            "{what}"
+        );
         assert_eq!(r.pose, p, "{what}");
         assert!(r.increment_from(&Pose2::IDENTITY).is_none());
     }
@@ -210,7 +232,15 @@ fn points_all_at_one_range_leave_the_heading_to_the_encoders() {
         })
         .collect();
     let guess = Pose2::new(0.0, 0.0, 0.05);
-    let r = match_once(&circle, Pose2::IDENTITY, Pose2::IDENTITY, guess, 1.0, 0.0, 9);
+    let r = match_once(
+        &circle,
+        Pose2::IDENTITY,
+        Pose2::IDENTITY,
+        guess,
+        1.0,
+        0.0,
+        9,
+    );
     match r.status {
         MatchStatus::Partial { .. } => {
             let i = r.quality.information;
@@ -258,7 +288,10 @@ fn the_localizer_counts_its_fallbacks_and_bad_points() {
     assert_eq!(c.non_finite_points, 10);
     // On fallbacks the encoders move it: 3 cm straight.
     let e = l.estimate();
-    assert!((e.pose.x - 0.03).abs() < 1e-9 && e.pose.y.abs() < 1e-9, "{e:?}");
+    assert!(
+        (e.pose.x - 0.03).abs() < 1e-9 && e.pose.y.abs() < 1e-9,
+        "{e:?}"
+    );
     assert!(e.covariance[(0, 0)] > 0.0);
 }
 
@@ -299,6 +332,9 @@ fn the_localizer_follows_a_walk_its_encoders_get_wrong() {
     let (et, eh) = error(&e, &truth);
     let (dt, _) = error(&dr, &truth);
     assert!(dt > 0.2, "dead reckoning should have drifted: {dt}");
-    assert!(et < 0.05 && eh < 0.02, "scan matching {et} m {eh} rad, dead reckoning {dt} m");
+    assert!(
+        et < 0.05 && eh < 0.02,
+        "scan matching {et} m {eh} rad, dead reckoning {dt} m"
+    );
     assert_eq!(l.counts().fallbacks, 0, "{:?}", l.counts());
 }

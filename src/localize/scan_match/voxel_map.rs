@@ -107,7 +107,8 @@ impl VoxelMap {
             };
             let v = self.voxels.entry(k).or_default();
             if v.len() < self.max_points
-                && v.iter().all(|q| (q - p).norm_squared() >= self.min_spacing2)
+                && v.iter()
+                    .all(|q| (q - p).norm_squared() >= self.min_spacing2)
             {
                 v.push(p);
                 self.points += 1;
