@@ -36,6 +36,7 @@ fn scan_matching_beats_dead_reckoning_on_braked_slipping_walks() {
             60.0,
         );
         settings.frame_rate_hz = 10.0;
+        settings.rgb_rate_hz = 10.0;
         settings.render_rgb = false;
         settings.depth_decimation = 4;
         let run = run_closed_loop_with_shadows(
