@@ -208,9 +208,11 @@ mod tests {
     fn agreeing_sources_average_by_information() {
         // Equal information in x: the fused x is the midpoint, its variance halved.
         let enc = walk(0.0);
-        let mut cfg = FusionConfig::default();
-        cfg.min_encoder_sigma_m = 1e-9;
-        cfg.min_encoder_sigma_rad = 1e-9;
+        let cfg = FusionConfig {
+            min_encoder_sigma_m: 1e-9,
+            min_encoder_sigma_rad: 1e-9,
+            ..Default::default()
+        };
         let var_x = enc.covariance[(0, 0)];
         let s = scan(0.1 + var_x.sqrt(), 0.0, 0.0, var_x.sqrt(), 1.0);
         let f = fuse(&enc, Some(&s), &cfg);

@@ -159,7 +159,7 @@ pub fn line_fit(
 /// A Gauss-Newton step of the point-to-line cost, in the directions whose information per unit
 /// weight (heading at [`HEADING_SCALE_M`]) is at least `min_eigenvalue` only; zero elsewhere.
 pub fn constrained_step(fit: &LineFit, min_eigenvalue: f64) -> Option<Vector3<f64>> {
-    if !(fit.weight > 0.0) {
+    if fit.weight.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
     let d = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 1.0 / HEADING_SCALE_M));
@@ -199,7 +199,9 @@ fn line_normal(points: &[Vector2<f64>]) -> Option<Vector2<f64>> {
     } else {
         (1, 0)
     };
-    if !(e.eigenvalues[hi] > 0.0) || e.eigenvalues[lo] > 0.1 * e.eigenvalues[hi] {
+    if e.eigenvalues[hi].partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+        || e.eigenvalues[lo] > 0.1 * e.eigenvalues[hi]
+    {
         return None;
     }
     let n: Vector2<f64> = e.eigenvectors.column(lo).into();

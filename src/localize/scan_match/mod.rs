@@ -341,7 +341,9 @@ struct Information {
 
 impl Information {
     fn of(fit: &icp::LineFit, c: &ScanMatchingConfig) -> Option<Self> {
-        if !(fit.weight > 0.0) || !fit.hessian.iter().all(|v| v.is_finite()) {
+        if fit.weight.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+            || !fit.hessian.iter().all(|v| v.is_finite())
+        {
             return None;
         }
         // Heading in metres at HEADING_SCALE_M, per unit weight.

@@ -214,7 +214,7 @@ fn frames_without_structure_fall_back_without_panicking() {
         assert_eq!(r.pose, p, "{what}");
         assert!(r.increment_from(&Pose2::IDENTITY).is_none());
     }
-    let r = m.register(&vec![Vector2::new(f64::NAN, 1.0); 7], &p);
+    let r = m.register(&[Vector2::new(f64::NAN, 1.0); 7], &p);
     assert_eq!(r.non_finite, 7);
     // A non-finite prediction is refused, never propagated.
     let r = m.register(&first, &Pose2::new(f64::NAN, 0.0, 0.0));
