@@ -156,6 +156,8 @@ fn histogram_pf(c: &mut Criterion) {
     let particles = config.particles;
     let mut pf = HistogramPf::new(
         config,
+        loaded.run.localizer.scan_matching.clone(),
+        loaded.run.localizer.fusion.clone(),
         MotionModel::new(MotionNoiseConfig::default(), 0.64),
         1,
     );

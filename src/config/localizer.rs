@@ -132,43 +132,32 @@ impl Default for MotionNoiseConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct HistogramPfConfig {
+    /// Particles, each a pose with its own local map (few are needed: the proposal is sharp).
     pub particles: usize,
     /// Resample when the effective sample size drops below this fraction of the particles.
     pub resample_below_ess_fraction: f64,
-    /// Weight only after the walker has moved this far or turned this much since the last update.
+    /// Update only after the walker has moved this far or turned this much since the last update.
     pub min_travel_m: f64,
     pub min_turn_rad: f64,
-    /// Obstacle points used per update (evenly subsampled from the frame's).
-    pub points_per_update: usize,
-    /// Standard deviation of a point's distance to the nearest mapped obstacle (the smoothing).
-    pub hit_sigma_m: f64,
     /// A frame's points come from neighbouring pixels on a few surfaces, far from independent:
-    /// their summed log likelihood counts as this many independent points, so that one frame
-    /// cannot make a single particle take all the weight.
+    /// its fit to a particle's map counts as at most this many independent points, so that one
+    /// frame cannot make a single particle take all the weight.
     pub independent_points: f64,
-    /// Distances are clipped here: a point farther from the map is "unexplained", not "impossible".
-    pub max_distance_m: f64,
-    /// Weight only once the map holds this many occupied cells.
-    pub min_map_cells: usize,
-    /// Spread of the particles re-seeded around the last estimate when all weights collapse.
-    pub recovery_sigma_m: f64,
-    pub recovery_sigma_rad: f64,
+    /// The particles are drawn with this many standard deviations of the fused motion's spread.
+    /// That spread is deliberately wide (it is what fusing with the encoders needs); the match's
+    /// own precision is far tighter, and drawing at full width walks every map away (measured).
+    pub proposal_spread: f64,
 }
 
 impl Default for HistogramPfConfig {
     fn default() -> Self {
         HistogramPfConfig {
-            particles: 500,
+            particles: 20,
             resample_below_ess_fraction: 0.5,
             min_travel_m: 0.05,
             min_turn_rad: 0.05,
-            points_per_update: 120,
-            hit_sigma_m: 0.05,
-            independent_points: 20.0,
-            max_distance_m: 0.25,
-            min_map_cells: 40,
-            recovery_sigma_m: 0.1,
-            recovery_sigma_rad: 0.05,
+            independent_points: 5.0,
+            proposal_spread: 0.1,
         }
     }
 }
@@ -316,17 +305,8 @@ impl LocalizerConfig {
             );
             v.non_negative("min_travel_m", p.min_travel_m);
             v.non_negative("min_turn_rad", p.min_turn_rad);
-            v.check(
-                p.points_per_update >= 1,
-                "points_per_update",
-                "at least 1",
-                p.points_per_update,
-            );
-            v.positive("hit_sigma_m", p.hit_sigma_m);
             v.positive("independent_points", p.independent_points);
-            v.positive("max_distance_m", p.max_distance_m);
-            v.non_negative("recovery_sigma_m", p.recovery_sigma_m);
-            v.non_negative("recovery_sigma_rad", p.recovery_sigma_rad);
+            v.non_negative("proposal_spread", p.proposal_spread);
         });
         v.section("fastslam", |v| {
             let f = &self.fastslam;

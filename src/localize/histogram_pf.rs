@@ -1,61 +1,83 @@
-//! The histogram-matching particle filter (thesis Appendix A, redone).
+//! The histogram-matching particle filter, redone as a Rao-Blackwellised filter with a
+//! scan-matched proposal (Grisetti, Stachniss and Burgard 2007).
 //!
-//! Particles of 2-D pose move by the shared motion model. Once the walker has moved far enough,
-//! each particle is weighted by how well the frame's obstacle points, placed by that particle, fit
-//! the map built so far: the sum of the points' scores in a [`LikelihoodField`], scaled to a number
-//! of independent points, added to the log weight. Systematic resampling below the configured
-//! effective sample size. The thesis weighted by the inverse total count difference, with weights
-//! that underflowed and a cost of about 10 s a step; this runs in well under 10 ms.
+//! The thesis's filter (Appendix A) weighted 2-D pose particles by how well each frame's obstacle
+//! points fit *one* map built from the filter's own estimate. That map moves with the estimate, so
+//! the weights chase their own error: measured on a 90 s walk without braking, it ended 18 m off
+//! where the encoders alone ended 2 cm off.
 //!
-//! When, for every particle, every point lands in viewed space away from any obstacle, the filter
-//! has lost track (or the map is wrong): the particles are re-seeded around the last estimate,
-//! counted.
+//! Here every particle is a pose **and its own local map** (a voxel map of the points it placed),
+//! so a hypothesis is judged against what it built itself. Per update, for each particle:
+//!
+//! 1. the encoders' motion since the last update predicts its pose;
+//! 2. the frame is registered against its map from there (point-to-point ICP, [`ScanMatcher`]);
+//! 3. the encoder motion and the match are fused by their covariances ([`fuse`]): the proposal is
+//!    that Gaussian, so where a braked wheel slipped the match moves the particle and where the
+//!    scene has no structure the encoders do;
+//! 4. its pose is drawn from the proposal and the frame added to its map at that pose;
+//! 5. its weight grows by the proposal's normaliser: how well the two sources agree (the
+//!    Gaussian `N(scan - encoders; 0, P_e + P_s)`) times how well the frame fits its map at the
+//!    match (inlier residuals, outliers at the threshold), counted as at most
+//!    `independent_points` points (neighbouring pixels are far from independent).
+//!
+//! Systematic resampling when the effective sample size drops below the configured fraction
+//! copies maps with their particles. Few particles are needed: the proposal is already sharp.
+//! When every weight collapses (not finite) the weights are reset, counted in `recoveries`.
 
-use super::likelihood_field::LikelihoodField;
-use super::motion_model::{standard_normal3, Increment, MotionModel};
+use super::fused_motion::{fuse, MotionSource};
+use super::motion_model::{Increment, MotionModel};
 use super::particles::{
     effective_sample_size, normalize_log_weights, systematic_resample, weighted_pose,
 };
+use super::scan_match::{FallbackReason, MatchStatus, ScanMatcher};
 use super::{
     CorrectionReport, Localizer, LocalizerCounts, Observations, OdometryDelta, PoseEstimate,
 };
-use crate::config::HistogramPfConfig;
+use crate::config::{FusionConfig, HistogramPfConfig, ScanMatchingConfig};
 use crate::geometry::Pose2;
-use nalgebra::Vector2;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-/// Fewer points than this in mapped cells say too little to declare the filter lost.
-const MIN_POINTS_FOR_RECOVERY: usize = 10;
+#[derive(Debug, Clone)]
+struct Particle {
+    pose: Pose2,
+    matcher: ScanMatcher,
+}
 
 pub struct HistogramPf {
     config: HistogramPfConfig,
+    scan: ScanMatchingConfig,
+    fusion: FusionConfig,
     motion: MotionModel,
-    particles: Vec<Pose2>,
+    particles: Vec<Particle>,
     log_w: Vec<f64>,
     pending: Increment,
-    field: LikelihoodField,
     rng: ChaCha8Rng,
     counts: LocalizerCounts,
     t: f64,
     parents: Vec<usize>,
-    points: Vec<Vector2<f64>>,
 }
 
 impl HistogramPf {
-    pub fn new(config: HistogramPfConfig, motion: MotionModel, seed: u64) -> Self {
+    pub fn new(
+        config: HistogramPfConfig,
+        scan: ScanMatchingConfig,
+        fusion: FusionConfig,
+        motion: MotionModel,
+        seed: u64,
+    ) -> Self {
         let mut f = HistogramPf {
             config,
+            scan,
+            fusion,
             motion,
             particles: Vec::new(),
             log_w: Vec::new(),
             pending: Increment::default(),
-            field: LikelihoodField::default(),
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x4157_0C2A),
             counts: LocalizerCounts::default(),
             t: 0.0,
             parents: Vec::new(),
-            points: Vec::new(),
         };
         f.reset(Pose2::IDENTITY, 0.0);
         f
@@ -65,34 +87,39 @@ impl HistogramPf {
         &self.log_w
     }
 
-    pub fn particles(&self) -> &[Pose2] {
-        &self.particles
+    /// Each particle's pose.
+    pub fn poses(&self) -> Vec<Pose2> {
+        self.particles.iter().map(|p| p.pose).collect()
     }
 
-    fn flush_motion(&mut self) {
-        if self.pending.is_empty() {
+    /// The log of how well a frame fits a particle's map at its match: inliers by their RMS
+    /// residual, outliers at the correspondence threshold, scaled to `independent_points`.
+    fn fit_log_likelihood(&self, q: &super::scan_match::MatchQuality) -> f64 {
+        if q.points == 0 {
+            return 0.0;
+        }
+        let sigma = self.scan.min_residual_sigma_m.max(1e-3);
+        let inlier = -0.5 * (q.rms_residual_m / sigma).powi(2);
+        let outlier = -0.5 * (q.threshold_m / sigma).powi(2);
+        let f = q.inlier_fraction.clamp(0.0, 1.0);
+        let n = self.config.independent_points.min(q.points as f64);
+        n * (f * inlier + (1.0 - f) * outlier)
+    }
+
+    fn resample_if_needed(&mut self) {
+        let n = self.particles.len() as f64;
+        if effective_sample_size(&self.log_w) >= self.config.resample_below_ess_fraction * n {
             return;
         }
-        let sampler = self.pending.sampler();
-        for p in &mut self.particles {
-            *p = sampler.sample(p, &mut self.rng);
-        }
-        self.pending = Increment::default();
-    }
-
-    /// Re-seeds the particles around `centre` with the recovery spread; uniform weights.
-    fn reseed(&mut self, centre: Pose2) {
-        let (sm, sr) = (self.config.recovery_sigma_m, self.config.recovery_sigma_rad);
-        for p in &mut self.particles {
-            let e = standard_normal3(&mut self.rng);
-            *p = Pose2::new(
-                centre.x + sm * e.x,
-                centre.y + sm * e.y,
-                centre.heading + sr * e.z,
-            );
-        }
-        let n = self.particles.len() as f64;
+        systematic_resample(&self.log_w, &mut self.rng, &mut self.parents);
+        let next: Vec<Particle> = self
+            .parents
+            .iter()
+            .map(|&k| self.particles[k].clone())
+            .collect();
+        self.particles = next;
         self.log_w.fill(-n.ln());
+        self.counts.resamples += 1;
     }
 }
 
@@ -103,7 +130,11 @@ impl Localizer for HistogramPf {
 
     fn reset(&mut self, pose: Pose2, t: f64) {
         let n = self.config.particles.max(1);
-        self.particles = vec![pose; n];
+        let p = Particle {
+            pose,
+            matcher: ScanMatcher::new(self.scan.clone()),
+        };
+        self.particles = vec![p; n];
         self.log_w = vec![-(n as f64).ln(); n];
         self.pending = Increment::default();
         self.t = t;
@@ -117,80 +148,67 @@ impl Localizer for HistogramPf {
     }
 
     fn correct(&mut self, observations: &Observations<'_>) -> CorrectionReport {
-        let c = self.config.clone();
-        if self.pending.travel_m < c.min_travel_m && self.pending.turn_rad < c.min_turn_rad {
+        let c = &self.config;
+        let first = self.particles[0].matcher.map().is_empty();
+        if !first && self.pending.travel_m < c.min_travel_m && self.pending.turn_rad < c.min_turn_rad
+        {
             return CorrectionReport::default();
         }
-        // The frame's points, evenly subsampled, finite only.
-        let all = observations.obstacle_points;
-        let stride = all.len().div_ceil(c.points_per_update.max(1)).max(1);
-        self.points.clear();
-        self.points.extend(
-            all.iter()
-                .step_by(stride)
-                .filter(|p| p.x.is_finite() && p.y.is_finite()),
-        );
-        let Some(map) = observations.map else {
-            self.flush_motion();
-            return CorrectionReport::default();
-        };
-        self.flush_motion();
-        if self.points.is_empty() {
-            return CorrectionReport::default();
-        }
-        self.field.rebuild(map, c.hit_sigma_m, c.max_distance_m);
-        if self.field.occupied_cells() < c.min_map_cells {
-            return CorrectionReport::default();
-        }
-        let scale = c.independent_points.min(self.points.len() as f64) / self.points.len() as f64;
-        // A point is consistent with the map unless it lands in viewed space away from every
-        // obstacle (never-viewed cells score at least `unknown`); when no particle has a single
-        // consistent point, the filter is lost.
-        let unknown = self.field.unknown_score();
-        let mut best_explained = 0usize;
-        for (i, pose) in self.particles.iter().enumerate() {
-            let (s, co) = pose.heading.sin_cos();
-            let mut sum = 0.0;
-            let mut explained = 0;
-            for p in &self.points {
-                let w = Vector2::new(pose.x + co * p.x - s * p.y, pose.y + s * p.x + co * p.y);
-                let score = self.field.score(w);
-                if score >= unknown {
-                    explained += 1;
-                }
-                sum += score;
+        let points = observations.obstacle_points;
+        let pending = std::mem::take(&mut self.pending);
+        let mut matched = 0u32;
+        let mut fell_back = 0u32;
+        let mut non_finite = 0u64;
+        for i in 0..self.particles.len() {
+            let start = self.particles[i].pose;
+            let (predicted, _) = pending.predict(&start);
+            let report = self.particles[i].matcher.register(points, &predicted);
+            if i == 0 {
+                non_finite = report.non_finite as u64;
             }
-            best_explained = best_explained.max(explained);
-            self.log_w[i] += scale * sum;
+            let scan = report.increment_from(&start);
+            let fused = fuse(&pending, scan.as_ref(), &self.fusion);
+            let mut proposal = fused.increment.clone();
+            proposal.covariance *= self.config.proposal_spread.powi(2);
+            let pose = proposal.sampler().sample(&start, &mut self.rng);
+            self.particles[i].pose = pose;
+            self.particles[i].matcher.commit(&pose);
+            match report.status {
+                MatchStatus::Matched | MatchStatus::Partial { .. } => {
+                    matched += 1;
+                    let agree = if fused.source == MotionSource::Encoders {
+                        0.0
+                    } else {
+                        -0.5 * fused.chi2
+                    };
+                    self.log_w[i] += agree + self.fit_log_likelihood(&report.quality);
+                }
+                MatchStatus::Fallback(FallbackReason::EmptyMap) => {}
+                MatchStatus::Fallback(_) => fell_back += 1,
+            }
         }
-        let finite = normalize_log_weights(&mut self.log_w);
-        let lost = best_explained == 0 && self.points.len() >= MIN_POINTS_FOR_RECOVERY;
-        if !finite || lost {
-            let centre = self.estimate().pose;
-            self.reseed(centre);
-            self.counts.recoveries += 1;
-            return CorrectionReport {
-                used: 0,
-                rejected: self.points.len() as u32,
-            };
+        self.counts.non_finite_points += non_finite;
+        if matched == 0 {
+            if fell_back > 0 {
+                self.counts.fallbacks += 1;
+            }
+            return CorrectionReport::default();
         }
-        let n = self.particles.len() as f64;
-        if effective_sample_size(&self.log_w) < self.config.resample_below_ess_fraction * n {
-            systematic_resample(&self.log_w, &mut self.rng, &mut self.parents);
-            let next: Vec<Pose2> = self.parents.iter().map(|&k| self.particles[k]).collect();
-            self.particles = next;
+        if !normalize_log_weights(&mut self.log_w) {
+            let n = self.particles.len() as f64;
             self.log_w.fill(-n.ln());
-            self.counts.resamples += 1;
+            self.counts.recoveries += 1;
         }
+        self.resample_if_needed();
         self.counts.updates += 1;
         CorrectionReport {
-            used: self.points.len() as u32,
-            rejected: 0,
+            used: matched,
+            rejected: fell_back,
         }
     }
 
     fn estimate(&self) -> PoseEstimate {
-        let (mean, cov) = weighted_pose(self.particles.iter().copied(), &self.log_w);
+        let (mean, cov) = weighted_pose(self.particles.iter().map(|p| p.pose), &self.log_w);
         let (pose, motion_cov) = self.pending.predict(&mean);
         PoseEstimate {
             t: self.t,

@@ -13,7 +13,6 @@ mod dead_reckoning;
 mod fastslam;
 pub mod fused_motion;
 mod histogram_pf;
-mod likelihood_field;
 mod motion_model;
 mod odometry;
 mod particles;
@@ -25,7 +24,6 @@ pub use dead_reckoning::{integrate_arc, DeadReckoning};
 pub use fastslam::{FastSlam, FastSlamVersion, LandmarkEstimate, LandmarkMap};
 pub use fused_motion::{Fused, FusedMotion, MotionSource};
 pub use histogram_pf::HistogramPf;
-pub use likelihood_field::LikelihoodField;
 pub use motion_model::{symmetric_sqrt, Increment, IncrementSampler, MotionModel};
 pub use odometry::{Odometer, OdometryDelta, OdometryRejection, OdometryRejections};
 pub use particles::{
@@ -172,7 +170,13 @@ pub fn build_localizer(
             c.dead_reckoning.clone(),
         )),
         LocalizerKind::HistogramPf => {
-            Box::new(HistogramPf::new(c.histogram_pf.clone(), motion, setup.seed))
+            Box::new(HistogramPf::new(
+                c.histogram_pf.clone(),
+                c.scan_matching.clone(),
+                c.fusion.clone(),
+                motion,
+                setup.seed,
+            ))
         }
         LocalizerKind::FastSlam1 | LocalizerKind::FastSlam2 => {
             let version = if kind == LocalizerKind::FastSlam1 {

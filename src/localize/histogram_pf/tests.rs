@@ -1,7 +1,8 @@
 use super::*;
-use crate::config::{MapConfig, MotionNoiseConfig};
+use crate::config::{FusionConfig, MotionNoiseConfig, ScanMatchingConfig};
 use crate::localize::integrate_arc;
-use crate::map::{OccupancyGrid, ViewRegion};
+use crate::map::ViewRegion;
+use nalgebra::Vector2;
 
 const TRACK: f64 = 0.64;
 
@@ -69,6 +70,8 @@ fn scan(pose: &Pose2) -> Vec<Vector2<f64>> {
 fn pf(seed: u64) -> HistogramPf {
     HistogramPf::new(
         HistogramPfConfig::default(),
+        ScanMatchingConfig::default(),
+        FusionConfig::default(),
         MotionModel::new(MotionNoiseConfig::default(), TRACK),
         seed,
     )
@@ -79,10 +82,9 @@ struct Walk {
     dr_error: f64,
 }
 
-/// Drives the room's loop with the left wheel under-reading by `slip` while braked, the map built
-/// from the filter's own poses as the pipeline does; errors are RMS over the frames.
-fn walk(f: &mut HistogramPf, slip: f64) -> Walk {
-    let mut grid = OccupancyGrid::new(&MapConfig::default(), Vector2::new(2.0, 0.0)).unwrap();
+/// Drives the room's loop with the left wheel under-reading by `slip` while braked; errors are
+/// RMS over the frames.
+fn walk(f: &mut dyn Localizer, slip: f64) -> Walk {
     let start = Pose2::new(-0.5, -0.6, 0.0);
     f.reset(start, 0.0);
     let (mut truth, mut dr) = (start, start);
@@ -125,13 +127,9 @@ fn walk(f: &mut HistogramPf, slip: f64) -> Walk {
             f.correct(&Observations {
                 t,
                 obstacle_points: &pts,
-                map: Some(&grid),
                 ..Default::default()
             });
-            let sum: f64 = f.log_weights().iter().map(|w| w.exp()).sum();
-            assert!((sum - 1.0).abs() < 1e-9);
             let est = f.estimate().pose;
-            grid.insert(&est, &pts, &view());
             se_pf += (est.translation() - truth.translation()).norm_squared();
             se_dr += (dr.translation() - truth.translation()).norm_squared();
             n += 1;
@@ -144,22 +142,35 @@ fn walk(f: &mut HistogramPf, slip: f64) -> Walk {
 }
 
 #[test]
-fn matching_the_map_corrects_a_slipping_wheel() {
-    let mut f = pf(1);
-    let w = walk(&mut f, 0.05);
-    assert!(
-        w.dr_error > 0.3,
-        "the slip should hurt dead reckoning: {}",
-        w.dr_error
-    );
-    assert!(
-        w.pf_error < w.dr_error / 2.0,
-        "pf {} vs dead reckoning {}",
-        w.pf_error,
-        w.dr_error
-    );
-    assert!(f.counts().updates > 50 && f.counts().resamples > 0);
-    assert_eq!(f.counts().recoveries, 0);
+fn matching_its_own_maps_corrects_a_slipping_wheel_on_every_seed() {
+    for seed in 0..8 {
+        let mut f = pf(seed);
+        let w = walk(&mut f, 0.05);
+        assert!(
+            w.dr_error > 0.3,
+            "the slip should hurt dead reckoning: {}",
+            w.dr_error
+        );
+        assert!(
+            w.pf_error < w.dr_error / 5.0,
+            "seed {seed}: pf {} vs dead reckoning {}",
+            w.pf_error,
+            w.dr_error
+        );
+        assert!(f.counts().updates > 50, "{:?}", f.counts());
+        assert_eq!(f.counts().recoveries, 0);
+    }
+}
+
+#[test]
+fn without_slip_it_stays_with_the_encoders() {
+    // Exact encoders: the filter may not do worse than a few centimetres.
+    for seed in 0..4 {
+        let mut f = pf(seed);
+        let w = walk(&mut f, 0.0);
+        assert!(w.dr_error < 1e-9, "{}", w.dr_error);
+        assert!(w.pf_error < 0.03, "seed {seed}: {}", w.pf_error);
+    }
 }
 
 #[test]
@@ -170,27 +181,32 @@ fn same_seed_same_path() {
     assert_ne!(wa.pf_error, wc.pf_error);
 }
 
+fn step(f: &mut HistogramPf, t: f64, d: f64) {
+    f.predict(&OdometryDelta {
+        t,
+        dt: 0.01,
+        left_m: d,
+        right_m: d,
+        ..Default::default()
+    });
+}
+
 #[test]
 fn no_update_before_the_minimum_motion() {
     let mut f = pf(2);
-    let mut grid = OccupancyGrid::new(&MapConfig::default(), Vector2::zeros()).unwrap();
     let pose = Pose2::new(-0.5, -0.6, 0.0);
     f.reset(pose, 0.0);
     let pts = scan(&pose);
-    for _ in 0..3 {
-        grid.insert(&pose, &pts, &view());
-    }
-    f.predict(&OdometryDelta {
-        t: 0.01,
-        dt: 0.01,
-        left_m: 0.01,
-        right_m: 0.01,
+    // The first frame starts every particle's map.
+    f.correct(&Observations {
+        t: 0.0,
+        obstacle_points: &pts,
         ..Default::default()
     });
+    step(&mut f, 0.01, 0.01);
     let obs = Observations {
         t: 0.01,
         obstacle_points: &pts,
-        map: Some(&grid),
         ..Default::default()
     };
     assert_eq!(f.correct(&obs), CorrectionReport::default());
@@ -200,79 +216,59 @@ fn no_update_before_the_minimum_motion() {
 }
 
 #[test]
-fn when_no_particle_explains_the_frame_the_filter_reseeds_and_counts() {
+fn a_frame_no_map_explains_is_left_to_the_encoders_and_counted() {
     let mut f = pf(5);
-    let mut grid = OccupancyGrid::new(&MapConfig::default(), Vector2::zeros()).unwrap();
-    // The map of a walk along the first straight, from the true poses.
-    for k in 0..15 {
-        let p = Pose2::new(-0.5 + 0.1 * k as f64, -0.6, 0.0);
-        grid.insert(&p, &scan(&p), &view());
-    }
-    let pose = Pose2::new(1.0, -0.6, 0.0);
+    let pose = Pose2::new(-0.5, -0.6, 0.0);
     f.reset(pose, 0.0);
-    f.predict(&OdometryDelta {
-        t: 0.1,
-        dt: 0.1,
-        left_m: 0.1,
-        right_m: 0.1,
+    f.correct(&Observations {
+        t: 0.0,
+        obstacle_points: &scan(&pose),
         ..Default::default()
     });
-    // A frame whose points all fall far from anything mapped (behind the walker, 3 m away).
+    for k in 1..=10 {
+        step(&mut f, 0.01 * k as f64, 0.01);
+    }
+    // Points where nothing was ever seen (3 m behind the walker): no inliers anywhere.
     let stray: Vec<Vector2<f64>> = (0..50)
         .map(|k| Vector2::new(-3.0, -1.0 + 0.04 * k as f64))
         .collect();
     let report = f.correct(&Observations {
         t: 0.1,
         obstacle_points: &stray,
-        map: Some(&grid),
         ..Default::default()
     });
-    // Behind the walker is unknown space: unexplained, but nothing says the filter is lost.
-    assert_eq!(f.counts().recoveries, 0, "{report:?}");
-    // Points in the viewed, empty space between walker and wall: no particle explains them.
-    let free: Vec<Vector2<f64>> = (0..50)
-        .map(|k| Vector2::new(2.0, -0.3 + 0.01 * k as f64))
-        .collect();
-    f.predict(&OdometryDelta {
-        t: 0.2,
-        dt: 0.1,
-        left_m: 0.1,
-        right_m: 0.1,
-        ..Default::default()
-    });
-    let before = f.estimate().pose;
-    let report = f.correct(&Observations {
-        t: 0.2,
-        obstacle_points: &free,
-        map: Some(&grid),
-        ..Default::default()
-    });
-    assert_eq!(f.counts().recoveries, 1);
-    assert_eq!(report.used, 0);
-    let after = f.estimate().pose;
-    assert!((after.translation() - before.translation()).norm() < 0.05);
+    assert_eq!(report.used, 0, "{report:?}");
+    assert_eq!(f.counts().fallbacks, 1);
+    assert_eq!(f.counts().updates, 0);
+    let e = f.estimate().pose;
+    assert!((e.x - (pose.x + 0.1)).abs() < 0.02 && (e.y - pose.y).abs() < 0.02, "{e:?}");
     let sum: f64 = f.log_weights().iter().map(|w| w.exp()).sum();
     assert!((sum - 1.0).abs() < 1e-9);
 }
 
 #[test]
-fn nan_points_and_a_missing_map_change_nothing_but_the_motion() {
+fn nan_and_empty_frames_change_nothing_but_the_motion() {
     let mut f = pf(6);
-    f.predict(&OdometryDelta {
-        t: 0.1,
-        dt: 0.1,
-        left_m: 0.1,
-        right_m: 0.1,
-        ..Default::default()
-    });
+    for k in 1..=10 {
+        step(&mut f, 0.01 * k as f64, 0.01);
+    }
     let nan = [Vector2::new(f64::NAN, 1.0); 20];
     f.correct(&Observations {
         t: 0.1,
         obstacle_points: &nan,
-        map: None,
+        ..Default::default()
+    });
+    for k in 11..=20 {
+        step(&mut f, 0.01 * k as f64, 0.01);
+    }
+    f.correct(&Observations {
+        t: 0.2,
+        obstacle_points: &[],
         ..Default::default()
     });
     let e = f.estimate();
-    assert!(e.pose.is_finite() && (e.pose.x - 0.1).abs() < 0.05, "{e:?}");
+    assert!(e.pose.is_finite() && (e.pose.x - 0.2).abs() < 0.05, "{e:?}");
     assert_eq!(f.counts().updates, 0);
+    assert_eq!(f.counts().non_finite_points, 20);
 }
+
