@@ -4,11 +4,14 @@
 //! The encoders' covariance comes from the [`MotionModel`]; a braked wheel inflates it steeply
 //! (`brake_slip_var_per_m`: at full duty 0.4 m^2 per metre walked, so a 0.1 m step gives that
 //! wheel a 0.2 m standard deviation), so on braked frames the fused motion is, in effect, the
-//! scan match's. Where the two disagree beyond a chi-square gate even so (a wheel slipping on an
-//! unbraked frame, a walker sliding at rest), the encoders' covariance is inflated until the
+//! scan match's. Where the two disagree beyond a chi-square gate even so, the braking decides who
+//! is wrong. With a brake on, a wheel may skid: the encoders' covariance is inflated until the
 //! difference is a one-sigma one (chi-square at most 1, the most likely scale for one
-//! discrepant direction): the scan match is then taken, within a fraction of its own standard
-//! deviation, in every direction it constrains; the encoders keep the rest.
+//! discrepant direction), so the scan match is taken, within a fraction of its own standard
+//! deviation, in every direction it constrains; the encoders keep the rest. With no brake on, an
+//! unbraked wheel on the walker's floors barely slips (0.14 % in travel, measured by `calibrate
+//! motion-noise`), while a scan match can lock onto the wrong wall in a brisk turn: the match is
+//! refused and the encoders' increment kept.
 
 use super::motion_model::{Increment, MotionModel};
 use super::scan_match::ScanIncrement;
@@ -27,8 +30,10 @@ pub enum MotionSource {
     Encoders,
     /// Both, information-weighted.
     Fused,
-    /// They disagreed beyond the gate: the scan match where it constrains.
+    /// They disagreed beyond the gate on a braked interval: the scan match where it constrains.
     ScanOverruled,
+    /// They disagreed beyond the gate with no brake on: the encoders' increment unchanged.
+    ScanRefused,
 }
 
 /// One frame's fused motion.
@@ -125,6 +130,13 @@ pub fn fuse(encoder: &Increment, scan: Option<&ScanIncrement>, config: &FusionCo
     };
     let mut k = 1.0;
     let mut source = MotionSource::Fused;
+    if chi2 > config.gate_chi2 && encoder.braked_m <= 0.0 {
+        return Fused {
+            source: MotionSource::ScanRefused,
+            chi2,
+            ..alone
+        };
+    }
     if chi2 > config.gate_chi2 {
         source = MotionSource::ScanOverruled;
         for _ in 0..MAX_INFLATIONS {
@@ -244,26 +256,38 @@ mod tests {
     }
 
     #[test]
-    fn a_disagreement_beyond_the_gate_takes_the_scan_match() {
-        // Unbraked encoders say 0.1 m straight; the scan saw a 0.1 rad turn (a slipping wheel).
-        let enc = walk(0.0);
-        let s = scan(0.1, 0.0, 0.1, 0.002, 0.002);
+    fn a_disagreement_beyond_the_gate_takes_the_scan_match_only_with_a_brake_on() {
+        // A lightly braked left wheel (duty 0.1): the encoders say 0.1 m straight, the scan saw a
+        // 0.3 rad turn (the wheel skidded): the scan match wins.
+        let enc = walk(0.1);
+        assert!(enc.braked_m > 0.09);
+        let s = scan(0.1, 0.0, 0.3, 0.002, 0.002);
         let f = fuse(&enc, Some(&s), &FusionConfig::default());
         assert_eq!(f.source, MotionSource::ScanOverruled);
         assert!(f.chi2 > FusionConfig::default().gate_chi2);
         assert!(f.inflation > 1.0);
-        assert!((f.increment.relative.heading - 0.1).abs() < 0.01);
+        assert!((f.increment.relative.heading - 0.3).abs() < 0.01);
+        // No brake on: the same disagreement is the match's fault (a wrong wall in a turn).
+        let enc = walk(0.0);
+        assert_eq!(enc.braked_m, 0.0);
+        let f = fuse(&enc, Some(&s), &FusionConfig::default());
+        assert_eq!(f.source, MotionSource::ScanRefused);
+        assert!(f.chi2 > FusionConfig::default().gate_chi2);
+        assert_eq!(f.increment, enc);
     }
 
     #[test]
     fn a_partial_match_leaves_its_free_direction_to_the_encoders() {
-        // The scan constrains y and heading only (a wall along x): x stays the encoders'.
-        let enc = walk(0.0);
+        // The scan constrains y and heading only (a wall along x): x stays the encoders' but
+        // for what its correlation with the braked wheel's heading moves (lightly braked, so
+        // the disagreeing match may overrule them where it constrains). The scan's 0.5 m is
+        // not taken.
+        let enc = walk(0.1);
         let mut s = scan(0.5, 0.02, 0.01, 0.002, 0.002);
         s.information[(0, 0)] = 0.0;
         let f = fuse(&enc, Some(&s), &FusionConfig::default());
         let r = f.increment.relative;
-        assert!((r.x - enc.relative.x).abs() < 1e-3, "{r:?}");
+        assert!((r.x - enc.relative.x).abs() < 5e-3, "{r:?}");
         assert!(
             (r.y - 0.02).abs() < 2e-3 && (r.heading - 0.01).abs() < 2e-3,
             "{r:?}"

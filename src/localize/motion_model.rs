@@ -42,7 +42,13 @@ pub struct Increment {
     /// Time of the last increment added.
     pub t: f64,
     pub steps: u32,
+    /// Travel (|ds|) while a brake was on (duty above [`BRAKED_DUTY`]): only then may the
+    /// encoders be overruled by a scan match that disagrees with them.
+    pub braked_m: f64,
 }
+
+/// A brake duty above this makes an increment "braked" (the wheel may skid).
+pub const BRAKED_DUTY: f64 = 0.05;
 
 impl Default for Increment {
     fn default() -> Self {
@@ -53,6 +59,7 @@ impl Default for Increment {
             turn_rad: 0.0,
             t: 0.0,
             steps: 0,
+            braked_m: 0.0,
         }
     }
 }
@@ -113,6 +120,10 @@ impl Increment {
         self.relative = integrate_arc(&p, d.left_m, d.right_m, b);
         self.travel_m += ds.abs();
         self.turn_rad += dphi.abs();
+        let braked = |x: f64| !x.is_finite() || x > BRAKED_DUTY;
+        if braked(d.brake_left) || braked(d.brake_right) {
+            self.braked_m += ds.abs();
+        }
         self.t = d.t;
         self.steps += 1;
     }
@@ -141,6 +152,7 @@ impl Increment {
         self.relative = a * b;
         self.travel_m += other.travel_m;
         self.turn_rad += other.turn_rad;
+        self.braked_m += other.braked_m;
         if other.steps > 0 {
             self.t = other.t;
         }

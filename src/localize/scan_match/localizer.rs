@@ -131,7 +131,10 @@ impl Localizer for ScanMatching {
         }
         let scan = report.increment_from(&self.pose);
         let fused = self.motion.take(scan.as_ref());
-        if fused.source == MotionSource::ScanOverruled {
+        if matches!(
+            fused.source,
+            MotionSource::ScanOverruled | MotionSource::ScanRefused
+        ) {
             self.counts.disagreements += 1;
         }
         self.path.compose(&fused.increment);

@@ -161,7 +161,8 @@ fn a_single_wall_constrains_only_the_motion_across_it() {
     assert!((r.pose.x - truth.x).abs() < 0.003, "{r:?}");
     let info = r.quality.information;
     assert!(info[(1, 1)] < 1e-6 * info[(0, 0)], "{info}");
-    // Fused with the encoders' guess: x from the scan, y from the encoders.
+    // Fused with the guess of encoders on a braked walk (they disagree by 3 cm; with no brake
+    // on the match would be refused): x from the scan, y from the encoders.
     let model = MotionModel::new(MotionNoiseConfig::default(), 0.64);
     let mut enc = crate::localize::Increment::default();
     enc.add(
@@ -170,6 +171,7 @@ fn a_single_wall_constrains_only_the_motion_across_it() {
             dt: 0.1,
             left_m: 0.13,
             right_m: 0.13,
+            brake_left: 0.3,
             ..Default::default()
         },
         &model,
