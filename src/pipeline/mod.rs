@@ -201,6 +201,32 @@ pub struct Pipeline {
     localizer_seconds: f64,
     /// The estimate at recent frames, to bring late landmarks forward.
     history: late_landmarks::PoseHistory,
+    /// A replay's brakes: the duties the recording applied, which the motion model must see
+    /// (not the ones this pipeline commands, which never reached the wheels).
+    recorded_brakes: Option<RecordedBrakes>,
+}
+
+/// The duties a recording applied, looked up by time in order.
+#[derive(Debug, Clone, Default)]
+struct RecordedBrakes {
+    commands: Vec<BrakeCommand>,
+    next: usize,
+    current: BrakeDuties,
+}
+
+impl RecordedBrakes {
+    /// The duties on the brakes at `t` (the last command at or before it; released before any).
+    fn at(&mut self, t: Time) -> BrakeDuties {
+        while self.next < self.commands.len() && self.commands[self.next].t <= t {
+            let c = self.commands[self.next];
+            self.current = BrakeDuties {
+                left: c.left,
+                right: c.right,
+            };
+            self.next += 1;
+        }
+        self.current
+    }
 }
 
 impl Pipeline {
@@ -268,6 +294,7 @@ impl Pipeline {
             steps: 0,
             localizer_seconds: 0.0,
             history: late_landmarks::PoseHistory::default(),
+            recorded_brakes: None,
         })
     }
 
@@ -326,6 +353,17 @@ impl Pipeline {
         Cow::Owned(self.history.bring_forward(input.landmarks, t, &predicted))
     }
 
+    /// For a replay: the wheels had the recorded `commands` (none: released throughout), so the
+    /// motion model sees those duties, not this pipeline's commands, which the recording never
+    /// applied (a walk recorded without braking replayed with a braking controller would
+    /// otherwise count every imagined brake as a skidding wheel).
+    pub fn use_recorded_brakes(&mut self, commands: &[BrakeCommand]) {
+        self.recorded_brakes = Some(RecordedBrakes {
+            commands: commands.to_vec(),
+            ..RecordedBrakes::default()
+        });
+    }
+
     /// For a pipeline that watches but does not drive the brakes: the duties actually applied,
     /// which the motion model needs (a braked wheel slips).
     pub fn assume_applied(&mut self, command: &BrakeCommand) {
@@ -366,7 +404,10 @@ impl Pipeline {
         for r in readings {
             match self.odometer.update(r) {
                 Ok(Some(mut delta)) => {
-                    let applied = self.decider.applied();
+                    let applied = match self.recorded_brakes.as_mut() {
+                        Some(r) => r.at(delta.t),
+                        None => self.decider.applied(),
+                    };
                     delta.brake_left = applied.left;
                     delta.brake_right = applied.right;
                     self.motion.add(&delta, self.odometer.calibration().track_m);

@@ -102,6 +102,7 @@ pub fn replay_pipeline(
         brakes: false,
         ..ReadOptions::default()
     };
+    pipeline.use_recorded_brakes(dataset.brake_commands());
     progress.set_length(dataset.depth_index().len() as u64);
     let mut io = Paired {
         source: DatasetSource::new(dataset, options),
