@@ -109,10 +109,14 @@ pub struct MotionNoiseConfig {
 impl Default for MotionNoiseConfig {
     fn default() -> Self {
         MotionNoiseConfig {
-            rot_var_per_rad: 0.004,
-            rot_var_per_m: 0.0004,
-            travel_var_per_m: 0.0004,
-            travel_var_per_rad: 0.0001,
+            // Fitted loosely (about 2-4x the sd) to the simulator's free-rolling wheels: on a 90 s
+            // walk without braking the encoders' error over 1 s was 0.8 mm in travel and 2.6 mrad
+            // in heading (mostly the counts' quantisation); 16x these variances scattered the
+            // particles 10x wider than the truth and FastSLAM dragged its map (ATE 0.13 m vs 0.02).
+            rot_var_per_rad: 0.00025,
+            rot_var_per_m: 0.000025,
+            travel_var_per_m: 0.000025,
+            travel_var_per_rad: 0.00000625,
             brake_slip_var_per_m: 0.4,
         }
     }
@@ -182,6 +186,14 @@ pub struct FastSlamConfig {
     /// Mahalanobis gate (chi-square, 2 degrees of freedom): 13.8 rejects 1 in 1000 consistent
     /// observations. An observation no particle can explain within it is rejected and counted.
     pub gate_chi2: f64,
+    /// Lost: mapped tags in view but every observation of them gated for this many frames in a
+    /// row; then some particles are re-drawn from those observations (0 = never).
+    pub relocalize_after_gated_frames: u32,
+    /// The fraction of the particles re-drawn when lost (Mixture MCL; 1 = all).
+    pub relocalize_fraction: f64,
+    /// With one mapped tag in view the pose lies on a circle around it: the heading is drawn
+    /// this far (standard deviation) about the particle's own, the position follows from it.
+    pub relocalize_heading_sigma_rad: f64,
 }
 
 impl Default for FastSlamConfig {
@@ -191,6 +203,9 @@ impl Default for FastSlamConfig {
             mode: FastSlamMode::Mapping,
             resample_below_ess_fraction: 0.5,
             gate_chi2: 13.8,
+            relocalize_after_gated_frames: 5,
+            relocalize_fraction: 0.5,
+            relocalize_heading_sigma_rad: 0.5,
         }
     }
 }
@@ -252,6 +267,11 @@ impl LocalizerConfig {
                 1.0,
             );
             v.positive("gate_chi2", f.gate_chi2);
+            v.within("relocalize_fraction", f.relocalize_fraction, 0.0, 1.0);
+            v.non_negative(
+                "relocalize_heading_sigma_rad",
+                f.relocalize_heading_sigma_rad,
+            );
         });
     }
 }

@@ -81,8 +81,12 @@ pub struct LocalizerCounts {
     /// Observations with a range or bearing that is not finite, or a range not above zero.
     pub bad_measurements: u64,
     pub resamples: u64,
-    /// Times every weight collapsed and the particles were re-seeded around the last estimate.
+    /// Times every weight collapsed: the histogram PF re-seeds around the last estimate,
+    /// FastSLAM leaves the weights uniform.
     pub recoveries: u64,
+    /// Times FastSLAM found itself lost (mapped tags in view, every observation of them gated
+    /// for `relocalize_after_gated_frames` frames) and re-drew particles from those observations.
+    pub relocalizations: u64,
 }
 
 /// The seam every localizer plugs into.

@@ -226,9 +226,11 @@ mod tests {
         }
         let (a, b) = (coarse.covariance[(0, 0)], fine.covariance[(0, 0)]);
         assert!((a - b).abs() < 1e-3 * a, "{a} vs {b}");
-        assert!((a - 0.0004).abs() < 1e-6, "travel variance after 1 m: {a}");
+        let alpha = MotionNoiseConfig::default();
+        let a3 = alpha.travel_var_per_m;
+        assert!((a - a3).abs() < 1e-3 * a3, "travel variance after 1 m: {a}");
         // Heading variance after 1 m straight: alpha_2 * 1 m.
-        assert!((coarse.covariance[(2, 2)] - 0.0004).abs() < 1e-9);
+        assert!((coarse.covariance[(2, 2)] - alpha.rot_var_per_m).abs() < 1e-12);
     }
 
     #[test]

@@ -18,6 +18,12 @@
 //! is rejected and counted: no pose hypothesis explains it (a moved tag, a misdetection). Weights
 //! are log weights; systematic resampling runs when the effective sample size drops below the
 //! configured fraction. Landmark maps are persistent tries shared between particles.
+//!
+//! **Lost and found**: when tags the particles have mapped are in view but every observation of
+//! them is gated for `relocalize_after_gated_frames` frames running, no particle is near the
+//! truth any more (a long blind stretch on biased odometry). A fraction of the particles is then
+//! re-drawn from those observations, each from its own map (sensor resetting / Mixture MCL,
+//! Lenser and Veloso 2000, Thrun et al. 2001), and counted in `relocalizations`.
 
 mod landmark_map;
 
@@ -82,6 +88,11 @@ pub struct FastSlam {
     counts: LocalizerCounts,
     t: f64,
     parents: Vec<usize>,
+    /// Frames in a row in which mapped tags were seen and every observation of them gated.
+    gated_frames: u32,
+    /// Test-only cripple: FastSLAM 2.0 drawing its poses from the motion model alone.
+    #[cfg(test)]
+    motion_proposal: bool,
 }
 
 impl FastSlam {
@@ -122,6 +133,9 @@ impl FastSlam {
             counts: LocalizerCounts::default(),
             t: 0.0,
             parents: Vec::with_capacity(n),
+            gated_frames: 0,
+            #[cfg(test)]
+            motion_proposal: false,
         };
         f.reset(Pose2::IDENTITY, 0.0);
         f
@@ -193,6 +207,18 @@ impl FastSlam {
             p.pose = sampler.sample(&p.pose, &mut self.rng);
         }
         self.pending = Increment::default();
+    }
+
+    /// Splits `valid` into the observations some particle explains within the gate and the rest.
+    fn gate(
+        &self,
+        valid: &[Measurement],
+        with_motion: bool,
+    ) -> (Vec<Measurement>, Vec<Measurement>) {
+        valid
+            .iter()
+            .copied()
+            .partition(|m| self.passes_gate(m, with_motion))
     }
 
     /// Whether some particle explains `m` within the gate, its landmark known to all particles.
@@ -286,6 +312,10 @@ impl FastSlam {
             let l = hx * cov * hx.transpose() + s_m;
             let nu = range_bearing::innovation(&m.z, &range_bearing::predict(&mean, &lm.mean));
             log_like += gaussian_log_density(&nu, &l);
+            #[cfg(test)]
+            if self.motion_proposal {
+                continue;
+            }
             // The pose update, iterated (Gauss-Newton): after a long stretch without tags the
             // motion spread is wide (a braked wheel may have skidded), and one linearisation at
             // the prediction puts the mean off the measurement's circle.
@@ -324,6 +354,89 @@ impl FastSlam {
         log_like
     }
 
+    /// Lost: re-draws `relocalize_fraction` of the particles (evenly spread over the indices)
+    /// from the gated observations of tags in each particle's own map (sensor resetting,
+    /// Mixture MCL: Lenser and Veloso 2000, Thrun et al. 2001). The weights start over uniform;
+    /// this frame's update then weighs old and new particles alike.
+    fn relocalize(&mut self, gated: &[Measurement]) {
+        self.flush_motion();
+        let n = self.particles.len();
+        let k = ((self.config.relocalize_fraction * n as f64).round() as usize).min(n);
+        if k == 0 {
+            return;
+        }
+        for j in 0..k {
+            let i = j * n / k;
+            if let Some(pose) = self.pose_from_observations(i, gated) {
+                self.particles[i].pose = pose;
+            }
+        }
+        self.log_w.fill(-(n as f64).ln());
+        self.counts.relocalizations += 1;
+    }
+
+    /// A pose drawn for particle `i` from its observations of landmarks in its own map: the
+    /// pose that best explains them (Gauss-Newton from a pose placed by the nearest tag, its
+    /// heading from a pair of tags), drawn with that fit's covariance. With a single tag the pose
+    /// lies on a circle about it: the heading is then held near the particle's own by a prior of
+    /// `relocalize_heading_sigma_rad`.
+    fn pose_from_observations(&mut self, i: usize, gated: &[Measurement]) -> Option<Pose2> {
+        let map = &self.particles[i].map;
+        let mapped: Vec<(Measurement, LandmarkEstimate)> = gated
+            .iter()
+            .filter_map(|m| map.get(m.id).map(|lm| (*m, *lm)))
+            .collect();
+        let prior = self.particles[i].pose.heading;
+        let point = |m: &Measurement| m.z.x * Vector2::new(m.z.y.cos(), m.z.y.sin());
+        let a = (0..mapped.len()).min_by(|&i, &j| mapped[i].0.z.x.total_cmp(&mapped[j].0.z.x))?;
+        let (pa, ma) = (point(&mapped[a].0), mapped[a].1.mean);
+        let far = (0..mapped.len()).filter(|&j| j != a).max_by(|&i, &j| {
+            let d = |k: usize| (point(&mapped[k].0) - pa).norm();
+            d(i).total_cmp(&d(j))
+        });
+        let theta = match far {
+            Some(b) => {
+                let (dw, dv) = (mapped[b].1.mean - ma, point(&mapped[b].0) - pa);
+                dw.y.atan2(dw.x) - dv.y.atan2(dv.x)
+            }
+            None => prior,
+        };
+        let (s, c) = theta.sin_cos();
+        let p = ma - Vector2::new(c * pa.x - s * pa.y, s * pa.x + c * pa.y);
+        let mut x = Pose2::new(p.x, p.y, theta);
+        let heading_info = if mapped.len() == 1 {
+            self.config.relocalize_heading_sigma_rad.max(1e-6).powi(-2)
+        } else {
+            0.0
+        };
+        let mut info = Matrix3::zeros();
+        for _ in 0..10 {
+            info = Matrix3::zeros();
+            let mut g = Vector3::zeros();
+            for (m, lm) in &mapped {
+                let (hx, hm) = range_bearing::jacobians(&x, &lm.mean)?;
+                let s_inv = (hm * lm.covariance * hm.transpose() + m.r).try_inverse()?;
+                let nu = range_bearing::innovation(&m.z, &range_bearing::predict(&x, &lm.mean));
+                info += hx.transpose() * s_inv * hx;
+                g += hx.transpose() * s_inv * nu;
+            }
+            info[(2, 2)] += heading_info;
+            g.z += heading_info * crate::geometry::angle_diff(prior, x.heading);
+            let dx = info.try_inverse()? * g;
+            x = Pose2::new(x.x + dx.x, x.y + dx.y, x.heading + dx.z);
+            if dx.norm() < 1e-9 {
+                break;
+            }
+        }
+        let e = symmetric_sqrt(&info.try_inverse()?) * standard_normal3(&mut self.rng);
+        let pose = Pose2::new(
+            x.x + e.x,
+            x.y + e.y,
+            crate::geometry::wrap_angle(x.heading + e.z),
+        );
+        pose.is_finite().then_some(pose)
+    }
+
     fn resample_if_needed(&mut self) {
         let n = self.particles.len() as f64;
         if effective_sample_size(&self.log_w) >= self.config.resample_below_ess_fraction * n {
@@ -357,6 +470,7 @@ impl Localizer for FastSlam {
         self.log_w = vec![-(n as f64).ln(); n];
         self.pending = Increment::default();
         self.t = t;
+        self.gated_frames = 0;
     }
 
     fn predict(&mut self, odometry: &OdometryDelta) {
@@ -383,15 +497,27 @@ impl Localizer for FastSlam {
         if !with_motion {
             self.flush_motion();
         }
-        let mut used = Vec::with_capacity(valid.len());
-        for m in valid {
-            if self.passes_gate(&m, with_motion) {
-                used.push(m);
-            } else {
-                self.counts.gated += 1;
-                report.rejected += 1;
-            }
+        let (mut used, mut gated) = self.gate(&valid, with_motion);
+        // Lost: tags it has mapped in view, and none of them explained, frame after frame.
+        let mapped = |ms: &[Measurement], f: &Self| {
+            ms.iter()
+                .filter(|m| f.particles[0].map.get(m.id).is_some())
+                .count()
+        };
+        let (mapped_used, mapped_gated) = (mapped(&used, self), mapped(&gated, self));
+        if mapped_gated > 0 && mapped_used == 0 {
+            self.gated_frames += 1;
+        } else if mapped_used > 0 {
+            self.gated_frames = 0;
         }
+        let after = self.config.relocalize_after_gated_frames;
+        if after > 0 && self.gated_frames >= after {
+            self.gated_frames = 0;
+            self.relocalize(&gated);
+            (used, gated) = self.gate(&valid, with_motion);
+        }
+        self.counts.gated += gated.len() as u64;
+        report.rejected += gated.len() as u32;
         if used.is_empty() {
             return report;
         }
@@ -474,5 +600,7 @@ fn gaussian_log_density(nu: &Vector2<f64>, s: &Matrix2<f64>) -> f64 {
     }
 }
 
+#[cfg(test)]
+mod scenario_tests;
 #[cfg(test)]
 mod tests;

@@ -444,7 +444,15 @@ fn localization_mode_without_a_map_is_an_error() {
 
 #[test]
 fn resampling_shares_landmark_maps_instead_of_copying_them() {
-    let mut f = filter(FastSlamVersion::Two, MotionNoiseConfig::default(), 9);
+    // Wide motion noise, so the filter resamples often.
+    let wide = MotionNoiseConfig {
+        rot_var_per_rad: 0.004,
+        rot_var_per_m: 0.0004,
+        travel_var_per_m: 0.0004,
+        travel_var_per_rad: 0.0001,
+        ..MotionNoiseConfig::default()
+    };
+    let mut f = filter(FastSlamVersion::Two, wide, 9);
     walk(&mut f, 0.04, true, 9);
     assert!(f.counts().resamples > 0);
     // After resampling, particles descending from one parent hold the same landmark nodes for
