@@ -88,17 +88,22 @@ pub struct LocalizerCounts {
     /// Observations with a range or bearing that is not finite, or a range not above zero.
     pub bad_measurements: u64,
     pub resamples: u64,
-    /// Times every weight collapsed and the particles were re-seeded around the last estimate.
+    /// Times every weight collapsed: the histogram PF re-seeds around the last estimate,
+    /// FastSLAM leaves the weights uniform.
     pub recoveries: u64,
     /// Frames whose scan match was refused (too few points or inliers, no structure, diverged):
     /// the encoders alone moved the walker.
     pub fallbacks: u64,
     /// Frames matched in some directions only (a single wall): the encoders filled the others.
     pub degenerate: u64,
-    /// Frames where encoders and scan match disagreed beyond the fusion gate (scan match taken).
+    /// Frames where encoders and scan match disagreed beyond the fusion gate (the scan match
+    /// taken on a braked interval, refused otherwise).
     pub disagreements: u64,
     /// Obstacle points skipped because a coordinate was not finite.
     pub non_finite_points: u64,
+    /// Times FastSLAM found itself lost (mapped tags in view, every observation of them gated
+    /// for `relocalize_after_gated_frames` frames) and re-drew particles from those observations.
+    pub relocalizations: u64,
 }
 
 /// The seam every localizer plugs into.
