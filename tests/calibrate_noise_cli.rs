@@ -102,6 +102,10 @@ fn motion_noise_on_a_simulated_walk_writes_a_config_that_loads() {
     let after = std::fs::read_to_string(&config).unwrap();
     assert!(after.contains("# alpha_3: travel variance per metre travelled"));
     assert_eq!(before.lines().count(), after.lines().count());
+    // Comment lines above a rewritten key stay too.
+    for line in before.lines().filter(|l| l.trim_start().starts_with('#')) {
+        assert!(after.contains(line), "lost: {line}");
+    }
     // Everything outside [localizer.motion] is untouched.
     let other = |s: &str| {
         s.lines()

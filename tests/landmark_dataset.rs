@@ -135,11 +135,42 @@ fn config(odometry: Option<OdometryCalibration>) -> DatasetConfig {
     }
 }
 
-/// Runs `rollator eval --localizer all --json` and returns (localizer, ATE, observations used).
-fn eval_all(dataset: &Path, out: &Path) -> Vec<(String, f64, u64)> {
-    let run = Command::new(env!("CARGO_BIN_EXE_rollator"))
-        .args(["eval", "--dataset"])
-        .arg(dataset)
+/// The shipped configuration with a motion model wide enough for odometry that is a few percent
+/// off (the variances shipped before they were fitted to the simulator's well-calibrated wheels,
+/// 16 times the fitted ones). The filters' motion noise has to cover what the encoders get wrong:
+/// on a miscalibrated walker that is the bias `rollator calibrate motion-noise` reports, and the
+/// shipped values, fitted to unbiased wheels, are 6 standard deviations short of a 2 % wheel.
+fn wide_motion_noise_config(dir: &Path) -> std::path::PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("rollator.toml")).unwrap();
+    let calibration = format!("\"{}/calibration/", root.display());
+    let mut out = String::new();
+    for line in text.lines() {
+        let key = line.split('=').next().unwrap_or("").trim();
+        let line = match key {
+            "rot_var_per_rad" => "rot_var_per_rad = 0.004".to_string(),
+            "rot_var_per_m" => "rot_var_per_m = 0.0004".to_string(),
+            "travel_var_per_m" => "travel_var_per_m = 0.0004".to_string(),
+            "travel_var_per_rad" => "travel_var_per_rad = 0.0001".to_string(),
+            _ => line.replace("\"calibration/", &calibration),
+        };
+        out.push_str(&line);
+        out.push('\n');
+    }
+    let file = dir.join("wide-motion-noise.toml");
+    std::fs::write(&file, out).unwrap();
+    file
+}
+
+/// Runs `rollator eval --localizer all --json` (with `config` when given) and returns
+/// (localizer, ATE, observations used).
+fn eval_all(dataset: &Path, out: &Path, config: Option<&Path>) -> Vec<(String, f64, u64)> {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_rollator"));
+    command.args(["eval", "--dataset"]).arg(dataset);
+    if let Some(config) = config {
+        command.arg("--config").arg(config);
+    }
+    let run = command
         .args(["--localizer", "all", "--json", "--out"])
         .arg(out)
         .output()
@@ -167,7 +198,13 @@ fn assert_fastslam_beats_dead_reckoning(rows: &[(String, f64, u64)]) {
     let names: Vec<&str> = rows.iter().map(|r| r.0.as_str()).collect();
     assert_eq!(
         names,
-        ["dead-reckoning", "histogram-pf", "fastslam1", "fastslam2"]
+        [
+            "dead-reckoning",
+            "histogram-pf",
+            "fastslam1",
+            "fastslam2",
+            "scan-matching"
+        ]
     );
     let ate = |name: &str| rows.iter().find(|r| r.0 == name).unwrap();
     let dr = ate("dead-reckoning").1;
@@ -198,7 +235,8 @@ fn fastslam_from_landmarks_and_biased_velocity_odometry() {
         }
     });
     assert!(seen > 500, "only {seen} observations");
-    let rows = eval_all(&ds, &dir.path().join("eval"));
+    let config = wide_motion_noise_config(dir.path());
+    let rows = eval_all(&ds, &dir.path().join("eval"), Some(&config));
     assert_fastslam_beats_dead_reckoning(&rows);
     // Dead reckoning consumed every velocity interval.
     let metrics: serde_json::Value = serde_json::from_str(
@@ -264,7 +302,8 @@ fn fastslam_from_landmarks_and_miscalibrated_encoders() {
             .unwrap();
         }
     });
-    let rows = eval_all(&ds, &dir.path().join("eval"));
+    let config = wide_motion_noise_config(dir.path());
+    let rows = eval_all(&ds, &dir.path().join("eval"), Some(&config));
     assert_fastslam_beats_dead_reckoning(&rows);
 }
 

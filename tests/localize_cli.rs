@@ -10,7 +10,7 @@ fn json(out: &std::process::Output) -> serde_json::Value {
 }
 
 #[test]
-fn eval_all_runs_the_four_localizers_in_the_pipeline_and_scores_their_maps() {
+fn eval_all_runs_every_localizer_in_the_pipeline_and_scores_their_maps() {
     let out = tempfile::tempdir().unwrap();
     let o = out.path().to_str().unwrap();
     let v = json(&rollator(&[
@@ -30,7 +30,13 @@ fn eval_all_runs_the_four_localizers_in_the_pipeline_and_scores_their_maps() {
         .collect();
     assert_eq!(
         names,
-        ["dead-reckoning", "histogram-pf", "fastslam1", "fastslam2"]
+        [
+            "dead-reckoning",
+            "histogram-pf",
+            "fastslam1",
+            "fastslam2",
+            "scan-matching"
+        ]
     );
     for r in rows {
         let d = r["dragged_fraction"]
@@ -45,7 +51,7 @@ fn eval_all_runs_the_four_localizers_in_the_pipeline_and_scores_their_maps() {
         );
     }
     // The FastSLAMs saw the corner's tags in the colour frames.
-    for r in &rows[2..] {
+    for r in &rows[2..4] {
         assert!(
             r["counts"]["observations_used"].as_u64().unwrap() > 10,
             "{r}"

@@ -150,7 +150,9 @@ impl Localizer for HistogramPf {
     fn correct(&mut self, observations: &Observations<'_>) -> CorrectionReport {
         let c = &self.config;
         let first = self.particles[0].matcher.map().is_empty();
-        if !first && self.pending.travel_m < c.min_travel_m && self.pending.turn_rad < c.min_turn_rad
+        if !first
+            && self.pending.travel_m < c.min_travel_m
+            && self.pending.turn_rad < c.min_turn_rad
         {
             return CorrectionReport::default();
         }

@@ -174,15 +174,13 @@ pub fn build_localizer(
             setup.odometry.track_m,
             c.dead_reckoning.clone(),
         )),
-        LocalizerKind::HistogramPf => {
-            Box::new(HistogramPf::new(
-                c.histogram_pf.clone(),
-                c.scan_matching.clone(),
-                c.fusion.clone(),
-                motion,
-                setup.seed,
-            ))
-        }
+        LocalizerKind::HistogramPf => Box::new(HistogramPf::new(
+            c.histogram_pf.clone(),
+            c.scan_matching.clone(),
+            c.fusion.clone(),
+            motion,
+            setup.seed,
+        )),
         LocalizerKind::FastSlam1 | LocalizerKind::FastSlam2 => {
             let version = if kind == LocalizerKind::FastSlam1 {
                 FastSlamVersion::One

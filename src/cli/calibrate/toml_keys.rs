@@ -33,11 +33,17 @@ pub fn set_keys(file: &Path, table: &[&str], values: &[(&str, f64)]) -> Result<(
         .ok_or_else(|| anyhow!("{}: [{}] is not a table", file.display(), table.join(".")))?;
     for (key, v) in values {
         let mut value = toml_edit::Value::from(round_sig(*v));
-        if let Some(old) = t.get(key).and_then(|i| i.as_value()) {
-            // Keep the old value's spacing and trailing comment.
-            *value.decor_mut() = old.decor().clone();
+        match t.get_mut(key).and_then(|i| i.as_value_mut()) {
+            // Replaced in place: the key keeps the comment lines above it, the value its spacing
+            // and trailing comment.
+            Some(old) => {
+                *value.decor_mut() = old.decor().clone();
+                *old = value;
+            }
+            None => {
+                t.insert(key, toml_edit::Item::Value(value));
+            }
         }
-        t.insert(key, toml_edit::Item::Value(value));
     }
     let out = doc.to_string();
     rollator::config::parse_toml::<RunConfig>(file, &out)

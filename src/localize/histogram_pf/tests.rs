@@ -164,12 +164,13 @@ fn matching_its_own_maps_corrects_a_slipping_wheel_on_every_seed() {
 
 #[test]
 fn without_slip_it_stays_with_the_encoders() {
-    // Exact encoders: the filter may not do worse than a few centimetres.
+    // Exact encoders: the filter may do no worse than the bound for walks without
+    // braking, max(1.5 x dead reckoning's ATE, 0.05 m).
     for seed in 0..4 {
         let mut f = pf(seed);
         let w = walk(&mut f, 0.0);
         assert!(w.dr_error < 1e-9, "{}", w.dr_error);
-        assert!(w.pf_error < 0.03, "seed {seed}: {}", w.pf_error);
+        assert!(w.pf_error < 0.05, "seed {seed}: {}", w.pf_error);
     }
 }
 
@@ -241,7 +242,10 @@ fn a_frame_no_map_explains_is_left_to_the_encoders_and_counted() {
     assert_eq!(f.counts().fallbacks, 1);
     assert_eq!(f.counts().updates, 0);
     let e = f.estimate().pose;
-    assert!((e.x - (pose.x + 0.1)).abs() < 0.02 && (e.y - pose.y).abs() < 0.02, "{e:?}");
+    assert!(
+        (e.x - (pose.x + 0.1)).abs() < 0.02 && (e.y - pose.y).abs() < 0.02,
+        "{e:?}"
+    );
     let sum: f64 = f.log_weights().iter().map(|w| w.exp()).sum();
     assert!((sum - 1.0).abs() < 1e-9);
 }
@@ -271,4 +275,3 @@ fn nan_and_empty_frames_change_nothing_but_the_motion() {
     assert_eq!(f.counts().updates, 0);
     assert_eq!(f.counts().non_finite_points, 20);
 }
-
