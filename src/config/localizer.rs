@@ -176,6 +176,18 @@ pub enum FastSlamMode {
     Localization,
 }
 
+/// What moves FastSLAM's particles between landmark updates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum FastSlamMotion {
+    /// The encoders alone, through the motion model.
+    Encoders,
+    /// The encoders fused with each frame's scan match (`[localizer.scan_matching]`,
+    /// `[localizer.fusion]`): where a braked wheel skids, the walls say how the walker moved.
+    #[default]
+    Fused,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FastSlamConfig {
@@ -193,6 +205,8 @@ pub struct FastSlamConfig {
     /// With one mapped tag in view the pose lies on a circle around it: the heading is drawn
     /// this far (standard deviation) about the particle's own, the position follows from it.
     pub relocalize_heading_sigma_rad: f64,
+    /// The prediction: `fused` (encoders and scan match) or `encoders`.
+    pub motion: FastSlamMotion,
 }
 
 impl Default for FastSlamConfig {
@@ -205,6 +219,7 @@ impl Default for FastSlamConfig {
             relocalize_after_gated_frames: 5,
             relocalize_fraction: 0.5,
             relocalize_heading_sigma_rad: 0.5,
+            motion: FastSlamMotion::Fused,
         }
     }
 }

@@ -14,9 +14,9 @@
 //! refused and the encoders' increment kept.
 
 use super::motion_model::{Increment, MotionModel};
-use super::scan_match::ScanIncrement;
+use super::scan_match::{MatchStatus, ScanIncrement, ScanMatcher};
 use super::OdometryDelta;
-use crate::config::FusionConfig;
+use crate::config::{FusionConfig, ScanMatchingConfig};
 use crate::geometry::{angle_diff, Pose2};
 use nalgebra::{Matrix3, Vector3};
 
@@ -165,6 +165,71 @@ pub fn fuse(encoder: &Increment, scan: Option<&ScanIncrement>, config: &FusionCo
         source,
         chi2,
         inflation: k,
+    }
+}
+
+/// The filters' motion source: the encoders fused with each frame's scan match, the matcher's
+/// local map kept in an odometry frame of its own (the filters' corrections never move it, so a
+/// landmark update cannot tear the local map). Yields one fused [`Increment`] per frame.
+#[derive(Debug, Clone)]
+pub struct ScanOdometry {
+    matcher: ScanMatcher,
+    motion: FusedMotion,
+    /// Where the fused increments have taken the walker in the odometry frame.
+    pose: Pose2,
+}
+
+/// What one frame's scan odometry did, for the filter's counters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScanOdometryFrame {
+    pub fused: Fused,
+    pub status: MatchStatus,
+    pub non_finite: usize,
+}
+
+impl ScanOdometry {
+    pub fn new(scan: ScanMatchingConfig, fusion: FusionConfig, model: MotionModel) -> Self {
+        ScanOdometry {
+            matcher: ScanMatcher::new(scan),
+            motion: FusedMotion::new(model, fusion),
+            pose: Pose2::IDENTITY,
+        }
+    }
+
+    /// Forgets the map and the motion since the last frame.
+    pub fn reset(&mut self) {
+        self.matcher.reset();
+        self.motion.clear();
+        self.pose = Pose2::IDENTITY;
+    }
+
+    /// Adds one encoder increment.
+    pub fn add(&mut self, d: &OdometryDelta) {
+        self.motion.add(d);
+    }
+
+    /// The encoders' motion since the last frame.
+    pub fn encoder(&self) -> &Increment {
+        self.motion.encoder()
+    }
+
+    /// Registers a frame's obstacle points (walker frame), fuses the match with the encoders'
+    /// motion since the last frame, maps the frame at the fused pose, and returns that motion.
+    pub fn frame(&mut self, points: &[nalgebra::Vector2<f64>]) -> ScanOdometryFrame {
+        let predicted = self.pose * self.motion.encoder().relative;
+        let report = self.matcher.register(points, &predicted);
+        let scan = report.increment_from(&self.pose);
+        let fused = self.motion.take(scan.as_ref());
+        let next = self.pose * fused.increment.relative;
+        if next.is_finite() {
+            self.pose = next;
+        }
+        self.matcher.commit(&self.pose);
+        ScanOdometryFrame {
+            fused,
+            status: report.status,
+            non_finite: report.non_finite,
+        }
     }
 }
 

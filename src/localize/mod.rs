@@ -18,11 +18,13 @@ mod odometry;
 mod particles;
 pub mod range_bearing;
 pub mod scan_match;
+#[cfg(test)]
+mod test_room;
 mod velocity;
 
 pub use dead_reckoning::{integrate_arc, DeadReckoning};
 pub use fastslam::{FastSlam, FastSlamVersion, LandmarkEstimate, LandmarkMap};
-pub use fused_motion::{Fused, FusedMotion, MotionSource};
+pub use fused_motion::{Fused, FusedMotion, MotionSource, ScanOdometry, ScanOdometryFrame};
 pub use histogram_pf::HistogramPf;
 pub use motion_model::{symmetric_sqrt, Increment, IncrementSampler, MotionModel};
 pub use odometry::{Odometer, OdometryDelta, OdometryRejection, OdometryRejections};
@@ -35,7 +37,9 @@ pub use scan_match::{
 };
 pub use velocity::{velocity_deltas, VelocityDeltas, MAX_VELOCITY_INTERVAL_S};
 
-use crate::config::{FastSlamMode, LocalizerConfig, LocalizerKind, OdometryCalibration, TagMap};
+use crate::config::{
+    FastSlamMode, FastSlamMotion, LocalizerConfig, LocalizerKind, OdometryCalibration, TagMap,
+};
 use crate::geometry::Pose2;
 use crate::landmarks::MeasurementNoise;
 use crate::map::OccupancyGrid;
@@ -191,14 +195,21 @@ pub fn build_localizer(
                 FastSlamMode::Mapping => None,
                 FastSlamMode::Localization => Some(setup.tags.ok_or(LocalizeError::NoTagMap)?),
             };
-            Box::new(FastSlam::new(
+            let fused = (c.fastslam.motion == FastSlamMotion::Fused).then(|| {
+                ScanOdometry::new(c.scan_matching.clone(), c.fusion.clone(), motion.clone())
+            });
+            let slam = FastSlam::new(
                 version,
                 c.fastslam.clone(),
                 motion,
                 setup.measurement,
                 known,
                 setup.seed,
-            ))
+            );
+            Box::new(match fused {
+                Some(front) => slam.with_scan_odometry(front),
+                None => slam,
+            })
         }
         LocalizerKind::ScanMatching => Box::new(ScanMatching::new(
             c.scan_matching.clone(),

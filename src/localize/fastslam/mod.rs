@@ -29,11 +29,13 @@ mod landmark_map;
 
 pub use landmark_map::{LandmarkEstimate, LandmarkMap};
 
+use super::fused_motion::{MotionSource, ScanOdometry};
 use super::motion_model::{standard_normal3, symmetric_sqrt, Increment, MotionModel};
 use super::particles::{
     effective_sample_size, normalize_log_weights, systematic_resample, weighted_pose,
 };
 use super::range_bearing;
+use super::scan_match::{FallbackReason, MatchStatus};
 use super::{
     CorrectionReport, Localizer, LocalizerCounts, Observations, OdometryDelta, PoseEstimate,
 };
@@ -84,6 +86,8 @@ pub struct FastSlam {
     particles: Vec<Particle>,
     log_w: Vec<f64>,
     pending: Increment,
+    /// The motion source when it is the fused one (encoders + scan match); `None`: encoders.
+    front: Option<ScanOdometry>,
     rng: ChaCha8Rng,
     counts: LocalizerCounts,
     t: f64,
@@ -128,6 +132,7 @@ impl FastSlam {
             particles: Vec::with_capacity(n),
             log_w: Vec::with_capacity(n),
             pending: Increment::default(),
+            front: None,
             // A stream of its own: other consumers of the run's seed do not shift it.
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0xFA57_51A3),
             counts: LocalizerCounts::default(),
@@ -139,6 +144,53 @@ impl FastSlam {
         };
         f.reset(Pose2::IDENTITY, 0.0);
         f
+    }
+
+    /// Predicts with the encoders fused with each frame's scan match instead of the encoders
+    /// alone: at every frame the fused increment joins the pending motion.
+    pub fn with_scan_odometry(mut self, front: ScanOdometry) -> Self {
+        self.front = Some(front);
+        self
+    }
+
+    /// The pending motion plus, with the fused source, the encoders since its last frame.
+    fn motion_so_far(&self) -> std::borrow::Cow<'_, Increment> {
+        match &self.front {
+            Some(front) if !front.encoder().is_empty() => {
+                let mut total = self.pending.clone();
+                total.compose(front.encoder());
+                std::borrow::Cow::Owned(total)
+            }
+            _ => std::borrow::Cow::Borrowed(&self.pending),
+        }
+    }
+
+    /// The fused source's frame: its motion joins the pending motion; counted.
+    fn scan_odometry_frame(&mut self, points: &[Vector2<f64>]) {
+        let Some(front) = self.front.as_mut() else {
+            return;
+        };
+        let frame = front.frame(points);
+        let c = &mut self.counts;
+        c.non_finite_points += frame.non_finite as u64;
+        match frame.status {
+            MatchStatus::Matched => {}
+            MatchStatus::Partial { .. } => c.degenerate += 1,
+            MatchStatus::Fallback(FallbackReason::EmptyMap) => {}
+            MatchStatus::Fallback(_) => c.fallbacks += 1,
+        }
+        if matches!(
+            frame.fused.source,
+            MotionSource::ScanOverruled | MotionSource::ScanRefused
+        ) {
+            c.disagreements += 1;
+        }
+        if !frame.fused.increment.is_empty() {
+            self.pending.compose(&frame.fused.increment);
+        }
+        if self.pending.travel_m > FLUSH_TRAVEL_M || self.pending.turn_rad > FLUSH_TURN_RAD {
+            self.flush_motion();
+        }
     }
 
     pub fn particle_count(&self) -> usize {
@@ -469,21 +521,30 @@ impl Localizer for FastSlam {
         self.particles = vec![Particle { pose, map }; n];
         self.log_w = vec![-(n as f64).ln(); n];
         self.pending = Increment::default();
+        if let Some(front) = self.front.as_mut() {
+            front.reset();
+        }
         self.t = t;
         self.gated_frames = 0;
     }
 
     fn predict(&mut self, odometry: &OdometryDelta) {
-        self.pending.add(odometry, &self.motion);
         if odometry.t.is_finite() {
             self.t = self.t.max(odometry.t);
         }
+        if let Some(front) = self.front.as_mut() {
+            // Held until the frame, when the scan match joins it.
+            front.add(odometry);
+            return;
+        }
+        self.pending.add(odometry, &self.motion);
         if self.pending.travel_m > FLUSH_TRAVEL_M || self.pending.turn_rad > FLUSH_TURN_RAD {
             self.flush_motion();
         }
     }
 
     fn correct(&mut self, observations: &Observations<'_>) -> CorrectionReport {
+        self.scan_odometry_frame(observations.obstacle_points);
         let valid = self.validate(observations.landmarks);
         let mut report = CorrectionReport {
             used: 0,
@@ -560,7 +621,7 @@ impl Localizer for FastSlam {
 
     fn estimate(&self) -> PoseEstimate {
         let (mean, cov) = weighted_pose(self.particles.iter().map(|p| p.pose), &self.log_w);
-        let (pose, motion_cov) = self.pending.predict(&mean);
+        let (pose, motion_cov) = self.motion_so_far().predict(&mean);
         PoseEstimate {
             t: self.t,
             pose,

@@ -470,3 +470,51 @@ fn resampling_shares_landmark_maps_instead_of_copying_them() {
         "only {shared} particles share a landmark node with particle 0"
     );
 }
+
+/// The room loop with a braked left wheel under-reading 5 %, no tags in view: FastSLAM is only
+/// its prediction. Fused with the scan matches it follows the room; on the encoders alone it
+/// drifts as they do.
+#[test]
+fn with_fused_motion_and_no_tags_fastslam_follows_the_walls_not_the_slipping_wheel() {
+    use crate::config::{FastSlamMotion, LocalizerConfig, LocalizerKind};
+    use crate::localize::test_room::walk;
+    use crate::localize::{build_localizer, LocalizerSetup};
+    let odometry = crate::config::OdometryCalibration {
+        counts_per_revolution: 1024.0,
+        wheel_diameter_left_m: 0.204,
+        wheel_diameter_right_m: 0.204,
+        track_m: crate::localize::test_room::TRACK,
+        sign_left: 1,
+        sign_right: 1,
+        counter_bits: 32,
+        max_wheel_speed_m_per_s: 3.0,
+    };
+    for kind in [LocalizerKind::FastSlam1, LocalizerKind::FastSlam2] {
+        for seed in 0..4 {
+            let run = |motion: FastSlamMotion| {
+                let mut config = LocalizerConfig::default();
+                config.fastslam.motion = motion;
+                let setup = LocalizerSetup::new(&config, &odometry, seed);
+                let mut f = build_localizer(kind, &setup).unwrap();
+                let w = walk(f.as_mut(), 0.05);
+                (w, f.counts())
+            };
+            let (fused, counts) = run(FastSlamMotion::Fused);
+            let (encoders, _) = run(FastSlamMotion::Encoders);
+            assert!(fused.dr_error > 0.3, "{}", fused.dr_error);
+            assert!(
+                fused.pf_error < fused.dr_error / 3.0,
+                "{kind:?} seed {seed}: fused {} vs dead reckoning {}",
+                fused.pf_error,
+                fused.dr_error
+            );
+            assert!(
+                fused.pf_error < encoders.pf_error / 2.0,
+                "{kind:?} seed {seed}: fused {} vs encoders {}",
+                fused.pf_error,
+                encoders.pf_error
+            );
+            assert!(counts.fallbacks < 10, "{counts:?}");
+        }
+    }
+}
