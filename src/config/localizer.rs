@@ -181,10 +181,13 @@ pub enum FastSlamMode {
 #[serde(rename_all = "kebab-case")]
 pub enum FastSlamMotion {
     /// The encoders alone, through the motion model.
+    #[default]
     Encoders,
     /// The encoders fused with each frame's scan match (`[localizer.scan_matching]`,
     /// `[localizer.fusion]`): where a braked wheel skids, the walls say how the walker moved.
-    #[default]
+    /// Not yet the default: better on the 90 s walk without braking (FastSLAM 2.0 mapping, ATE
+    /// 0.035 m against 0.066 m), worse on a braked 10 Hz walk on a surveyed map
+    /// (`tests/localize_slip.rs`: 0.153 m against under 0.103 m).
     Fused,
 }
 
@@ -219,7 +222,7 @@ impl Default for FastSlamConfig {
             relocalize_after_gated_frames: 5,
             relocalize_fraction: 0.5,
             relocalize_heading_sigma_rad: 0.5,
-            motion: FastSlamMotion::Fused,
+            motion: FastSlamMotion::Encoders,
         }
     }
 }
