@@ -33,7 +33,7 @@ pub enum LocalizerKind {
     /// The encoders integrated (thesis ch. 3).
     #[default]
     DeadReckoning,
-    /// Particles weighted by how well each frame fits the map built so far.
+    /// Particles each with its own local map, moved by the encoders fused with a scan match.
     HistogramPf,
     /// FastSLAM 1.0 on AprilTag landmarks.
     #[serde(rename = "fastslam1")]

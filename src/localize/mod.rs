@@ -4,7 +4,8 @@
 //! read for its estimate. That keeps every localizer replayable, testable and benchable.
 //!
 //! - `dead-reckoning`: the odometry alone (encoders, or velocities via [`velocity_deltas`]).
-//! - `histogram-pf`: particles weighted by how well the frame's obstacle points fit the map so far.
+//! - `histogram-pf`: particles, each a pose with its own local map, drawn from the encoders fused
+//!   with a scan match against that map (Grisetti et al. 2007).
 //! - `fastslam1` / `fastslam2`: particles with a 2x2 EKF per AprilTag landmark (Montemerlo et al.).
 //! - `scan-matching`: each frame's obstacle points registered against a local map (KISS-ICP style),
 //!   fused with the encoders ([`FusedMotion`], the motion source the filters can share).
