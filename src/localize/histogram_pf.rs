@@ -26,9 +26,7 @@
 
 use super::fused_motion::{fuse, MotionSource};
 use super::motion_model::{Increment, MotionModel};
-use super::particles::{
-    effective_sample_size, normalize_log_weights, systematic_resample, weighted_pose,
-};
+use super::particles::{normalize_log_weights, resample_below, weighted_pose};
 use super::scan_match::{FallbackReason, MatchStatus, ScanMatcher};
 use super::{
     CorrectionReport, Localizer, LocalizerCounts, Observations, OdometryDelta, PoseEstimate,
@@ -107,19 +105,15 @@ impl HistogramPf {
     }
 
     fn resample_if_needed(&mut self) {
-        let n = self.particles.len() as f64;
-        if effective_sample_size(&self.log_w) >= self.config.resample_below_ess_fraction * n {
-            return;
+        if resample_below(
+            &mut self.particles,
+            &mut self.log_w,
+            self.config.resample_below_ess_fraction,
+            &mut self.rng,
+            &mut self.parents,
+        ) {
+            self.counts.resamples += 1;
         }
-        systematic_resample(&self.log_w, &mut self.rng, &mut self.parents);
-        let next: Vec<Particle> = self
-            .parents
-            .iter()
-            .map(|&k| self.particles[k].clone())
-            .collect();
-        self.particles = next;
-        self.log_w.fill(-n.ln());
-        self.counts.resamples += 1;
     }
 }
 

@@ -46,6 +46,26 @@ pub fn effective_sample_size(log_w: &[f64]) -> f64 {
     }
 }
 
+/// Resamples `particles` systematically when the effective sample size drops below `fraction` of
+/// their number, then sets the weights uniform. Returns whether it resampled.
+pub fn resample_below<T: Clone, R: Rng + ?Sized>(
+    particles: &mut Vec<T>,
+    log_w: &mut [f64],
+    fraction: f64,
+    rng: &mut R,
+    parents: &mut Vec<usize>,
+) -> bool {
+    let n = particles.len() as f64;
+    if effective_sample_size(log_w) >= fraction * n {
+        return false;
+    }
+    systematic_resample(log_w, rng, parents);
+    let next: Vec<T> = parents.iter().map(|&k| particles[k].clone()).collect();
+    *particles = next;
+    log_w.fill(-n.ln());
+    true
+}
+
 /// Systematic (low-variance) resampling: one random offset, N evenly spaced pointers into the
 /// cumulative weights. Returns the index of the parent of each new particle, in order.
 pub fn systematic_resample<R: Rng + ?Sized>(log_w: &[f64], rng: &mut R, parents: &mut Vec<usize>) {

@@ -31,9 +31,7 @@ pub use landmark_map::{LandmarkEstimate, LandmarkMap};
 
 use super::fused_motion::{MotionSource, ScanOdometry};
 use super::motion_model::{standard_normal3, symmetric_sqrt, Increment, MotionModel};
-use super::particles::{
-    effective_sample_size, normalize_log_weights, systematic_resample, weighted_pose,
-};
+use super::particles::{normalize_log_weights, resample_below, weighted_pose};
 use super::range_bearing;
 use super::scan_match::{FallbackReason, MatchStatus};
 use super::{
@@ -490,20 +488,16 @@ impl FastSlam {
     }
 
     fn resample_if_needed(&mut self) {
-        let n = self.particles.len() as f64;
-        if effective_sample_size(&self.log_w) >= self.config.resample_below_ess_fraction * n {
-            return;
-        }
-        systematic_resample(&self.log_w, &mut self.rng, &mut self.parents);
         // Pointer copies: a particle's landmark map is shared with its siblings.
-        let next: Vec<Particle> = self
-            .parents
-            .iter()
-            .map(|&k| self.particles[k].clone())
-            .collect();
-        self.particles = next;
-        self.log_w.fill(-n.ln());
-        self.counts.resamples += 1;
+        if resample_below(
+            &mut self.particles,
+            &mut self.log_w,
+            self.config.resample_below_ess_fraction,
+            &mut self.rng,
+            &mut self.parents,
+        ) {
+            self.counts.resamples += 1;
+        }
     }
 }
 
