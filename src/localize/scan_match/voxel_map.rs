@@ -130,16 +130,34 @@ impl VoxelMap {
         self.points -= removed;
     }
 
-    /// The map point nearest `q` within `radius` (searching the voxels that can hold one), with
-    /// its squared distance.
+    /// The voxel index ranges (x, y) of the voxels that can hold a point within `radius` of `q`:
+    /// the square `q +- radius` covers 2x2 voxels for a radius under one voxel, not 3x3.
+    fn span(&self, q: &Vector2<f64>, radius: f64) -> Option<((i32, i32), (i32, i32))> {
+        let r = radius.max(0.0);
+        let lo = voxel_key(&Vector2::new(q.x - r, q.y - r), self.size)?;
+        let hi = voxel_key(&Vector2::new(q.x + r, q.y + r), self.size)?;
+        Some(((lo.0, hi.0), (lo.1, hi.1)))
+    }
+
+    /// The map point nearest `q` within `radius` (searching the voxels that can hold one, and
+    /// skipping those whose square lies farther than the best found so far), with its squared
+    /// distance.
     pub fn nearest(&self, q: &Vector2<f64>, radius: f64) -> Option<(Vector2<f64>, f64)> {
-        let (kx, ky) = voxel_key(q, self.size)?;
-        let rings = (radius / self.size).ceil().max(1.0) as i32;
+        let ((x0, x1), (y0, y1)) = self.span(q, radius)?;
         let mut best: Option<(Vector2<f64>, f64)> = None;
         let mut best_d2 = radius * radius;
-        for dx in -rings..=rings {
-            for dy in -rings..=rings {
-                let Some(v) = self.voxels.get(&(kx + dx, ky + dy)) else {
+        let gap = |v: f64, k: i32| {
+            let (lo, hi) = (k as f64 * self.size, (k + 1) as f64 * self.size);
+            (lo - v).max(v - hi).max(0.0)
+        };
+        for kx in x0..=x1 {
+            let gx = gap(q.x, kx);
+            for ky in y0..=y1 {
+                let gy = gap(q.y, ky);
+                if gx * gx + gy * gy > best_d2 {
+                    continue;
+                }
+                let Some(v) = self.voxels.get(&(kx, ky)) else {
                     continue;
                 };
                 for p in v {
@@ -157,14 +175,13 @@ impl VoxelMap {
     /// The map points within `radius` of `q` (into `out`, cleared first).
     pub fn within(&self, q: &Vector2<f64>, radius: f64, out: &mut Vec<Vector2<f64>>) {
         out.clear();
-        let Some((kx, ky)) = voxel_key(q, self.size) else {
+        let Some(((x0, x1), (y0, y1))) = self.span(q, radius) else {
             return;
         };
-        let rings = (radius / self.size).ceil().max(1.0) as i32;
         let r2 = radius * radius;
-        for dx in -rings..=rings {
-            for dy in -rings..=rings {
-                if let Some(v) = self.voxels.get(&(kx + dx, ky + dy)) {
+        for kx in x0..=x1 {
+            for ky in y0..=y1 {
+                if let Some(v) = self.voxels.get(&(kx, ky)) {
                     out.extend(v.iter().filter(|p| (*p - q).norm_squared() <= r2));
                 }
             }
@@ -195,6 +212,39 @@ mod tests {
         assert!(m.nearest(&Vector2::new(f64::NAN, 1.5), 0.1).is_none());
         m.remove_far(Vector2::new(1.0, 1.0), 0.5);
         assert_eq!(m.len(), 1);
+    }
+
+    #[test]
+    fn nearest_and_within_agree_with_a_brute_force_search() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut m = VoxelMap::new(0.1, 20);
+        m.insert(
+            (0..2000)
+                .map(|_| Vector2::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0))),
+        );
+        let all: Vec<Vector2<f64>> = m.points().copied().collect();
+        let mut got = Vec::new();
+        for _ in 0..2000 {
+            let q = Vector2::new(rng.random_range(-1.3..1.3), rng.random_range(-1.3..1.3));
+            let r = rng.random_range(0.0..0.35);
+            let brute = all
+                .iter()
+                .map(|p| (p, (p - q).norm_squared()))
+                .filter(|(_, d2)| *d2 <= r * r)
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(_, d2)| d2);
+            assert_eq!(m.nearest(&q, r).map(|(_, d2)| d2), brute, "q {q:?} r {r}");
+            m.within(&q, r, &mut got);
+            let mut want: Vec<_> = all
+                .iter()
+                .filter(|p| (*p - q).norm_squared() <= r * r)
+                .collect();
+            assert_eq!(got.len(), want.len(), "q {q:?} r {r}");
+            want.sort_by(|a, b| a.x.total_cmp(&b.x));
+            got.sort_by(|a, b| a.x.total_cmp(&b.x));
+            assert!(got.iter().zip(want).all(|(a, b)| a == b));
+        }
     }
 
     #[test]
