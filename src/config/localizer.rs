@@ -181,13 +181,10 @@ pub enum FastSlamMode {
 #[serde(rename_all = "kebab-case")]
 pub enum FastSlamMotion {
     /// The encoders alone, through the motion model.
-    #[default]
     Encoders,
     /// The encoders fused with each frame's scan match (`[localizer.scan_matching]`,
     /// `[localizer.fusion]`): where a braked wheel skids, the walls say how the walker moved.
-    /// Not yet the default: better on the 90 s walk without braking (FastSLAM 2.0 mapping, ATE
-    /// 0.035 m against 0.066 m), worse on a braked 10 Hz walk on a surveyed map
-    /// (`tests/localize_slip.rs`: 0.153 m against under 0.103 m).
+    #[default]
     Fused,
 }
 
@@ -210,6 +207,9 @@ pub struct FastSlamConfig {
     pub relocalize_heading_sigma_rad: f64,
     /// The prediction: `fused` (encoders and scan match) or `encoders`.
     pub motion: FastSlamMotion,
+    /// With `fused` motion, this share of the particles is moved by the encoders alone, so a
+    /// confident but wrong scan match cannot carry every particle away from the truth.
+    pub encoder_fraction: f64,
 }
 
 impl Default for FastSlamConfig {
@@ -222,7 +222,8 @@ impl Default for FastSlamConfig {
             relocalize_after_gated_frames: 5,
             relocalize_fraction: 0.5,
             relocalize_heading_sigma_rad: 0.5,
-            motion: FastSlamMotion::Encoders,
+            motion: FastSlamMotion::Fused,
+            encoder_fraction: 0.1,
         }
     }
 }
@@ -352,6 +353,7 @@ impl LocalizerConfig {
             );
             v.positive("gate_chi2", f.gate_chi2);
             v.within("relocalize_fraction", f.relocalize_fraction, 0.0, 1.0);
+            v.within("encoder_fraction", f.encoder_fraction, 0.0, 1.0);
             v.non_negative(
                 "relocalize_heading_sigma_rad",
                 f.relocalize_heading_sigma_rad,

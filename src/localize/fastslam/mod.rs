@@ -84,6 +84,9 @@ pub struct FastSlam {
     particles: Vec<Particle>,
     log_w: Vec<f64>,
     pending: Increment,
+    /// With the fused source: the encoders' own motion over the same frames, which moves the
+    /// particles of the defensive share (`encoder_fraction`).
+    pending_encoders: Increment,
     /// The motion source when it is the fused one (encoders + scan match); `None`: encoders.
     front: Option<ScanOdometry>,
     rng: ChaCha8Rng,
@@ -130,6 +133,7 @@ impl FastSlam {
             particles: Vec::with_capacity(n),
             log_w: Vec::with_capacity(n),
             pending: Increment::default(),
+            pending_encoders: Increment::default(),
             front: None,
             // A stream of its own: other consumers of the run's seed do not shift it.
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0xFA57_51A3),
@@ -168,7 +172,9 @@ impl FastSlam {
         let Some(front) = self.front.as_mut() else {
             return;
         };
+        let encoders = front.encoder().clone();
         let frame = front.frame(points);
+        self.pending_encoders.compose(&encoders);
         let c = &mut self.counts;
         c.non_finite_points += frame.non_finite as u64;
         match frame.status {
@@ -247,16 +253,50 @@ impl FastSlam {
         out
     }
 
-    /// Moves every particle by one draw of the pending motion (no observation to inform it).
+    /// Whether particle `i` is one of the defensive share moved by the encoders alone: with the
+    /// fused source, `encoder_fraction` of the indices, evenly spread. A scan match locked onto
+    /// the wrong wall is confident and wrong; were every particle drawn from it, no particle
+    /// would be left near the truth for the tags to pick out (a mixture proposal, as Mixture MCL
+    /// mixes in its sensor draws).
+    fn moved_by_encoders(&self, i: usize) -> bool {
+        if self.front.is_none() {
+            return false;
+        }
+        let n = self.particles.len();
+        let k = (self.config.encoder_fraction * n as f64).round() as usize;
+        (i + 1) * k / n > i * k / n
+    }
+
+    /// The pending motion that moves particle `i`.
+    fn increment_of(&self, i: usize) -> &Increment {
+        if self.moved_by_encoders(i) {
+            &self.pending_encoders
+        } else {
+            &self.pending
+        }
+    }
+
+    fn clear_motion(&mut self) {
+        self.pending = Increment::default();
+        self.pending_encoders = Increment::default();
+    }
+
+    /// Moves every particle by one draw of its pending motion (no observation to inform it).
     fn flush_motion(&mut self) {
         if self.pending.is_empty() {
             return;
         }
-        let sampler = self.pending.sampler();
-        for p in &mut self.particles {
-            p.pose = sampler.sample(&p.pose, &mut self.rng);
+        let fused = self.pending.sampler();
+        let encoders = self.pending_encoders.sampler();
+        for i in 0..self.particles.len() {
+            let sampler = if self.moved_by_encoders(i) {
+                &encoders
+            } else {
+                &fused
+            };
+            self.particles[i].pose = sampler.sample(&self.particles[i].pose, &mut self.rng);
         }
-        self.pending = Increment::default();
+        self.clear_motion();
     }
 
     /// Splits `valid` into the observations some particle explains within the gate and the rest.
@@ -274,12 +314,12 @@ impl FastSlam {
     /// Whether some particle explains `m` within the gate, its landmark known to all particles.
     /// With `with_motion`, the pose uncertainty of the pending motion counts (FastSLAM 2.0).
     fn passes_gate(&self, m: &Measurement, with_motion: bool) -> bool {
-        self.particles.iter().any(|p| {
+        self.particles.iter().enumerate().any(|(i, p)| {
             let Some(lm) = p.map.get(m.id) else {
                 return true;
             };
             let (pose, p_cov) = if with_motion {
-                self.pending.predict(&p.pose)
+                self.increment_of(i).predict(&p.pose)
             } else {
                 (p.pose, Matrix3::zeros())
             };
@@ -347,7 +387,7 @@ impl FastSlam {
     /// FastSLAM 2.0's pose step for particle `i`: the proposal from the pending motion and the
     /// observations of mapped landmarks, the draw from it, and the log marginal likelihood.
     fn sample_proposal(&mut self, i: usize, measurements: &[Measurement]) -> f64 {
-        let (mut mean, mut cov) = self.pending.predict(&self.particles[i].pose);
+        let (mut mean, mut cov) = self.increment_of(i).predict(&self.particles[i].pose);
         let mut log_like = 0.0;
         for m in measurements {
             let Some(lm) = self.particles[i].map.get(m.id) else {
@@ -514,7 +554,7 @@ impl Localizer for FastSlam {
         let map = self.known.clone().unwrap_or_default();
         self.particles = vec![Particle { pose, map }; n];
         self.log_w = vec![-(n as f64).ln(); n];
-        self.pending = Increment::default();
+        self.clear_motion();
         if let Some(front) = self.front.as_mut() {
             front.reset();
         }
@@ -592,7 +632,7 @@ impl Localizer for FastSlam {
                     self.update_landmarks(i, &used);
                     self.log_w[i] += like;
                 }
-                self.pending = Increment::default();
+                self.clear_motion();
             }
         }
         if self.known.is_none() {
