@@ -145,6 +145,13 @@ fn out_of_range_values_are_named() {
         "map.occupied_ratio",
         "[0, 1]",
     );
+    expect_problem::<RunConfig>(
+        "rollator.toml",
+        "encoder_fraction",
+        "1.5",
+        "localizer.fastslam.encoder_fraction",
+        "[0, 1]",
+    );
 }
 
 #[test]

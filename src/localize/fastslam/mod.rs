@@ -24,6 +24,12 @@
 //! truth any more (a long blind stretch on biased odometry). A fraction of the particles is then
 //! re-drawn from those observations, each from its own map (sensor resetting / Mixture MCL,
 //! Lenser and Veloso 2000, Thrun et al. 2001), and counted in `relocalizations`.
+//!
+//! **The motion**: by default each frame's encoder increment fused with a scan match
+//! ([`ScanOdometry`]), so a skidding braked wheel does not carry the particles off. A scan match
+//! can be confident and wrong (a wall taken for its neighbour), so `encoder_fraction` of the
+//! particles is moved by the encoders alone: a mixture motion model, from which the tags pick
+//! whichever component was right.
 
 mod landmark_map;
 

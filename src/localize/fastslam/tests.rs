@@ -518,3 +518,42 @@ fn with_fused_motion_and_no_tags_fastslam_follows_the_walls_not_the_slipping_whe
         }
     }
 }
+
+#[test]
+fn with_fused_motion_a_defensive_share_of_particles_moves_by_the_encoders_alone() {
+    use crate::config::{FusionConfig, ScanMatchingConfig};
+    let shares = |fraction: f64, fused: bool| {
+        let mut config = FastSlamConfig {
+            encoder_fraction: fraction,
+            ..FastSlamConfig::default()
+        };
+        config.particles = 100;
+        let model = MotionModel::new(zero_motion_noise(), TRACK);
+        let mut f = FastSlam::new(
+            FastSlamVersion::Two,
+            config,
+            model.clone(),
+            MeasurementNoise::default(),
+            None,
+            0,
+        );
+        if fused {
+            f = f.with_scan_odometry(ScanOdometry::new(
+                ScanMatchingConfig::default(),
+                FusionConfig::default(),
+                model,
+            ));
+        }
+        (0..f.particle_count())
+            .filter(|&i| f.moved_by_encoders(i))
+            .collect::<Vec<_>>()
+    };
+    let tenth = shares(0.1, true);
+    assert_eq!(tenth.len(), 10);
+    // Evenly spread over the indices (resampling keeps parents in order).
+    assert!(tenth.windows(2).all(|w| w[1] - w[0] == 10), "{tenth:?}");
+    assert!(shares(0.0, true).is_empty());
+    assert_eq!(shares(1.0, true).len(), 100);
+    // With the encoders as the only source there is nothing to defend against.
+    assert!(shares(0.5, false).is_empty());
+}
