@@ -1,9 +1,9 @@
 //! A persistent (copy-on-write) map from landmark id to its 2x2 EKF, shared between particles.
 //!
 //! A 16-way trie of reference-counted nodes: cloning a map is one pointer copy, so resampling
-//! copies no landmarks; changing one landmark copies only the nodes on its path (one per 4 bits
-//! of the largest id, 4 for ids below 65,536), so an update costs the same with 10 or 10,000
-//! landmarks. Particles that descend from one parent share every landmark neither has changed
+//! copies no landmarks; changing one landmark copies only the shared nodes on its path (one per
+//! 4 bits of the largest id, 4 for ids below 65,536) and changes in place those the map holds
+//! alone, so an update costs the same with 10 or 10,000 landmarks. Particles that descend from one parent share every landmark neither has changed
 //! since (Montemerlo et al.'s log(N) tree, with ids as keys).
 
 use nalgebra::{Matrix2, Vector2};
@@ -82,42 +82,44 @@ impl LandmarkMap {
             self.levels += 1;
         }
         let mut added = false;
-        self.root = Some(Self::insert_at(
-            self.root.as_ref(),
-            self.levels,
-            id,
-            landmark,
-            &mut added,
-        ));
+        Self::insert_at(&mut self.root, self.levels, id, landmark, &mut added);
         if added {
             self.len += 1;
         }
     }
 
+    /// Sets `id` below `slot`: a node this map alone holds is changed in place, a shared one is
+    /// copied first (`Arc::make_mut`), so a particle updating its own landmarks allocates
+    /// nothing.
     fn insert_at(
-        node: Option<&Arc<Node>>,
+        slot: &mut Option<Arc<Node>>,
         level: u32,
         id: u32,
         landmark: LandmarkEstimate,
         added: &mut bool,
-    ) -> Arc<Node> {
+    ) {
         if level == 0 {
-            *added = !matches!(node.map(|n| &**n), Some(Node::Leaf(_)));
-            return Arc::new(Node::Leaf(landmark));
+            match slot {
+                Some(node) => {
+                    *added = !matches!(**node, Node::Leaf(_));
+                    *Arc::make_mut(node) = Node::Leaf(landmark);
+                }
+                None => {
+                    *added = true;
+                    *slot = Some(Arc::new(Node::Leaf(landmark)));
+                }
+            }
+            return;
         }
-        let mut children: [Option<Arc<Node>>; FAN] = match node.map(|n| &**n) {
-            Some(Node::Branch(c)) => c.clone(),
-            _ => Default::default(),
-        };
-        let d = Self::digit(id, level - 1);
-        children[d] = Some(Self::insert_at(
-            children[d].as_ref(),
-            level - 1,
-            id,
-            landmark,
-            added,
-        ));
-        Arc::new(Node::Branch(children))
+        let node = slot.get_or_insert_with(|| Arc::new(Node::Branch(Default::default())));
+        let node = Arc::make_mut(node);
+        if let Node::Leaf(_) = node {
+            *node = Node::Branch(Default::default());
+        }
+        if let Node::Branch(children) = node {
+            let d = Self::digit(id, level - 1);
+            Self::insert_at(&mut children[d], level - 1, id, landmark, added);
+        }
     }
 
     /// Every landmark, in increasing id order.
@@ -202,5 +204,22 @@ mod tests {
         assert!(a.shares_landmark_with(&b, 7));
         assert!(!a.shares_landmark_with(&b, 42));
         assert_eq!((a.len(), b.len()), (100, 101));
+    }
+
+    #[test]
+    fn a_map_held_alone_is_updated_in_place_and_a_shared_one_copied() {
+        let mut a = LandmarkMap::default();
+        for id in 0..100 {
+            a.insert(id, lm(id as f64));
+        }
+        let before: *const LandmarkEstimate = a.get(42).unwrap();
+        a.insert(42, lm(-2.0));
+        assert!(std::ptr::eq(before, a.get(42).unwrap()), "reallocated");
+        assert_eq!(a.get(42).unwrap().mean.x, -2.0);
+        let b = a.clone();
+        a.insert(42, lm(-3.0));
+        assert!(!a.shares_landmark_with(&b, 42));
+        assert_eq!(b.get(42).unwrap().mean.x, -2.0);
+        assert!(a.shares_landmark_with(&b, 41));
     }
 }
