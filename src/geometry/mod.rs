@@ -18,6 +18,10 @@ pub const GRAVITY_M_PER_S2: f64 = 9.80665;
 
 /// Wraps an angle into (-pi, pi].
 pub fn wrap_angle(a: f64) -> f64 {
+    // Most angles are already wrapped: no division for them.
+    if a > -PI && a <= PI {
+        return a;
+    }
     if !a.is_finite() {
         return a;
     }

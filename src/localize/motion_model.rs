@@ -204,6 +204,17 @@ pub fn standard_normal3<R: Rng + ?Sized>(rng: &mut R) -> Vector3<f64> {
 /// A square root `L` with `L L^T = m` of a symmetric positive semi-definite matrix, through its
 /// eigen-decomposition, so a singular covariance (zero noise in some direction) still works.
 /// Negative eigenvalues from round-off count as zero.
+/// A factor `L` with `L L^T = m` for drawing `L z`: the Cholesky factor where `m` is positive
+/// definite (a few multiplications), else [`symmetric_sqrt`] (an eigen decomposition, which
+/// also takes singular and zero covariances).
+pub fn draw_factor(m: &Matrix3<f64>) -> Matrix3<f64> {
+    let sym = 0.5 * (m + m.transpose());
+    match sym.cholesky() {
+        Some(c) if c.l_dirty().iter().all(|v| v.is_finite()) => c.unpack(),
+        _ => symmetric_sqrt(m),
+    }
+}
+
 pub fn symmetric_sqrt(m: &Matrix3<f64>) -> Matrix3<f64> {
     if m.iter().all(|v| *v == 0.0) {
         return Matrix3::zeros();
@@ -220,6 +231,19 @@ pub fn symmetric_sqrt(m: &Matrix3<f64>) -> Matrix3<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_draw_factor_reproduces_its_covariance_and_takes_singular_ones() {
+        let a = Matrix3::new(0.04, 0.01, 0.002, 0.01, 0.09, -0.003, 0.002, -0.003, 0.01);
+        let l = draw_factor(&a);
+        assert!((l * l.transpose() - a).abs().max() < 1e-15);
+        // Positive semi-definite but singular (a partial scan match): the eigen square root.
+        let v = Vector3::new(1.0, 2.0, 0.5);
+        let singular = v * v.transpose() * 0.01;
+        let l = draw_factor(&singular);
+        assert!((l * l.transpose() - singular).abs().max() < 1e-12);
+        assert_eq!(draw_factor(&Matrix3::zeros()), Matrix3::zeros());
+    }
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 

@@ -36,7 +36,7 @@ mod landmark_map;
 pub use landmark_map::{LandmarkEstimate, LandmarkMap};
 
 use super::fused_motion::{MotionSource, ScanOdometry};
-use super::motion_model::{standard_normal3, symmetric_sqrt, Increment, MotionModel};
+use super::motion_model::{draw_factor, standard_normal3, symmetric_sqrt, Increment, MotionModel};
 use super::particles::{normalize_log_weights, resample_below, weighted_pose};
 use super::range_bearing;
 use super::scan_match::{FallbackReason, MatchStatus};
@@ -71,6 +71,8 @@ const FLUSH_TURN_RAD: f64 = 0.5;
 
 /// Gauss-Newton iterations of FastSLAM 2.0's pose update per observation.
 const ITERATIONS: usize = 3;
+/// A Gauss-Newton step smaller than this (metres, radians) ends the proposal's iterations.
+const SETTLED: f64 = 1e-6;
 
 /// One frame's observations that survived validation, as measurement vectors.
 #[derive(Debug, Clone, Copy)]
@@ -412,30 +414,48 @@ impl FastSlam {
             if self.motion_proposal {
                 continue;
             }
-            // The pose update, iterated (Gauss-Newton): after a long stretch without tags the
-            // motion spread is wide (a braked wheel may have skidded), and one linearisation at
-            // the prediction puts the mean off the measurement's circle.
+            // The pose update, iterated (Gauss-Newton) while it moves: after a long stretch
+            // without tags the motion spread is wide (a braked wheel may have skidded), and one
+            // linearisation at the prediction puts the mean off the measurement's circle. The
+            // first linearisation is the weight's.
             let prior = mean;
             let mut x = prior;
             let mut gain = None;
+            let mut at_prior = Some((hx, s_m, l, nu));
             for _ in 0..ITERATIONS {
-                let Some((hx, hm)) = range_bearing::jacobians(&x, &lm.mean) else {
-                    break;
+                let (hx, s_m, l, nu) = match at_prior.take() {
+                    Some(first) => first,
+                    None => {
+                        let Some((hx, hm)) = range_bearing::jacobians(&x, &lm.mean) else {
+                            break;
+                        };
+                        let s_m = hm * lm.covariance * hm.transpose() + m.r;
+                        let l = hx * cov * hx.transpose() + s_m;
+                        let nu =
+                            range_bearing::innovation(&m.z, &range_bearing::predict(&x, &lm.mean));
+                        (hx, s_m, l, nu)
+                    }
                 };
-                let s_m = hm * lm.covariance * hm.transpose() + m.r;
-                let Some(l_inv) = (hx * cov * hx.transpose() + s_m).try_inverse() else {
+                let Some(l_inv) = l.try_inverse() else {
                     break;
                 };
                 let k = cov * hx.transpose() * l_inv;
-                let nu = range_bearing::innovation(&m.z, &range_bearing::predict(&x, &lm.mean));
                 let offset = Vector3::new(
                     prior.x - x.x,
                     prior.y - x.y,
                     crate::geometry::angle_diff(prior.heading, x.heading),
                 );
                 let dx = k * (nu - hx * offset);
-                x = Pose2::new(prior.x + dx.x, prior.y + dx.y, prior.heading + dx.z);
+                let next = Pose2::new(prior.x + dx.x, prior.y + dx.y, prior.heading + dx.z);
+                let moved = (next.x - x.x)
+                    .abs()
+                    .max((next.y - x.y).abs())
+                    .max((next.heading - x.heading).abs());
+                x = next;
                 gain = Some((k, hx, s_m));
+                if moved < SETTLED {
+                    break;
+                }
             }
             let Some((k, hx, s_m)) = gain else {
                 continue;
@@ -445,7 +465,7 @@ impl FastSlam {
             cov = symmetrize3(ikh * cov * ikh.transpose() + k * s_m * k.transpose());
         }
         // Draw the pose from the proposal: this is what makes it FastSLAM 2.0.
-        let e = symmetric_sqrt(&cov) * standard_normal3(&mut self.rng);
+        let e = draw_factor(&cov) * standard_normal3(&mut self.rng);
         self.particles[i].pose = Pose2::new(mean.x + e.x, mean.y + e.y, mean.heading + e.z);
         log_like
     }

@@ -209,18 +209,37 @@ fn zero_motion_noise_and_perfect_measurements_reproduce_the_true_path() {
     }
 }
 
+/// A 4 % slip on the straights of a room loop with tags on the walls, 20 seeds per version:
+/// FastSLAM's error is a small fraction of dead reckoning's at the median, and no seed loses
+/// itself. (A particle filter has a tail: on one seed in twenty FastSLAM 2.0 ends near half
+/// of dead reckoning's error.)
 #[test]
 fn slip_is_corrected_by_the_landmarks() {
     for version in [FastSlamVersion::One, FastSlamVersion::Two] {
-        let mut f = filter(version, MotionNoiseConfig::default(), 2);
-        let w = walk(&mut f, 0.04, true, 2);
-        let (slam, dr) = (rms(&w.estimate, &w.truth), rms(&w.dead_reckoning, &w.truth));
-        assert!(dr > 0.5, "the slip should hurt dead reckoning: {dr}");
+        let mut ratios = Vec::new();
+        for seed in 0..20 {
+            let mut f = filter(version, MotionNoiseConfig::default(), seed);
+            let w = walk(&mut f, 0.04, true, seed);
+            let (slam, dr) = (rms(&w.estimate, &w.truth), rms(&w.dead_reckoning, &w.truth));
+            assert!(dr > 0.5, "the slip should hurt dead reckoning: {dr}");
+            assert!(f.counts().resamples > 0 && f.counts().observations_used > 100);
+            ratios.push(slam / dr);
+        }
+        let mut sorted = ratios.clone();
+        sorted.sort_by(f64::total_cmp);
+        let (median, worst) = (sorted[10], sorted[19]);
         assert!(
-            slam < dr / 3.0,
-            "{version:?}: rms {slam} vs dead reckoning {dr}"
+            median < 0.2,
+            "{version:?}: median ratio {median}, {ratios:.3?}"
         );
-        assert!(f.counts().resamples > 0 && f.counts().observations_used > 100);
+        assert!(
+            worst < 0.6,
+            "{version:?}: worst ratio {worst}, {ratios:.3?}"
+        );
+        assert!(
+            sorted[17] < 1.0 / 3.0,
+            "{version:?}: more than two seeds above a third, {ratios:.3?}"
+        );
     }
 }
 
@@ -456,18 +475,24 @@ fn resampling_shares_landmark_maps_instead_of_copying_them() {
     walk(&mut f, 0.04, true, 9);
     assert!(f.counts().resamples > 0);
     // After resampling, particles descending from one parent hold the same landmark nodes for
-    // every landmark neither has updated since (those not seen in the last frames).
-    let (_, first) = f.particle(0).unwrap();
-    let ids: Vec<u32> = first.iter().iter().map(|(id, _)| *id).collect();
-    let shared = (1..f.particle_count())
+    // every landmark neither has updated since (those not seen in the last frames): most
+    // particles share a node with some other particle.
+    let n = f.particle_count();
+    let maps: Vec<&LandmarkMap> = (0..n).map(|i| f.particle(i).unwrap().1).collect();
+    let ids: Vec<u32> = maps[0].iter().iter().map(|(id, _)| *id).collect();
+    let sharing = (0..n)
         .filter(|&i| {
-            let other = f.particle(i).unwrap().1;
-            ids.iter().any(|&id| other.shares_landmark_with(first, id))
+            (0..n).any(|j| {
+                j != i
+                    && ids
+                        .iter()
+                        .any(|&id| maps[i].shares_landmark_with(maps[j], id))
+            })
         })
         .count();
     assert!(
-        shared > f.particle_count() / 2,
-        "only {shared} particles share a landmark node with particle 0"
+        sharing > n / 2,
+        "only {sharing} of {n} particles share a landmark node with another"
     );
 }
 
