@@ -14,7 +14,7 @@
 //! refused and the encoders' increment kept.
 
 use super::motion_model::{Increment, MotionModel};
-use super::scan_match::{MatchStatus, ScanIncrement, ScanMatcher};
+use super::scan_match::{MatchQuality, MatchStatus, ScanIncrement, ScanMatcher};
 use super::OdometryDelta;
 use crate::config::{FusionConfig, ScanMatchingConfig};
 use crate::geometry::{angle_diff, Pose2};
@@ -177,13 +177,21 @@ pub struct ScanOdometry {
     motion: FusedMotion,
     /// Where the fused increments have taken the walker in the odometry frame.
     pose: Pose2,
+    /// The last encoder increment, to carry the prediction from the last reading to the frame's
+    /// instant.
+    last_step: Option<OdometryDelta>,
+    track_m: f64,
 }
+
+/// Frames further than this from the last encoder reading are not extrapolated to (s).
+const MAX_EXTRAPOLATION_S: f64 = 0.1;
 
 /// What one frame's scan odometry did, for the filter's counters.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScanOdometryFrame {
     pub fused: Fused,
     pub status: MatchStatus,
+    pub quality: MatchQuality,
     pub non_finite: usize,
 }
 
@@ -191,8 +199,10 @@ impl ScanOdometry {
     pub fn new(scan: ScanMatchingConfig, fusion: FusionConfig, model: MotionModel) -> Self {
         ScanOdometry {
             matcher: ScanMatcher::new(scan),
+            track_m: model.track_m,
             motion: FusedMotion::new(model, fusion),
             pose: Pose2::IDENTITY,
+            last_step: None,
         }
     }
 
@@ -201,11 +211,15 @@ impl ScanOdometry {
         self.matcher.reset();
         self.motion.clear();
         self.pose = Pose2::IDENTITY;
+        self.last_step = None;
     }
 
     /// Adds one encoder increment.
     pub fn add(&mut self, d: &OdometryDelta) {
         self.motion.add(d);
+        if d.left_m.is_finite() && d.right_m.is_finite() && d.t.is_finite() {
+            self.last_step = Some(*d);
+        }
     }
 
     /// The encoders' motion since the last frame.
@@ -213,21 +227,52 @@ impl ScanOdometry {
         self.motion.encoder()
     }
 
-    /// Registers a frame's obstacle points (walker frame), fuses the match with the encoders'
-    /// motion since the last frame, maps the frame at the fused pose, and returns that motion.
-    pub fn frame(&mut self, points: &[nalgebra::Vector2<f64>]) -> ScanOdometryFrame {
-        let predicted = self.pose * self.motion.encoder().relative;
-        let report = self.matcher.register(points, &predicted);
+    /// The local map the frames are registered against (odometry frame).
+    pub fn matcher(&self) -> &ScanMatcher {
+        &self.matcher
+    }
+
+    /// The motion from the last encoder reading to `t` at the last reading's rate (identity when
+    /// unknown or too far): at 100 Hz encoders and 30 Hz frames a frame comes up to 10 ms after
+    /// the last reading, 7 mrad at a brisk turn, and a map built from poses that lag in a turn is
+    /// itself turned.
+    fn extrapolation(&self, t: f64) -> Pose2 {
+        let Some(d) = self.last_step else {
+            return Pose2::IDENTITY;
+        };
+        let lead = t - d.t;
+        if !(lead.is_finite() && d.dt > 0.0) || lead.abs() > MAX_EXTRAPOLATION_S {
+            return Pose2::IDENTITY;
+        }
+        let s = lead / d.dt;
+        let p = super::integrate_arc(&Pose2::IDENTITY, d.left_m * s, d.right_m * s, self.track_m);
+        if p.is_finite() {
+            p
+        } else {
+            Pose2::IDENTITY
+        }
+    }
+
+    /// Registers a frame's obstacle points (walker frame, taken at `t`), fuses the match with the
+    /// encoders' motion since the last frame, maps the frame, and returns that motion. The points
+    /// are registered and mapped at the frame's instant; the motion returned ends at the last
+    /// encoder reading (the rest of the way comes with the next readings).
+    pub fn frame(&mut self, points: &[nalgebra::Vector2<f64>], t: f64) -> ScanOdometryFrame {
+        let lead = self.extrapolation(t);
+        let predicted = self.pose * self.motion.encoder().relative * lead;
+        let mut report = self.matcher.register(points, &predicted);
+        report.pose = report.pose * lead.inverse();
         let scan = report.increment_from(&self.pose);
         let fused = self.motion.take(scan.as_ref());
         let next = self.pose * fused.increment.relative;
         if next.is_finite() {
             self.pose = next;
         }
-        self.matcher.commit(&self.pose);
+        self.matcher.commit(&(self.pose * lead));
         ScanOdometryFrame {
             fused,
             status: report.status,
+            quality: report.quality,
             non_finite: report.non_finite,
         }
     }

@@ -176,12 +176,12 @@ impl FastSlam {
     }
 
     /// The fused source's frame: its motion joins the pending motion; counted.
-    fn scan_odometry_frame(&mut self, points: &[Vector2<f64>]) {
+    fn scan_odometry_frame(&mut self, points: &[Vector2<f64>], t: f64) {
         let Some(front) = self.front.as_mut() else {
             return;
         };
         let encoders = front.encoder().clone();
-        let frame = front.frame(points);
+        let frame = front.frame(points, t);
         self.pending_encoders.compose(&encoders);
         let c = &mut self.counts;
         c.non_finite_points += frame.non_finite as u64;
@@ -604,7 +604,7 @@ impl Localizer for FastSlam {
     }
 
     fn correct(&mut self, observations: &Observations<'_>) -> CorrectionReport {
-        self.scan_odometry_frame(observations.obstacle_points);
+        self.scan_odometry_frame(observations.obstacle_points, observations.t);
         let valid = self.validate(observations.landmarks);
         let mut report = CorrectionReport {
             used: 0,
