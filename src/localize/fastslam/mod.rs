@@ -679,9 +679,17 @@ impl Localizer for FastSlam {
         report
     }
 
+    /// The weighted mean and covariance of the particles moved by the motion not yet drawn. Each
+    /// particle is moved by the motion's mean, so the particles' heading spread swings the
+    /// motion's translation (after a blind stretch it is most of the lateral uncertainty); the
+    /// motion's own noise is added, rotated into the world at the mean's starting heading.
     fn estimate(&self) -> PoseEstimate {
-        let (mean, cov) = weighted_pose(self.particles.iter().map(|p| p.pose), &self.log_w);
-        let (pose, motion_cov) = self.motion_so_far().predict(&mean);
+        let motion = self.motion_so_far();
+        let relative = motion.relative;
+        let moved = self.particles.iter().map(|p| p.pose * relative);
+        let (pose, cov) = weighted_pose(moved, &self.log_w);
+        let start = Pose2::new(0.0, 0.0, pose.heading - relative.heading);
+        let (_, motion_cov) = motion.predict(&start);
         PoseEstimate {
             t: self.t,
             pose,

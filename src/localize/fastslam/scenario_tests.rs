@@ -339,16 +339,46 @@ fn localization_nees_in(
     values
 }
 
-// Not yet: the median NEES is right (2.3-2.4, chi-square(3)'s is 2.37) but a few runs in 60 sit
-// at 30-75 (the filter far off for its spread), so the average is about 6. Runnable to show it.
+/// Asserts the average NEES of `runs` 3-dof errors is under its chi-square 95% upper bound.
+fn assert_not_overconfident(name: &str, values: &[f64]) {
+    let n = values.len() as f64;
+    let sum: f64 = values.iter().sum();
+    let hi = chi2_quantile(3.0 * n, 1.96);
+    assert!(
+        sum <= hi,
+        "{name}: average NEES {:.2} over {n} runs, above the 95% bound {:.2}",
+        sum / n,
+        hi / n
+    );
+}
+
+// The tour ends with 5 s seeing no tag, so the last estimate carries 2 m of motion not yet drawn.
+// Until the estimate moved every particle by it (`FastSlam::estimate`), the particles' heading
+// spread did not swing that motion, and a few runs in 60 sat at NEES 30-75 (average 4.60 for 1.0,
+// 4.18 for 2.0: this test failed). Now the filter errs the other way: over three sets of 60 runs (data seeds from
+// 100, 5000, 9000) the average is 2.93, 2.22, 2.48 for 1.0 and 2.75, 2.17, 2.37 for 2.0, against
+// the interval [2.41, 3.65]. The likely reason is the motion model's heading variance, linear in
+// the *measured* |turn| of each 10 ms increment: on a straight the measured turn is the noise
+// itself, which makes the model's heading variance there about 3.5 times the generator's. So the
+// one-sided test runs, and the two-sided one stays ignored until that is settled.
 #[test]
-#[ignore = "fails: average NEES about 6 (heavy tail), see the comment"]
+fn fastslam1_on_a_known_map_is_not_overconfident() {
+    assert_not_overconfident("fastslam1", &localization_nees(FastSlamVersion::One));
+}
+
+#[test]
+fn fastslam2_on_a_known_map_is_not_overconfident() {
+    assert_not_overconfident("fastslam2", &localization_nees(FastSlamVersion::Two));
+}
+
+#[test]
+#[ignore = "conservative: average NEES 2.2-2.9 on three seed sets, lower bound 2.41; see above"]
 fn fastslam1_on_a_known_map_is_consistent() {
     assert_consistent("fastslam1", &localization_nees(FastSlamVersion::One));
 }
 
 #[test]
-#[ignore = "fails: average NEES about 6 (heavy tail), see fastslam1's"]
+#[ignore = "conservative: average NEES 2.2-2.8 on three seed sets, lower bound 2.41; see above"]
 fn fastslam2_on_a_known_map_is_consistent() {
     assert_consistent("fastslam2", &localization_nees(FastSlamVersion::Two));
 }
