@@ -201,9 +201,6 @@ pub fn standard_normal3<R: Rng + ?Sized>(rng: &mut R) -> Vector3<f64> {
     )
 }
 
-/// A square root `L` with `L L^T = m` of a symmetric positive semi-definite matrix, through its
-/// eigen-decomposition, so a singular covariance (zero noise in some direction) still works.
-/// Negative eigenvalues from round-off count as zero.
 /// A factor `L` with `L L^T = m` for drawing `L z`: the Cholesky factor where `m` is positive
 /// definite (a few multiplications), else [`symmetric_sqrt`] (an eigen decomposition, which
 /// also takes singular and zero covariances).
@@ -215,6 +212,9 @@ pub fn draw_factor(m: &Matrix3<f64>) -> Matrix3<f64> {
     }
 }
 
+/// A square root `L` with `L L^T = m` of a symmetric positive semi-definite matrix, through its
+/// eigen-decomposition, so a singular covariance (zero noise in some direction) still works.
+/// Negative eigenvalues from round-off count as zero.
 pub fn symmetric_sqrt(m: &Matrix3<f64>) -> Matrix3<f64> {
     if m.iter().all(|v| *v == 0.0) {
         return Matrix3::zeros();
