@@ -14,8 +14,8 @@
 //! refused and the encoders' increment kept.
 
 use super::motion_model::{Increment, MotionModel};
-use super::scan_match::{MatchQuality, MatchStatus, ScanIncrement, ScanMatcher};
-use super::OdometryDelta;
+use super::scan_match::{FallbackReason, MatchQuality, MatchStatus, ScanIncrement, ScanMatcher};
+use super::{LocalizerCounts, OdometryDelta};
 use crate::config::{FusionConfig, ScanMatchingConfig};
 use crate::geometry::{angle_diff, Pose2};
 use nalgebra::{Matrix3, Vector3};
@@ -193,6 +193,33 @@ pub struct ScanOdometryFrame {
     pub status: MatchStatus,
     pub quality: MatchQuality,
     pub non_finite: usize,
+}
+
+impl ScanOdometryFrame {
+    /// Adds the frame to `counts` (non-finite points, degenerate matches, fallbacks other than
+    /// the first frame's empty map, disagreements with the encoders); returns whether the match
+    /// was used, in full or in part.
+    pub fn count(&self, counts: &mut LocalizerCounts) -> bool {
+        counts.non_finite_points += self.non_finite as u64;
+        if matches!(
+            self.fused.source,
+            MotionSource::ScanOverruled | MotionSource::ScanRefused
+        ) {
+            counts.disagreements += 1;
+        }
+        match self.status {
+            MatchStatus::Matched => true,
+            MatchStatus::Partial { .. } => {
+                counts.degenerate += 1;
+                true
+            }
+            MatchStatus::Fallback(FallbackReason::EmptyMap) => false,
+            MatchStatus::Fallback(_) => {
+                counts.fallbacks += 1;
+                false
+            }
+        }
+    }
 }
 
 impl ScanOdometry {

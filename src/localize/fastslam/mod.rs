@@ -35,11 +35,10 @@ mod landmark_map;
 
 pub use landmark_map::{LandmarkEstimate, LandmarkMap};
 
-use super::fused_motion::{MotionSource, ScanOdometry};
+use super::fused_motion::ScanOdometry;
 use super::motion_model::{draw_factor, standard_normal3, symmetric_sqrt, Increment, MotionModel};
 use super::particles::{normalize_log_weights, resample_below, weighted_pose};
 use super::range_bearing;
-use super::scan_match::{FallbackReason, MatchStatus};
 use super::{
     CorrectionReport, Localizer, LocalizerCounts, Observations, OdometryDelta, PoseEstimate,
 };
@@ -183,20 +182,7 @@ impl FastSlam {
         let encoders = front.encoder().clone();
         let frame = front.frame(points, t);
         self.pending_encoders.compose(&encoders);
-        let c = &mut self.counts;
-        c.non_finite_points += frame.non_finite as u64;
-        match frame.status {
-            MatchStatus::Matched => {}
-            MatchStatus::Partial { .. } => c.degenerate += 1,
-            MatchStatus::Fallback(FallbackReason::EmptyMap) => {}
-            MatchStatus::Fallback(_) => c.fallbacks += 1,
-        }
-        if matches!(
-            frame.fused.source,
-            MotionSource::ScanOverruled | MotionSource::ScanRefused
-        ) {
-            c.disagreements += 1;
-        }
+        frame.count(&mut self.counts);
         if !frame.fused.increment.is_empty() {
             self.pending.compose(&frame.fused.increment);
         }

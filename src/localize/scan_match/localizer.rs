@@ -3,10 +3,10 @@
 //! pose. No global map and no loop closure: its error still grows, but with the distance the walls
 //! leave unconstrained rather than with the wheels' slip.
 
-use super::{FallbackReason, MatchStatus, ScanMatcher};
+use super::ScanMatcher;
 use crate::config::{FusionConfig, ScanMatchingConfig};
 use crate::geometry::Pose2;
-use crate::localize::fused_motion::{MotionSource, ScanOdometry};
+use crate::localize::fused_motion::ScanOdometry;
 use crate::localize::motion_model::{Increment, MotionModel};
 use crate::localize::{
     CorrectionReport, Localizer, LocalizerCounts, Observations, OdometryDelta, PoseEstimate,
@@ -61,22 +61,8 @@ impl Localizer for ScanMatching {
         let frame = self
             .odometry
             .frame(observations.obstacle_points, observations.t);
-        let c = &mut self.counts;
-        c.non_finite_points += frame.non_finite as u64;
-        match frame.status {
-            MatchStatus::Matched => c.updates += 1,
-            MatchStatus::Partial { .. } => {
-                c.updates += 1;
-                c.degenerate += 1;
-            }
-            MatchStatus::Fallback(FallbackReason::EmptyMap) => {}
-            MatchStatus::Fallback(_) => c.fallbacks += 1,
-        }
-        if matches!(
-            frame.fused.source,
-            MotionSource::ScanOverruled | MotionSource::ScanRefused
-        ) {
-            c.disagreements += 1;
+        if frame.count(&mut self.counts) {
+            self.counts.updates += 1;
         }
         self.path.compose(&frame.fused.increment);
         let q = frame.quality;
