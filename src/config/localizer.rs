@@ -292,6 +292,10 @@ pub struct FusionConfig {
     /// Floors of the encoders' increment standard deviation (a walker at rest can still slide).
     pub min_encoder_sigma_m: f64,
     pub min_encoder_sigma_rad: f64,
+    /// Fuse on unbraked intervals too. Off by default: there the encoders' error is mostly the
+    /// counts' quantisation, which does not accumulate, while every fused-in match error does
+    /// (on 90 s walks without braking, fusing drifted 0.04-0.1 m where the encoders drifted 0.007).
+    pub fuse_unbraked: bool,
 }
 
 impl Default for FusionConfig {
@@ -300,6 +304,7 @@ impl Default for FusionConfig {
             gate_chi2: 11.34,
             min_encoder_sigma_m: 0.002,
             min_encoder_sigma_rad: 0.002,
+            fuse_unbraked: false,
         }
     }
 }

@@ -11,7 +11,10 @@
 //! deviation, in every direction it constrains; the encoders keep the rest. With no brake on, an
 //! unbraked wheel on the walker's floors barely slips (0.14 % in travel, measured by `calibrate
 //! motion-noise`), while a scan match can lock onto the wrong wall in a brisk turn: the match is
-//! refused and the encoders' increment kept.
+//! refused and the encoders' increment kept. And where they agree with no brake on, the encoders'
+//! increment is kept as well (`fuse_unbraked = false`, the default): their error there is mostly
+//! the counts' quantisation, which cancels from one frame to the next, so fusing it as white
+//! noise would let every match error in and let them accumulate.
 
 use super::motion_model::{Increment, MotionModel};
 use super::scan_match::{FallbackReason, MatchQuality, MatchStatus, ScanIncrement, ScanMatcher};
@@ -34,6 +37,9 @@ pub enum MotionSource {
     ScanOverruled,
     /// They disagreed beyond the gate with no brake on: the encoders' increment unchanged.
     ScanRefused,
+    /// They agreed with no brake on: the encoders' increment unchanged (the match only checked
+    /// it), unless `fuse_unbraked` is set.
+    EncodersUnbraked,
 }
 
 /// One frame's fused motion.
@@ -130,9 +136,14 @@ pub fn fuse(encoder: &Increment, scan: Option<&ScanIncrement>, config: &FusionCo
     };
     let mut k = 1.0;
     let mut source = MotionSource::Fused;
-    if chi2 > config.gate_chi2 && encoder.braked_m <= 0.0 {
+    if encoder.braked_m <= 0.0 && (chi2 > config.gate_chi2 || !config.fuse_unbraked) {
+        let source = if chi2 > config.gate_chi2 {
+            MotionSource::ScanRefused
+        } else {
+            MotionSource::EncodersUnbraked
+        };
         return Fused {
-            source: MotionSource::ScanRefused,
+            source,
             chi2,
             ..alone
         };
@@ -360,6 +371,7 @@ mod tests {
         let cfg = FusionConfig {
             min_encoder_sigma_m: 1e-9,
             min_encoder_sigma_rad: 1e-9,
+            fuse_unbraked: true,
             ..Default::default()
         };
         let var_x = enc.covariance[(0, 0)];
@@ -372,6 +384,28 @@ mod tests {
         for i in 0..3 {
             assert!(f.increment.covariance[(i, i)] <= enc.covariance[(i, i)] + 1e-15);
         }
+    }
+
+    #[test]
+    fn agreeing_sources_with_no_brake_on_keep_the_encoders_unless_told_to_fuse() {
+        let enc = walk(0.0);
+        let var_x = enc.covariance[(0, 0)];
+        let s = scan(0.1 + var_x.sqrt(), 0.0, 0.0, var_x.sqrt(), 1.0);
+        let cfg = FusionConfig {
+            min_encoder_sigma_m: 1e-9,
+            min_encoder_sigma_rad: 1e-9,
+            ..Default::default()
+        };
+        let f = fuse(&enc, Some(&s), &cfg);
+        assert_eq!(f.source, MotionSource::EncodersUnbraked);
+        assert_eq!(f.increment, enc);
+        // The check is still made: a one-sigma difference in x of two equal sources.
+        assert!((f.chi2 - 0.5).abs() < 0.01, "chi2 {}", f.chi2);
+        // A braked walk with the same disagreement is fused.
+        let braked = walk(0.1);
+        let f = fuse(&braked, Some(&s), &cfg);
+        assert_eq!(f.source, MotionSource::Fused);
+        assert_ne!(f.increment.relative, braked.relative);
     }
 
     #[test]
