@@ -159,6 +159,7 @@ waypoints = [[1.0, 0.0]]
                     Touch {
                         part: shapes[c.part].part,
                         point: pose.inverse_transform_point(c.point),
+                        solid: c.solid,
                     },
                     c.kind,
                 )

@@ -2,7 +2,10 @@
 //! steps, each sensor emitting at its own rate. The brake command is the only input from outside,
 //! so the braking pipeline closes the loop through [`Simulator::set_brake_command`].
 
-use super::contact::{body_parts, BodyPart, CollisionEvent, CollisionTracker, Touch};
+use super::contact::{
+    body_parts, BodyPart, CollisionEvent, CollisionTracker, ContactRecord, ContactTally, Motion,
+    Touch,
+};
 use super::kinect::{KinectRenderer, RenderOptions, MAX_DEPTH_DECIMATION};
 use super::user::{ObstacleSense, SimUser, UserFeel, UserPhase, UserProfile};
 use super::world::{self, World};
@@ -331,8 +334,17 @@ impl Simulator {
     pub fn walker(&self) -> &WalkerState {
         self.walker.state()
     }
+    /// The collision events as the thesis counted them (`sim::contact::EventRules`).
     pub fn collisions(&self) -> &[CollisionEvent] {
         self.tracker.events()
+    }
+    /// Every raw contact, events and scrapes alike.
+    pub fn contacts(&self) -> &[ContactRecord] {
+        self.tracker.contacts()
+    }
+    /// Events by category, scrapes and raw contacts.
+    pub fn contact_tally(&self) -> ContactTally {
+        self.tracker.tally()
     }
     pub fn user(&self) -> &SimUser {
         &self.user
@@ -407,6 +419,7 @@ impl Simulator {
             self.touches.push(Touch {
                 part: self.part_kinds[c.part],
                 point: local,
+                solid: c.solid,
             });
         }
         if !self.touches.is_empty() {
@@ -419,8 +432,16 @@ impl Simulator {
         }
         let now = t + dt;
         self.step += 1;
-        // Collision events are kept by the tracker (`Simulator::collisions`), not streamed.
-        self.tracker.update(now, after.x, after.y, &self.touches);
+        // Collision events are kept by the tracker (`Simulator::collisions`), not streamed. It
+        // judges a contact by the true motion after the contact's response.
+        let s = self.walker.state();
+        let motion = Motion {
+            heading: s.heading_rad,
+            speed: s.v_m_per_s,
+            yaw_rate: s.omega_rad_per_s,
+        };
+        self.tracker
+            .update(now, after.x, after.y, &motion, &self.touches);
         Ok(())
     }
 
