@@ -23,7 +23,11 @@ fn rollator(args: &[&str]) {
 
 fn sha256(file: &Path) -> String {
     let bytes = std::fs::read(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
-    Sha256::digest(&bytes)
+    sha256_bytes(&bytes)
+}
+
+fn sha256_bytes(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
         .iter()
         .map(|b| format!("{b:02x}"))
         .collect()
@@ -52,10 +56,28 @@ fn a_seeded_closed_loop_run_writes_the_recorded_commands_and_collisions() {
         sha256(&out.join("brakes.txt")),
         "8235def2000ef51236edcff1418ad4759995cd78354e8399a4c4fccc8fc72e46"
     );
+    // collisions.txt has since gained columns (issue 15: what each contact counted as); its raw
+    // contacts are the same, so their first four columns under the old header hash as recorded.
     assert_eq!(
-        sha256(&out.join("collisions.txt")),
+        sha256_bytes(old_collisions_format(&out.join("collisions.txt")).as_bytes()),
         "aa2779978b385600d5cb206e84540a61efdf8b7bcf5cbb07025126d19b0e1f51"
     );
+}
+
+/// collisions.txt as it was written before issue 15: two header lines and `timestamp category x y`.
+fn old_collisions_format(file: &Path) -> String {
+    let text = std::fs::read_to_string(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+    let mut old = String::from(
+        "# collisions of the walker with the world (one line per contact event)\n\
+         # timestamp category x y   (category: front | side | wheel; x y of the rear-axle midpoint, m)\n",
+    );
+    for line in text.lines().filter(|l| !l.starts_with('#')) {
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        assert_eq!(fields.len(), 11, "{line}");
+        old.push_str(&fields[..4].join(" "));
+        old.push('\n');
+    }
+    old
 }
 
 #[test]

@@ -238,3 +238,53 @@ fn depth_decimation_renders_only_the_grid_and_changes_nothing_else() {
         assert!(e.to_string().contains("depth_decimation"), "{e}");
     }
 }
+
+/// Walked into the corner's front wall without brakes (the tester turns too late): what is
+/// counted are events, each the first impeding contact of its episode, and the raw contacts
+/// kept are at least as many.
+#[test]
+fn a_walk_into_a_wall_counts_events_among_the_raw_contacts() {
+    use rollator::sim::contact::{ContactClass, EventRules};
+    let mut s = SimSettings::new("corner-push", Floor::Clean, UserProfile::tester(), 1, 15.0);
+    s.render_depth = false;
+    s.render_rgb = false;
+    let mut sim = Simulator::new(s, &Calibration::builtin()).unwrap();
+    sim.advance(f64::INFINITY, &mut Vec::new()).unwrap();
+    let tally = sim.contact_tally();
+    let contacts = sim.contacts();
+    let events = sim.collisions();
+    assert!(
+        tally.events() >= 1,
+        "the walker met the front wall: {tally:?}"
+    );
+    assert_eq!(tally.events(), events.len());
+    assert_eq!(tally.contacts, contacts.len());
+    assert!(
+        tally.contacts >= tally.events() + tally.scrapes,
+        "{tally:?}"
+    );
+    let rules = EventRules::default();
+    for e in events {
+        // Its contact impeded the walk, and no other contact of its episode is an event.
+        let mine: Vec<_> = contacts.iter().filter(|c| c.episode == e.episode).collect();
+        let first = mine
+            .iter()
+            .find(|c| c.class == ContactClass::Event)
+            .unwrap();
+        assert_eq!(
+            (first.t, first.solid, first.category),
+            (e.t, e.solid, e.category)
+        );
+        assert!(rules.qualifies(first), "{first:?}");
+        assert_eq!(
+            mine.iter()
+                .filter(|c| c.class == ContactClass::Event)
+                .count(),
+            1
+        );
+    }
+    // Every raw contact's class follows from the rules and the order in its episode.
+    for c in contacts {
+        assert_eq!(c.class != ContactClass::Scrape, rules.qualifies(c), "{c:?}");
+    }
+}

@@ -76,19 +76,26 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
         let dir = args.out.join(controller.name());
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("{}: cannot create", dir.display()))?;
-        rollator::runs::record::write_collisions(&dir.join("collisions.txt"), &run.collisions)?;
+        rollator::runs::record::write_collisions(&dir.join("collisions.txt"), &run.contacts)?;
         write_run_outputs(&dir, &run, &origin)?;
         print_summary(&run.summary);
         done.push(run);
     }
     let paths = args.out.join("paths.png");
     plot_paths(&paths, &done)?;
-    let manual = done[0].summary.collisions();
+    let counted = |s: &rollator::runs::closed_loop::ClosedLoopSummary| {
+        format!(
+            "{} ({} scrapes, {} raw contacts)",
+            s.collisions(),
+            s.scrapes,
+            s.contacts
+        )
+    };
     println!(
-        "collisions: manual {}, open loop {}, closed loop {} (one walk each; docs/EXPERIMENTS.md has many)",
-        manual,
-        done[1].summary.collisions(),
-        done[2].summary.collisions()
+        "collision events: manual {}, open loop {}, closed loop {} (one walk each; docs/EXPERIMENTS.md has many)",
+        counted(&done[0].summary),
+        counted(&done[1].summary),
+        counted(&done[2].summary)
     );
     println!(
         "pictures  {} (the three walks over the room), {}/<controller>/map.png and map-braking.png (the pipeline's own map)",
@@ -114,7 +121,7 @@ fn plot_paths(file: &std::path::Path, runs: &[ClosedLoopRun]) -> Result<()> {
         .iter()
         .map(|r| {
             format!(
-                "{} ({} collisions)",
+                "{} ({} collision events)",
                 r.summary.controller,
                 r.summary.collisions()
             )

@@ -50,7 +50,7 @@ pub fn run_reproduce(args: &ReproduceArgs) -> Result<()> {
     )?;
     bar.finish_and_clear();
     println!(
-        "recorded  {}: {:.1} s, {:.1} m, {} depth + {} RGB frames; collisions {} front, {} side, {} wheel",
+        "recorded  {}: {:.1} s, {:.1} m, {} depth + {} RGB frames; collision events {} front, {} side, {} wheel; {} scrapes; {} raw contacts",
         recording.display(),
         summary.duration_s,
         summary.distance_m,
@@ -58,7 +58,9 @@ pub fn run_reproduce(args: &ReproduceArgs) -> Result<()> {
         summary.rgb_frames,
         summary.collisions_front,
         summary.collisions_side,
-        summary.collisions_wheel
+        summary.collisions_wheel,
+        summary.scrapes,
+        summary.contacts
     );
     // The shipped recording is what this simulator makes from those settings.
     let same = [

@@ -128,10 +128,7 @@ pub fn run_run(args: &RunArgs) -> Result<()> {
     };
     bar.finish_and_clear();
     if args.no_record {
-        rollator::runs::record::write_collisions(
-            &args.out.join("collisions.txt"),
-            &run.collisions,
-        )?;
+        rollator::runs::record::write_collisions(&args.out.join("collisions.txt"), &run.contacts)?;
     }
     write_run_outputs(&args.out, &run, &origin)?;
     print_summary(&run.summary);
@@ -243,7 +240,7 @@ pub fn write_run_outputs(out: &Path, run: &ClosedLoopRun, config: &ConfigOrigin)
         .collect();
     let s = &run.summary;
     let title = format!(
-        "{}: {} braking, {} user, seed {} ({} collisions)",
+        "{}: {} braking, {} user, seed {} ({} collision events)",
         s.world,
         s.controller,
         s.user,
@@ -312,11 +309,13 @@ pub fn print_summary(s: &ClosedLoopSummary) {
         }
     );
     println!(
-        "  collisions: {} front, {} side, {} wheel ({} in all)",
+        "  collisions: {} front, {} side, {} wheel events ({} in all); {} scrapes; {} raw contacts",
         s.collisions_front,
         s.collisions_side,
         s.collisions_wheel,
-        s.collisions()
+        s.collisions(),
+        s.scrapes,
+        s.contacts
     );
     println!(
         "  {} frames, {} braking; fail-safe releases {}; pipeline step {:.2} ms mean, {:.2} ms max; {:.1}x real time",

@@ -122,8 +122,12 @@ pub fn run_simulate(args: &SimulateArgs) -> Result<()> {
         summary.encoder_readings
     );
     println!(
-        "collisions: {} front, {} side, {} wheel (collisions.txt)",
-        summary.collisions_front, summary.collisions_side, summary.collisions_wheel
+        "collisions: {} front, {} side, {} wheel events; {} scrapes; {} raw contacts (collisions.txt)",
+        summary.collisions_front,
+        summary.collisions_side,
+        summary.collisions_wheel,
+        summary.scrapes,
+        summary.contacts
     );
     Ok(())
 }

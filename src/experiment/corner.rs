@@ -92,7 +92,10 @@ pub struct ValueRow {
     pub sweep: String,
     pub value: f64,
     pub trials: usize,
+    /// Collision events (`sim::contact::EventRules`), with scrapes and raw contacts beside them.
     pub collisions: usize,
+    pub scrapes: usize,
+    pub contacts: usize,
     pub completed: usize,
     /// Mean over trials of the front wall's distance from the rear axle where the walker's heading
     /// first passes 10 degrees: how early the turn starts (Figs. 6.5-6.8).
@@ -142,7 +145,7 @@ pub fn run(
     let mut md = String::new();
     let _ = writeln!(
         md,
-        "| sweep | value | trials | collisions | route completed in 15 s | turn starts (axle to wall, mean) | mean duration |\n|---|---|---|---|---|---|---|"
+        "| sweep | value | trials | collision events | scrapes | raw contacts | route completed in 15 s | turn starts (axle to wall, mean) | mean duration |\n|---|---|---|---|---|---|---|---|---|"
     );
     for sweep in &sweeps {
         let mut per_value = Vec::new();
@@ -154,6 +157,8 @@ pub fn run(
                 value,
                 trials: rs.len(),
                 collisions: rs.iter().map(|r| r.summary.collisions()).sum(),
+                scrapes: rs.iter().map(|r| r.summary.scrapes).sum(),
+                contacts: rs.iter().map(|r| r.summary.contacts).sum(),
                 completed: rs.iter().filter(|r| r.summary.route_completed).count(),
                 turn_start_from_wall_m: rs
                     .iter()
@@ -166,7 +171,7 @@ pub fn run(
             };
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {} | {} | {:.2} m | {:.1} s |",
+                "| {} | {} | {} | {} | {} | {} | {} | {:.2} m | {:.1} s |",
                 sweep.name,
                 if sweep.controller == ControllerKind::None {
                     "-".to_string()
@@ -175,6 +180,8 @@ pub fn run(
                 },
                 row.trials,
                 row.collisions,
+                row.scrapes,
+                row.contacts,
                 row.completed,
                 row.turn_start_from_wall_m,
                 row.mean_duration_s
@@ -215,10 +222,10 @@ fn plot_sweep(
         paths.push((i, mean_path(rs), true));
         let collisions: usize = rs.iter().map(|r| r.summary.collisions()).sum();
         names.push(if sweep.controller == ControllerKind::None {
-            format!("no braking ({collisions} collisions)")
+            format!("no braking ({collisions} collision events)")
         } else {
             format!(
-                "{} = {value} ({collisions} collisions)",
+                "{} = {value} ({collisions} collision events)",
                 sweep.parameter.label()
             )
         });

@@ -90,12 +90,16 @@ pub struct ModeRow {
     pub front: usize,
     pub side: usize,
     pub wheel: usize,
+    /// Collision events, all categories (`sim::contact::EventRules`): what is compared.
     pub total: usize,
+    /// Episodes of contact that never impeded the walk, and raw contacts, beside the events.
+    pub scrapes: usize,
+    pub contacts: usize,
     /// Exact 95% interval of the total (Poisson).
     pub total_ci: (f64, f64),
     /// Change of the total against manual, percent.
     pub change_vs_manual_percent: f64,
-    /// Exact conditional test of equal collision rates against manual.
+    /// Exact conditional test of equal collision event rates against manual.
     pub p_vs_manual: f64,
     pub completed: usize,
     pub mean_duration_s: f64,
@@ -198,6 +202,8 @@ pub fn run(
             side: sum(|r| r.summary.collisions_side),
             wheel: sum(|r| r.summary.collisions_wheel),
             total,
+            scrapes: sum(|r| r.summary.scrapes),
+            contacts: sum(|r| r.summary.contacts),
             total_ci: poisson_interval(total as u64, 0.95),
             change_vs_manual_percent: 0.0,
             p_vs_manual: 1.0,
@@ -224,12 +230,12 @@ pub fn run(
     let mut md = String::new();
     let _ = writeln!(
         md,
-        "| mode | trials | front | side | rear wheel | total (95% CI) | vs manual | p (vs manual) | route completed | mean duration |\n|---|---|---|---|---|---|---|---|---|---|"
+        "| mode | trials | front | side | rear wheel | events (95% CI) | vs manual | p (vs manual) | scrapes | raw contacts | route completed | mean duration |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for r in &rows {
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} ({:.1}-{:.1}) | {} | {} | {} | {:.0} s |",
+            "| {} | {} | {} | {} | {} | {} ({:.1}-{:.1}) | {} | {} | {} | {} | {} | {:.0} s |",
             r.mode,
             r.trials,
             r.front,
@@ -248,6 +254,8 @@ pub fn run(
             } else {
                 format!("{:.3}", r.p_vs_manual)
             },
+            r.scrapes,
+            r.contacts,
             r.completed,
             r.mean_duration_s
         );
@@ -286,7 +294,7 @@ fn plot_mode(file: &Path, mode: &str, rs: &[TrialResult]) -> Result<(), PlotErro
         .collect();
     let total: usize = rs.iter().map(|r| r.summary.collisions()).sum();
     let title = format!(
-        "obstacle course, {mode}: {} trials, {total} collisions",
+        "obstacle course, {mode}: {} trials, {total} collision events",
         rs.len()
     );
     plot_map(file, &title, &occupied, truth.cell_m, &series, &markers)

@@ -12,7 +12,7 @@ use crate::pipeline::{
 use crate::progress::Progress;
 use crate::runs::record::{RecordError, Recording};
 use crate::sensors::{BrakeCommand, Sample};
-use crate::sim::contact::{CollisionCategory, CollisionEvent};
+use crate::sim::contact::{CollisionEvent, ContactRecord};
 use crate::sim::simulator::{SimError, SimSettings, Simulator};
 use crate::sim::source::SimSource;
 use serde::Serialize;
@@ -45,9 +45,14 @@ pub struct ClosedLoopSummary {
     pub duration_s: f64,
     pub route_completed: bool,
     pub distance_m: f64,
+    /// Collision events as the thesis counted them, by category (`sim::contact::EventRules`).
     pub collisions_front: usize,
     pub collisions_side: usize,
     pub collisions_wheel: usize,
+    /// Episodes of contact that never impeded the walk.
+    pub scrapes: usize,
+    /// Raw contacts (the lines of collisions.txt).
+    pub contacts: usize,
     pub steps: u64,
     /// Steps with a brake above 5% duty.
     pub braking_steps: u64,
@@ -60,6 +65,7 @@ pub struct ClosedLoopSummary {
 }
 
 impl ClosedLoopSummary {
+    /// Collision events, all categories.
     pub fn collisions(&self) -> usize {
         self.collisions_front + self.collisions_side + self.collisions_wheel
     }
@@ -80,7 +86,10 @@ pub struct ClosedLoopRun {
     pub sim: Simulator,
     pub pipeline: Pipeline,
     pub track: Vec<TrackPoint>,
+    /// The collision events.
     pub collisions: Vec<CollisionEvent>,
+    /// Every raw contact (what collisions.txt lists).
+    pub contacts: Vec<ContactRecord>,
     pub summary: ClosedLoopSummary,
     /// The moment of the strongest braking (for the map picture), if any braked.
     pub strongest: Option<Snapshot>,
@@ -186,7 +195,8 @@ pub fn run_closed_loop_with_shadows(
         return Err(ClosedLoopError::Stopped(why));
     }
     let sim = io.into_simulator();
-    let mut summary = ClosedLoopSummary {
+    let tally = sim.contact_tally();
+    let summary = ClosedLoopSummary {
         world: sim.settings().world.clone(),
         user: sim.settings().user.name.clone(),
         controller: config.control.controller.name().into(),
@@ -195,9 +205,11 @@ pub fn run_closed_loop_with_shadows(
         duration_s: sim.time(),
         route_completed: sim.user().phase() == crate::sim::user::UserPhase::Arrived,
         distance_m: watch.distance,
-        collisions_front: 0,
-        collisions_side: 0,
-        collisions_wheel: 0,
+        collisions_front: tally.front,
+        collisions_side: tally.side,
+        collisions_wheel: tally.wheel,
+        scrapes: tally.scrapes,
+        contacts: tally.contacts,
         steps: pipeline.steps(),
         braking_steps: walk.braking_frames,
         faults: pipeline.faults(),
@@ -205,15 +217,9 @@ pub fn run_closed_loop_with_shadows(
         step_ms_max: walk.step_ms_max,
         real_time_factor: sim.time() / wall.elapsed().as_secs_f64().max(1e-9),
     };
-    for e in sim.collisions() {
-        match e.category {
-            CollisionCategory::Front => summary.collisions_front += 1,
-            CollisionCategory::Side => summary.collisions_side += 1,
-            CollisionCategory::Wheel => summary.collisions_wheel += 1,
-        }
-    }
     Ok(ClosedLoopRun {
         collisions: sim.collisions().to_vec(),
+        contacts: sim.contacts().to_vec(),
         sim,
         pipeline,
         track: watch.track,

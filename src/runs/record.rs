@@ -7,7 +7,7 @@ use crate::dataset::{
 };
 use crate::pipeline::{Flow, Observer};
 use crate::sensors::{BrakeCommand, Sample};
-use crate::sim::contact::CollisionEvent;
+use crate::sim::contact::{CollisionEvent, ContactRecord, ContactTally};
 use crate::sim::simulator::{SimError, SimSettings, Simulator};
 use crate::sim::world::OccupancyTruth;
 use serde::Serialize;
@@ -37,13 +37,19 @@ pub struct RecordSummary {
     pub depth_frames: usize,
     pub rgb_frames: usize,
     pub encoder_readings: usize,
+    /// Collision events as the thesis counted them, by category (`sim::contact::EventRules`).
     pub collisions_front: usize,
     pub collisions_side: usize,
     pub collisions_wheel: usize,
+    /// Episodes of contact that never impeded the walk.
+    pub scrapes: usize,
+    /// Raw contacts (the lines of collisions.txt).
+    pub contacts: usize,
 }
 
-/// Writes `collisions.txt`: `timestamp category x y`, one line per event.
-pub fn write_collisions(path: &Path, events: &[CollisionEvent]) -> Result<(), RecordError> {
+/// Writes `collisions.txt`: one line per raw contact, its first four columns `timestamp category
+/// x y` as before, then the obstacle, the motion around the contact and what it counted as.
+pub fn write_collisions(path: &Path, contacts: &[ContactRecord]) -> Result<(), RecordError> {
     let err = |e: std::io::Error| RecordError::Write {
         file: path.display().to_string(),
         message: e.to_string(),
@@ -51,13 +57,43 @@ pub fn write_collisions(path: &Path, events: &[CollisionEvent]) -> Result<(), Re
     let mut f = std::io::BufWriter::new(std::fs::File::create(path).map_err(err)?);
     writeln!(
         f,
-        "# collisions of the walker with the world (one line per contact event)"
+        "# contacts of the walker with the world (one line per continuous contact); the collision \
+         events, as the thesis counted them, are the lines of class event"
     )
     .map_err(err)?;
-    writeln!(f, "# timestamp category x y   (category: front | side | wheel; x y of the rear-axle midpoint, m)")
+    writeln!(
+        f,
+        "# timestamp category x y solid speed_before yaw_rate_before speed_change heading_change class episode"
+    )
+    .map_err(err)?;
+    use crate::sim::contact::{EFFECT_WINDOW_S, EPISODE_DISTANCE_M, EPISODE_GAP_S};
+    writeln!(
+        f,
+        "# category: front | side | wheel; x y: the rear-axle midpoint, m; solid: the obstacle's index \
+         in the world; speed_before m/s, yaw_rate_before rad/s: just before the contact; \
+         speed_change m/s: the lowest speed along the travel within {EFFECT_WINDOW_S} s minus \
+         speed_before; heading_change rad: beyond the turn being made, within {EFFECT_WINDOW_S} s; \
+         class: event | repeat (impeded, but its episode's event is counted) | scrape; episode: \
+         contacts with one obstacle, under {EPISODE_GAP_S} s apart and within {EPISODE_DISTANCE_M} m"
+    )
+    .map_err(err)?;
+    for c in contacts {
+        writeln!(
+            f,
+            "{:.6} {} {:.4} {:.4} {} {:.4} {:.4} {:.4} {:.4} {} {}",
+            c.t,
+            c.category,
+            c.x,
+            c.y,
+            c.solid,
+            c.speed_before,
+            c.yaw_rate_before,
+            c.speed_change,
+            c.heading_change,
+            c.class,
+            c.episode
+        )
         .map_err(err)?;
-    for e in events {
-        writeln!(f, "{:.6} {} {:.4} {:.4}", e.t, e.category, e.x, e.y).map_err(err)?;
     }
     f.flush().map_err(err)
 }
@@ -125,7 +161,7 @@ impl Recording {
             name: format!("simulated {} ({} user, {} floor, seed {}){label}", settings.world, settings.user.name, floor_name(settings), settings.seed),
             notes: format!(
                 "Recorded by `rollator simulate` or `rollator run`. Ground truth is the rear-axle midpoint at {} Hz; frames at {} Hz{}; \
-                 collisions.txt lists every contact event; occupancy.txt / occupancy.png are the world's true \
+                 collisions.txt lists every contact, the collision events and the scrapes; occupancy.txt / occupancy.png are the world's true \
                  occupancy at {} m in the {}-{} m band. The [simulation] table reproduces the run bit for bit with the \
                  calibration in calibration/.",
                 settings.ground_truth_rate_hz, settings.frame_rate_hz, decimated, TRUTH_CELL_M, TRUTH_BAND_M.0, TRUTH_BAND_M.1
@@ -224,8 +260,8 @@ impl Recording {
     pub fn finish(self, sim: &Simulator) -> Result<RecordSummary, RecordError> {
         let mut summary = self.summary;
         self.writer.finish()?;
-        write_collisions(&self.out.join("collisions.txt"), sim.collisions())?;
-        summary.count_collisions(sim.collisions());
+        write_collisions(&self.out.join("collisions.txt"), sim.contacts())?;
+        summary.count_collisions(&sim.contact_tally());
         summary.duration_s = sim.time();
         summary.route_completed = sim.user().phase() == crate::sim::user::UserPhase::Arrived;
         plot_run(
@@ -252,14 +288,12 @@ impl Observer for Recording {
 }
 
 impl RecordSummary {
-    fn count_collisions(&mut self, events: &[CollisionEvent]) {
-        for e in events {
-            match e.category {
-                crate::sim::contact::CollisionCategory::Front => self.collisions_front += 1,
-                crate::sim::contact::CollisionCategory::Side => self.collisions_side += 1,
-                crate::sim::contact::CollisionCategory::Wheel => self.collisions_wheel += 1,
-            }
-        }
+    fn count_collisions(&mut self, tally: &ContactTally) {
+        self.collisions_front = tally.front;
+        self.collisions_side = tally.side;
+        self.collisions_wheel = tally.wheel;
+        self.scrapes = tally.scrapes;
+        self.contacts = tally.contacts;
     }
 }
 
@@ -317,7 +351,7 @@ pub fn plot_run(
     let occupied = truth.occupied_centres();
     let markers: Vec<Marker> = collisions.iter().map(collision_marker).collect();
     let title = format!(
-        "{}: {} user, {} floor, seed {} ({} collisions)",
+        "{}: {} user, {} floor, seed {} ({} collision events)",
         settings.world,
         settings.user.name,
         floor_name(settings),

@@ -212,8 +212,8 @@ impl EventRules {
     /// True when a contact with these measurements significantly altered or impeded the walk.
     pub fn qualifies(&self, c: &ContactRecord) -> bool {
         let v0 = c.speed_before.abs();
-        let slowed = v0 >= self.moving_speed_m_per_s
-            && -c.speed_change > self.speed_drop_fraction * v0;
+        let slowed =
+            v0 >= self.moving_speed_m_per_s && -c.speed_change > self.speed_drop_fraction * v0;
         slowed || c.heading_change.abs() > self.heading_change_rad
     }
 }
@@ -363,7 +363,12 @@ impl CollisionTracker {
                 }
             }
             for touch in touches {
-                if let Some(e) = self.episodes.iter_mut().rev().find(|e| e.solid == touch.solid) {
+                if let Some(e) = self
+                    .episodes
+                    .iter_mut()
+                    .rev()
+                    .find(|e| e.solid == touch.solid)
+                {
                     e.last_contact_t = t;
                 }
             }
@@ -429,7 +434,9 @@ impl CollisionTracker {
                 break;
             }
             let dir = if c.speed_before < 0.0 { -1.0 } else { 1.0 };
-            c.speed_change = c.speed_change.min(dir * motion.speed - c.speed_before.abs());
+            c.speed_change = c
+                .speed_change
+                .min(dir * motion.speed - c.speed_before.abs());
             let turned = motion.heading - c.heading_before - c.yaw_rate_before * (t - c.t);
             if turned.abs() > c.heading_change.abs() {
                 c.heading_change = turned;
@@ -599,7 +606,11 @@ mod tests {
         // Contact for 0.5 s with a 0.1 s gap in the middle (scraping), then free, then again.
         let tr = drive(1.0, |t| {
             let touching = (t < 0.2) || (0.3..0.5).contains(&t) || t > 0.9;
-            ((0.0, 0.0), moving(0.0, 0.0, 0.0), touching.then(|| touch(FRONT, 0)))
+            (
+                (0.0, 0.0),
+                moving(0.0, 0.0, 0.0),
+                touching.then(|| touch(FRONT, 0)),
+            )
         });
         assert_eq!(tr.contacts().len(), 2);
         assert_eq!(tr.tally().contacts, 2);
@@ -632,7 +643,11 @@ mod tests {
             if t < 1.0 {
                 ((t, 0.0), moving(1.0, 0.0, 0.0), None)
             } else {
-                ((1.0, 0.0), moving(0.0, 0.0, 0.0), (t < 1.2).then(|| touch(FRONT, 2)))
+                (
+                    (1.0, 0.0),
+                    moving(0.0, 0.0, 0.0),
+                    (t < 1.2).then(|| touch(FRONT, 2)),
+                )
             }
         });
         assert_eq!(tr.counts(), (1, 0, 0));
@@ -651,7 +666,11 @@ mod tests {
         let tr = drive(10.9, |t| {
             let bumping = each_second(t, 0.05);
             let speed = if bumping { 0.0 } else { 0.6 };
-            ((2.0 + 0.02 * t.fract(), 0.0), moving(speed, 0.0, 0.0), bumping.then(|| touch(FRONT, 5)))
+            (
+                (2.0 + 0.02 * t.fract(), 0.0),
+                moving(speed, 0.0, 0.0),
+                bumping.then(|| touch(FRONT, 5)),
+            )
         });
         let tally = tr.tally();
         assert_eq!(tally.contacts, 10);
@@ -667,7 +686,11 @@ mod tests {
             let bumping = each_second(t, 0.05);
             let solid = if t < 2.0 { 1 } else { 7 };
             let speed = if bumping { 0.0 } else { 0.6 };
-            ((2.0, 0.0), moving(speed, 0.0, 0.0), bumping.then(|| touch(FRONT, solid)))
+            (
+                (2.0, 0.0),
+                moving(speed, 0.0, 0.0),
+                bumping.then(|| touch(FRONT, solid)),
+            )
         });
         assert_eq!(tr.tally().events(), 2);
         assert_eq!(tr.tally().contacts, 2);
@@ -680,7 +703,11 @@ mod tests {
             drive(10.0, move |t| {
                 let bumping = bumps.iter().any(|b| (*b..b + 0.05).contains(&t));
                 let speed = if bumping { 0.0 } else { 0.6 };
-                ((place(t), 0.0), moving(speed, 0.0, 0.0), bumping.then(|| touch(FRONT, 3)))
+                (
+                    (place(t), 0.0),
+                    moving(speed, 0.0, 0.0),
+                    bumping.then(|| touch(FRONT, 3)),
+                )
             })
         };
         // The same place, 2.5 s apart: one episode; 4 s apart (out of contact 3.95 s): two.
@@ -696,24 +723,43 @@ mod tests {
         // Walking on at 0.5 m/s, the contact swings the walker by 30 degrees in 0.3 s.
         let swung = drive(2.0, |t| {
             let turned = (t - 1.0).clamp(0.0, 0.3) / 0.3 * 30f64.to_radians();
-            ((0.5 * t, 0.0), moving(0.5, turned, 0.0), (1.0..1.1).contains(&t).then(|| touch(FRONT, 0)))
+            (
+                (0.5 * t, 0.0),
+                moving(0.5, turned, 0.0),
+                (1.0..1.1).contains(&t).then(|| touch(FRONT, 0)),
+            )
         });
         assert_eq!(swung.tally().events(), 1);
         assert!((swung.contacts()[0].heading_change - 30f64.to_radians()).abs() < 1e-6);
         // Already turning at 1 rad/s and turning on as before (29 degrees in the window, all of it
         // the turn it was making): a scrape.
         let turning = drive(2.0, |t| {
-            ((0.5 * t, 0.0), moving(0.5, t, 1.0), (1.0..1.1).contains(&t).then(|| touch(FRONT, 0)))
+            (
+                (0.5 * t, 0.0),
+                moving(0.5, t, 1.0),
+                (1.0..1.1).contains(&t).then(|| touch(FRONT, 0)),
+            )
         });
-        assert_eq!(turning.tally(), ContactTally { scrapes: 1, contacts: 1, ..Default::default() });
+        assert_eq!(
+            turning.tally(),
+            ContactTally {
+                scrapes: 1,
+                contacts: 1,
+                ..Default::default()
+            }
+        );
     }
 
     #[test]
     fn stopping_a_walker_that_was_creeping_is_a_scrape() {
         let tr = drive(2.0, |t| {
-            let touching = t >= 1.0 && t < 1.1;
+            let touching = (1.0..1.1).contains(&t);
             let speed = if t < 1.0 { 0.05 } else { 0.0 };
-            ((1.0, 0.0), moving(speed, 0.0, 0.0), touching.then(|| touch(FRONT, 0)))
+            (
+                (1.0, 0.0),
+                moving(speed, 0.0, 0.0),
+                touching.then(|| touch(FRONT, 0)),
+            )
         });
         assert_eq!(tr.tally().events(), 0);
         assert_eq!(tr.tally().scrapes, 1);
@@ -724,9 +770,17 @@ mod tests {
         // The first impeding contact decides the category.
         let tr = drive(2.9, |t| {
             let bumping = each_second(t, 0.05);
-            let part = if t < 2.0 { BodyPart::RearWheelLeft } else { FRONT };
+            let part = if t < 2.0 {
+                BodyPart::RearWheelLeft
+            } else {
+                FRONT
+            };
             let speed = if bumping { 0.0 } else { 0.6 };
-            ((2.0, 0.0), moving(speed, 0.0, 0.0), bumping.then(|| touch(part, 9)))
+            (
+                (2.0, 0.0),
+                moving(speed, 0.0, 0.0),
+                bumping.then(|| touch(part, 9)),
+            )
         });
         assert_eq!(tr.counts(), (0, 0, 1));
         assert_eq!(tr.contacts()[1].category, CollisionCategory::Front);
