@@ -42,6 +42,7 @@ pub struct Trial {
 pub struct TrialResult {
     pub summary: ClosedLoopSummary,
     pub path: Vec<(f64, f64, f64)>,
+    /// The collision events (the summary also counts scrapes and raw contacts).
     pub collisions: Vec<crate::sim::contact::CollisionEvent>,
 }
 
