@@ -37,7 +37,7 @@ fn open_loop_braking_keeps_the_user_off_the_wall_the_manual_walk_hits() {
     assert_eq!(manual.braking_steps, 0);
     // The same person and seed with open-loop braking: turned in time, no contact, route done.
     let open = corner_run(ControllerKind::OpenLoop, 1);
-    assert_eq!(open.collisions(), 0, "{open:?}");
+    assert_eq!((open.collisions(), open.contacts), (0, 0), "{open:?}");
     assert!(open.route_completed, "{open:?}");
     assert!(open.braking_steps > 10, "{open:?}");
     // Nothing went wrong on the way: no fail-safe release after the first, motionless frame.

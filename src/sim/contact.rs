@@ -413,7 +413,8 @@ impl CollisionTracker {
             solid,
             speed_before: before.speed,
             yaw_rate_before: before.yaw_rate,
-            speed_change: 0.0,
+            // Set by the first measurement, in the same step.
+            speed_change: f64::INFINITY,
             heading_change: 0.0,
             class: ContactClass::Scrape,
             episode,
