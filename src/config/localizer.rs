@@ -119,14 +119,15 @@ pub struct MotionNoiseConfig {
 impl Default for MotionNoiseConfig {
     fn default() -> Self {
         MotionNoiseConfig {
-            // Fitted loosely (about 2-4x the sd) to the simulator's free-rolling wheels: on a 90 s
-            // walk without braking the encoders' error over 1 s was 0.8 mm in travel and 2.6 mrad
-            // in heading (mostly the counts' quantisation); 16x these variances scattered the
-            // particles 10x wider than the truth and FastSLAM dragged its map (ATE 0.13 m vs 0.02).
-            rot_var_per_rad: 0.00025,
-            rot_var_per_m: 0.000025,
-            travel_var_per_m: 0.000025,
-            travel_var_per_rad: 0.00000625,
+            // Near `calibrate motion-noise`'s fit to the simulator's free-rolling wheels (90 s
+            // walks without braking, 1 s windows: travel 1.0e-7 clean, 1.5e-6 dusty per metre,
+            // the other three 0 to 1.7e-7), with a little room for each. The earlier 10-100x
+            // margins spread the particles so wide that every mapping filter drifted 4-10 cm on
+            // walks where the encoders drifted 0.7-2 cm.
+            rot_var_per_rad: 0.00001,
+            rot_var_per_m: 0.000001,
+            travel_var_per_m: 0.000002,
+            travel_var_per_rad: 0.0000001,
             brake_slip_var_per_m: 0.4,
         }
     }
@@ -302,8 +303,8 @@ impl Default for FusionConfig {
     fn default() -> Self {
         FusionConfig {
             gate_chi2: 11.34,
-            min_encoder_sigma_m: 0.002,
-            min_encoder_sigma_rad: 0.002,
+            min_encoder_sigma_m: 0.0003,
+            min_encoder_sigma_rad: 0.0005,
             fuse_unbraked: false,
         }
     }

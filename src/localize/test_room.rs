@@ -132,3 +132,16 @@ pub fn walk(f: &mut dyn Localizer, slip: f64) -> Walk {
         dr_error: (se_dr / n as f64).sqrt(),
     }
 }
+
+/// Motion noise for the synthetic robots of the filter tests, whose odometry slips unmodelled
+/// (4 % on straights, or a 20 % heading bias): 10-100x the variances of the shipped model, which
+/// is fitted to the simulated walker's free-rolling wheels and would call such slip impossible.
+pub fn slipping_robot_noise() -> crate::config::MotionNoiseConfig {
+    crate::config::MotionNoiseConfig {
+        rot_var_per_rad: 0.00025,
+        rot_var_per_m: 0.000025,
+        travel_var_per_m: 0.000025,
+        travel_var_per_rad: 0.00000625,
+        ..Default::default()
+    }
+}

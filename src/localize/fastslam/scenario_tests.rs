@@ -474,7 +474,7 @@ fn blind_turn(
     let mut f = FastSlam::new(
         version,
         config,
-        MotionModel::new(MotionNoiseConfig::default(), TRACK),
+        MotionModel::new(crate::localize::test_room::slipping_robot_noise(), TRACK),
         noise,
         None,
         seed,

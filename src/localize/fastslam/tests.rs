@@ -218,7 +218,11 @@ fn slip_is_corrected_by_the_landmarks() {
     for version in [FastSlamVersion::One, FastSlamVersion::Two] {
         let mut ratios = Vec::new();
         for seed in 0..20 {
-            let mut f = filter(version, MotionNoiseConfig::default(), seed);
+            let mut f = filter(
+                version,
+                crate::localize::test_room::slipping_robot_noise(),
+                seed,
+            );
             let w = walk(&mut f, 0.04, true, seed);
             let (slam, dr) = (rms(&w.estimate, &w.truth), rms(&w.dead_reckoning, &w.truth));
             assert!(dr > 0.5, "the slip should hurt dead reckoning: {dr}");
