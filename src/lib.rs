@@ -16,6 +16,7 @@ pub mod config;
 pub mod control;
 pub mod dataset;
 pub mod deploy;
+pub mod dynamics;
 pub mod eval;
 pub mod experiment;
 pub mod geometry;

@@ -14,6 +14,7 @@ const ALL_BUT_THE_BASE: &[&str] = &[
     "localize",
     "map",
     "control",
+    "dynamics",
     "pipeline",
     "sim",
     "hw",
@@ -49,6 +50,20 @@ const WALLS: &[(&str, &[&str])] = &[
     ("map", PARTS),
     ("localize", PARTS),
     ("control", PARTS),
+    // The walker's equations, shared by the simulator and the predictive controller: neither
+    // side's modules, only config, geometry and sensors.
+    ("dynamics", PARTS),
+    (
+        "dynamics",
+        &[
+            "control",
+            "map",
+            "localize",
+            "perception",
+            "landmarks",
+            "dataset",
+        ],
+    ),
     ("landmarks", PARTS),
     (
         "pipeline",

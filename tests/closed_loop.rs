@@ -158,7 +158,7 @@ fn demo_walks_the_course_three_ways_and_draws_them() {
         "--out",
         dir.path().to_str().unwrap(),
     ]));
-    for c in ["none", "open-loop", "closed-loop"] {
+    for c in ["none", "open-loop", "predictive"] {
         assert!(
             out.contains(&format!("{c} braking, impaired user on obstacle-course")),
             "{out}"
@@ -217,16 +217,111 @@ fn experiment_commands_write_their_tables_and_pictures() {
             .lines()
             .filter(|l| l.starts_with("| ") && !l.starts_with("| mode"))
             .count(),
-        6,
+        7,
         "{table}"
     );
     assert!(out.contains("thesis's unsigned R"), "{out}");
+    assert!(table.contains("| predictive |"), "{table}");
     let rows: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(dir.path().join("course-smoke.json")).unwrap(),
     )
     .unwrap();
-    assert_eq!(rows.as_array().unwrap().len(), 6);
+    assert_eq!(rows.as_array().unwrap().len(), 7);
     assert!(dir.path().join("course-smoke-manual.png").is_file());
     let out = rollator(&["experiment", "course", "--trials", "x", "--out", d]);
     assert!(!out.status.success());
+}
+
+/// The predictive law on the obstacle course against the manual baseline: the course's three
+/// simulated impaired users, a dozen seeds, the same walks with and without the law (a paired
+/// design, as `experiment course`). It must have fewer collision events than manual and never
+/// trap a user: every walk reaches the end, and no stretch of 15 s stays within 0.5 m.
+#[test]
+fn the_predictive_law_has_fewer_collisions_than_manual_and_no_stuck_walks() {
+    use rollator::experiment::{course, run_trials, Trial, TrialResult};
+    let loaded = LoadedConfig::builtin();
+    let users = course::users();
+    let trials_of = |controller: ControllerKind| -> Vec<Trial> {
+        (0..12)
+            .map(|i| {
+                let mut config = loaded.run.clone();
+                config.control.controller = controller;
+                Trial {
+                    world: "obstacle-course".into(),
+                    user: users[i % 3].clone(),
+                    floor: Floor::Clean,
+                    seed: 1 + i as u64,
+                    duration_s: 150.0,
+                    config,
+                }
+            })
+            .collect()
+    };
+    let mut all = trials_of(ControllerKind::None);
+    all.extend(trials_of(ControllerKind::Predictive));
+    let results: Vec<TrialResult> =
+        run_trials(&all, &loaded.calibration, 0, &rollator::progress::Silent)
+            .into_iter()
+            .map(|r| r.unwrap())
+            .collect();
+    let (manual, predictive) = results.split_at(12);
+    let events = |rs: &[TrialResult]| rs.iter().map(|r| r.summary.collisions()).sum::<usize>();
+    let (m, p) = (events(manual), events(predictive));
+    let braked: u64 = predictive.iter().map(|r| r.summary.braking_steps).sum();
+    eprintln!(
+        "12 trials: manual {m} collision events, predictive {p}; predictive braked {braked} steps; \
+         durations manual {:?} predictive {:?}",
+        manual
+            .iter()
+            .map(|r| r.summary.duration_s.round())
+            .collect::<Vec<_>>(),
+        predictive
+            .iter()
+            .map(|r| r.summary.duration_s.round())
+            .collect::<Vec<_>>()
+    );
+    assert!(braked > 0, "the law never braked");
+    assert!(p < m, "predictive {p} collision events, manual {m}");
+    for r in predictive {
+        let s = &r.summary;
+        assert!(s.route_completed, "seed {} did not finish: {s:?}", s.seed);
+        // No long stall: from every point of the walk the walker is 0.5 m away within 15 s.
+        for (i, &(t0, x0, y0)) in r.path.iter().enumerate() {
+            let end = r.path.last().unwrap().0;
+            if t0 + 15.0 > end {
+                break;
+            }
+            let moved = r.path[i..]
+                .iter()
+                .take_while(|p| p.0 <= t0 + 15.0)
+                .any(|p| (p.1 - x0).hypot(p.2 - y0) > 0.5);
+            assert!(moved, "seed {}: stalled 15 s from t = {t0:.1} s", s.seed);
+        }
+    }
+}
+
+/// The predictive law's footprint holds every part of the simulated walker (plan view): what
+/// the simulator can bump, the prediction sees.
+#[test]
+fn the_predictive_footprint_covers_every_simulated_body_part() {
+    use nalgebra::Vector2;
+    use rollator::control::predictive::Footprint;
+    let cal = rollator::config::Calibration::builtin();
+    let fp = Footprint::from_walker(&cal.walker);
+    let parts = rollator::sim::contact::body_parts(&cal.walker, &cal.kinect);
+    assert!(parts.len() >= 5);
+    for p in parts {
+        for (sx, sy) in [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)] {
+            let corner = p.centre + Vector2::new(sx * p.half_length, sy * p.half_width);
+            assert!(
+                fp.clearance(corner) <= 1e-9,
+                "{:?} corner {corner:?}",
+                p.part
+            );
+        }
+    }
+    // The rear wheels are what the frame alone misses.
+    let frame = Footprint::frame_only(&cal.walker);
+    let wheel_face = Vector2::new(0.0, 0.5 * cal.walker.frame.width_m + 0.06);
+    assert!(frame.clearance(wheel_face) > 0.05 && fp.clearance(wheel_face) < 0.0);
 }

@@ -154,6 +154,62 @@ fn out_of_range_values_are_named() {
     );
 }
 
+/// `[control.predictive]`: nonsense refused with file, line and key.
+#[test]
+fn predictive_settings_out_of_range_are_named() {
+    for (key, value, expected) in [
+        ("horizon_s", "0.0", "[0.1, 5]"),
+        ("horizon_s", "-1.5", "[0.1, 5]"),
+        // 1.5 m/s over 3 s is 4.5 m, with the footprint past half the 10 m window.
+        ("horizon_s", "3.0", "fits in half of [map] window_m (5 m)"),
+        ("time_step_s", "0.0", "[0.005, horizon_s (1.5 s)]"),
+        ("time_step_s", "2.0", "[0.005, horizon_s (1.5 s)]"),
+        ("brake_levels", "[]", "1 to 12 duties, each in [0, 1]"),
+        (
+            "brake_levels",
+            "[0.0, 1.5]",
+            "1 to 12 duties, each in [0, 1]",
+        ),
+        ("footprint_margin_m", "-0.05", "[0, 0.5]"),
+        ("footprint_margin_m", "3.0", "[0, 0.5]"),
+        ("side_memory_s", "-1.0", "[0, 60]"),
+        ("max_speed_m_per_s", "0.0", "[0.1, 3]"),
+        ("contact_speed_drop_m_per_s", "0.0", "a positive number"),
+        ("contact_release_s", "-0.5", "[0, 10]"),
+        ("intent_time_constant_s", "0.0", "[0.01, 10]"),
+    ] {
+        expect_problem::<RunConfig>(
+            "rollator.toml",
+            key,
+            value,
+            &format!("control.predictive.{key}"),
+            expected,
+        );
+    }
+    // The shipped defaults are the library's.
+    let c = LoadedConfig::load(&root().join("rollator.toml")).unwrap();
+    assert_eq!(
+        c.run.control.predictive,
+        rollator::config::PredictiveConfig::default()
+    );
+    // A smaller map window makes the shipped horizon too long for it.
+    let (src, _) = with_value(&text("rollator.toml"), "window_m", "6.0");
+    let e = parse_toml::<RunConfig>(Path::new("rollator.toml"), &src)
+        .unwrap_err()
+        .to_string();
+    let line = src
+        .lines()
+        .position(|l| l.starts_with("horizon_s"))
+        .unwrap()
+        + 1;
+    assert!(
+        e.starts_with(&format!(
+            "rollator.toml:{line}: key `control.predictive.horizon_s`: expected a horizon whose reach"
+        )),
+        "{e}"
+    );
+}
+
 #[test]
 fn unknown_keys_and_names_are_rejected() {
     let src =

@@ -1,6 +1,6 @@
 //! `rollator demo`: the README's main job. A vision-impaired user walks the obstacle course three
-//! times, with the same seed: unbraked (the manual baseline), with open-loop and with closed-loop
-//! braking, the braking pipeline closed around the simulator. Prints a summary, writes pictures.
+//! times, with the same seed: unbraked (the manual baseline), with the thesis's open-loop braking
+//! and with the predictive law, the braking pipeline closed around the simulator. Prints a summary, writes pictures.
 
 use crate::cli::args::{user_profile, ConfigArg};
 use crate::cli::run::{print_summary, write_run_outputs};
@@ -32,14 +32,14 @@ pub struct DemoArgs {
 const CONTROLLERS: [ControllerKind; 3] = [
     ControllerKind::None,
     ControllerKind::OpenLoop,
-    ControllerKind::ClosedLoop,
+    ControllerKind::Predictive,
 ];
 
 pub fn run_demo(args: &DemoArgs) -> Result<()> {
     let (loaded, origin) = args.config.load()?;
     let user = user_profile(&args.user)?;
     println!(
-        "the obstacle course, {} user, seed {}: manual, open-loop and closed-loop braking ({}), simulated side by side",
+        "the obstacle course, {} user, seed {}: manual, the thesis's open-loop and predictive braking ({}), simulated side by side",
         user.name, args.seed, loaded.run.localizer.kind.name()
     );
     let trials: Vec<Trial> = CONTROLLERS
@@ -92,7 +92,7 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
         )
     };
     println!(
-        "collision events: manual {}, open loop {}, closed loop {} (one walk each; docs/EXPERIMENTS.md has many)",
+        "collision events: manual {}, open loop {}, predictive {} (one walk each; docs/EXPERIMENTS.md has many)",
         counted(&done[0].summary),
         counted(&done[1].summary),
         counted(&done[2].summary)

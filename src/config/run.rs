@@ -106,6 +106,10 @@ pub enum ControllerKind {
     OpenLoop,
     /// Eqs. 5.11-5.17 (corrected): braking from the walker's equations of motion.
     ClosedLoop,
+    /// A dynamic window (Fox, Burgard and Thrun 1997): the walker's motion predicted for
+    /// candidate brake pairs, the least braking whose swept footprint stays clear
+    /// (`control::predictive`, `[control.predictive]`).
+    Predictive,
 }
 
 impl ControllerKind {
@@ -115,6 +119,7 @@ impl ControllerKind {
             ControllerKind::None => "none",
             ControllerKind::OpenLoop => "open-loop",
             ControllerKind::ClosedLoop => "closed-loop",
+            ControllerKind::Predictive => "predictive",
         }
     }
 }
@@ -156,6 +161,60 @@ pub struct ControlConfig {
     /// Reproduce the thesis's closed-loop bug: the unsigned radius fed into the negative-R branch
     /// of eq. 5.17, which makes right turns bang-bang (parameters.md). For experiments only.
     pub thesis_unsigned_radius: bool,
+    /// The predictive law's settings (`controller = "predictive"`).
+    pub predictive: PredictiveConfig,
+}
+
+/// `[control.predictive]`: the dynamic-window braking law (`control::predictive`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PredictiveConfig {
+    /// How far ahead the walker's motion is predicted (s).
+    pub horizon_s: f64,
+    /// The prediction's time step, which is also how finely the swept footprint is sampled (s).
+    pub time_step_s: f64,
+    /// The duties each brake may take; every pair of them is a candidate.
+    pub brake_levels: Vec<f64>,
+    /// The footprint (frame and rear wheels) grown by this much must stay clear (m).
+    pub footprint_margin_m: f64,
+    /// Obstacle cells seen near the walker are remembered this long, so what the camera no longer
+    /// sees beside the walker still counts (s).
+    pub side_memory_s: f64,
+    /// The fastest the walker is assumed to go: obstacles within the distance it could cover
+    /// over the horizon (plus the footprint) are tested (m/s).
+    pub max_speed_m_per_s: f64,
+    /// Measured speed this far below last frame's prediction is a contact (m/s).
+    pub contact_speed_drop_m_per_s: f64,
+    /// After a contact both brakes stay released this long, so the user can back off (s).
+    pub contact_release_s: f64,
+    /// Time constant of the user's turning intent, read from the handle forces while no brake
+    /// turns the walker (s).
+    pub intent_time_constant_s: f64,
+}
+
+impl Default for PredictiveConfig {
+    fn default() -> Self {
+        PredictiveConfig {
+            horizon_s: 1.5,
+            time_step_s: 0.05,
+            brake_levels: vec![0.0, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0],
+            footprint_margin_m: 0.05,
+            side_memory_s: 3.0,
+            max_speed_m_per_s: 1.5,
+            contact_speed_drop_m_per_s: 0.25,
+            contact_release_s: 1.5,
+            intent_time_constant_s: 0.3,
+        }
+    }
+}
+
+impl PredictiveConfig {
+    /// Obstacles within this distance of the rear-axle midpoint can meet the footprint within
+    /// the horizon: the walker's travel at top speed plus a generous footprint radius (1 m, a
+    /// walker is 0.75 m long) and the margin.
+    pub fn reach_m(&self) -> f64 {
+        self.max_speed_m_per_s * self.horizon_s + 1.0 + self.footprint_margin_m
+    }
 }
 
 impl Default for ControlConfig {
@@ -177,6 +236,7 @@ impl Default for ControlConfig {
             intent_weight: 0.0,
             intent_min_difference_n: 4.0,
             thesis_unsigned_radius: false,
+            predictive: PredictiveConfig::default(),
         }
     }
 }
@@ -274,6 +334,41 @@ impl Validate for RunConfig {
                 0.0,
                 100.0,
             );
+            v.section("predictive", |v| {
+                let p = &c.predictive;
+                v.within("horizon_s", p.horizon_s, 0.1, 5.0);
+                v.check(
+                    p.time_step_s.is_finite()
+                        && p.time_step_s >= 0.005
+                        && p.time_step_s <= p.horizon_s,
+                    "time_step_s",
+                    &format!("a number in [0.005, horizon_s ({} s)]", p.horizon_s),
+                    p.time_step_s,
+                );
+                v.check(
+                    (1..=12).contains(&p.brake_levels.len())
+                        && p.brake_levels.iter().all(|l| (0.0..=1.0).contains(l)),
+                    "brake_levels",
+                    "1 to 12 duties, each in [0, 1]",
+                    format!("{:?}", p.brake_levels),
+                );
+                v.within("footprint_margin_m", p.footprint_margin_m, 0.0, 0.5);
+                v.within("side_memory_s", p.side_memory_s, 0.0, 60.0);
+                v.within("max_speed_m_per_s", p.max_speed_m_per_s, 0.1, 3.0);
+                // What the prediction tests must lie inside the map the walker keeps.
+                let half = 0.5 * self.map.window_m;
+                v.check(
+                    p.reach_m() <= half,
+                    "horizon_s",
+                    &format!(
+                        "a horizon whose reach (max_speed_m_per_s x horizon_s + 1 m + footprint_margin_m) fits in half of [map] window_m ({half} m)"
+                    ),
+                    format!("{} s (reach {:.2} m)", p.horizon_s, p.reach_m()),
+                );
+                v.positive("contact_speed_drop_m_per_s", p.contact_speed_drop_m_per_s);
+                v.within("contact_release_s", p.contact_release_s, 0.0, 10.0);
+                v.within("intent_time_constant_s", p.intent_time_constant_s, 0.01, 10.0);
+            });
         });
         v.section("evaluation", |v| {
             let e = &self.evaluation;

@@ -63,7 +63,9 @@ impl BrakeController {
         let actuator = BrakeActuator::new(walker.rear_wheel_radius_m(), brakes.clone());
         let model = walker_model(config, walker, &actuator);
         let law: Box<dyn BrakeLaw> = match config.controller {
-            ControllerKind::None => Box::new(Released),
+            // The predictive law needs the map and its own state between frames, so the
+            // `Decider` runs it (`control::predictive`); it has no use for this slot.
+            ControllerKind::None | ControllerKind::Predictive => Box::new(Released),
             ControllerKind::OpenLoop => Box::new(OpenLoopLaw {
                 d_min_m: config.d_min_m,
                 d_max_m: config.d_max_m,

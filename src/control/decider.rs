@@ -8,10 +8,12 @@ use super::decision::{
     front_distance, open_space, side_blocked, ArcSettings, Corridor, Decision, OpenSpace,
     SideChooser, SideStrip, UserIntent,
 };
+use super::predictive::{Plan, Predictive};
 use super::Motion;
-use crate::config::{Calibration, ControlConfig};
+use crate::config::{Calibration, ControlConfig, ControllerKind};
 use crate::geometry::Pose2;
 use crate::map::OccupancyGrid;
+use crate::sensors::Time;
 
 /// Decides (distance ahead, open side) and commands the brakes, one frame at a time.
 #[derive(Debug)]
@@ -27,6 +29,10 @@ pub struct Decider {
     pwm: Pwm,
     /// What is on the brakes now.
     applied: BrakeDuties,
+    /// The predictive law (`controller = "predictive"`) and its last plan, which `command`
+    /// sends instead of the controller's.
+    predictive: Option<Predictive>,
+    plan: Option<Plan>,
 }
 
 impl Decider {
@@ -76,19 +82,28 @@ impl Decider {
             controller,
             pwm: Pwm::new(calibration.brakes.pwm_steps),
             applied: BrakeDuties::RELEASED,
+            predictive: (c.controller == ControllerKind::Predictive)
+                .then(|| Predictive::new(&c.predictive, c.min_speed_m_per_s, calibration))
+                .flatten(),
+            plan: None,
         }
     }
 
     /// The decisions for the walker at `pose` with its camera at `camera` (both world frame):
     /// the distance ahead, the open space, and the side to turn to, tipped by the user's intent
-    /// from the handle forces under the applied duties (eq. 5.11).
+    /// from the handle forces under the applied duties (eq. 5.11). The predictive law, when
+    /// configured, plans its duties here too (at time `t`).
     pub fn decide(
         &mut self,
         grid: &OccupancyGrid,
         pose: &Pose2,
         camera: &Pose2,
         motion: &Motion,
+        t: Time,
     ) -> Decision {
+        if let Some(p) = self.predictive.as_mut() {
+            self.plan = Some(p.plan(grid, pose, motion, &self.applied, t));
+        }
         let front = front_distance(grid, pose, &self.corridor);
         open_space(grid, camera, &self.arc, &mut self.space);
         let hands = self.controller.handle_forces(motion, &self.applied);
@@ -105,7 +120,11 @@ impl Decider {
     /// The duties to send for `decision`: the controller's, in whole PWM steps. They are what
     /// is applied from now on.
     pub fn command(&mut self, decision: &Decision, motion: &Motion) -> BrakeDuties {
-        let duties = self.controller.command(decision, motion, &self.applied);
+        let duties = match (&self.predictive, &self.plan) {
+            (Some(_), Some(plan)) => plan.duties,
+            (Some(_), None) => BrakeDuties::RELEASED,
+            (None, _) => self.controller.command(decision, motion, &self.applied),
+        };
         let duties = self.pwm.quantize_duties(&duties);
         self.applied = duties;
         duties
@@ -114,6 +133,20 @@ impl Decider {
     /// Both brakes released (a fault, the watchdog).
     pub fn release(&mut self) {
         self.applied = BrakeDuties::RELEASED;
+        self.plan = None;
+        if let Some(p) = self.predictive.as_mut() {
+            p.forget_prediction();
+        }
+    }
+
+    /// The predictive law's last plan (`controller = "predictive"`).
+    pub fn plan(&self) -> Option<&Plan> {
+        self.plan.as_ref()
+    }
+
+    /// The predictive law, when configured.
+    pub fn predictive(&self) -> Option<&Predictive> {
+        self.predictive.as_ref()
     }
 
     /// For a decider that watches but does not drive the brakes: the duties actually applied.

@@ -4,7 +4,9 @@
 //! - `controller`: the [`BrakeLaw`] trait and the guards all laws share;
 //! - `open_loop`: eq. 5.13; `closed_loop`: eq. 5.11, 5.15 and 5.17;
 //! - `actuator`: the brakes' force, torque and PWM duty kept apart (F = T / r_wheel at the floor);
-//! - `decider`: the decisions and the controller with their state between frames.
+//! - `decider`: the decisions and the controller with their state between frames;
+//! - `predictive`: the dynamic-window law (`controller = "predictive"`), which predicts the
+//!   walker's motion for candidate brake pairs with the simulator's own dynamics.
 
 mod actuator;
 mod closed_loop;
@@ -12,6 +14,7 @@ mod controller;
 mod decider;
 mod decision;
 mod open_loop;
+pub mod predictive;
 
 pub use actuator::{BrakeActuator, BrakeDuties, BrakeForces, Pwm};
 pub use closed_loop::{ClosedLoop, ClosedLoopLaw, EstimatedHandleForces};

@@ -546,7 +546,7 @@ fn the_decider_measures_the_wall_ahead_and_the_manual_baseline_leaves_it_alone()
     let (grid, camera) = wall_ahead(0.9);
     let mut none = decider(ControllerKind::None, &cal);
     for _ in 0..5 {
-        let d = none.decide(&grid, &Pose2::IDENTITY, &camera, &MOVING);
+        let d = none.decide(&grid, &Pose2::IDENTITY, &camera, &MOVING, 0.0);
         let front = d.front_distance_m.expect("wall ahead");
         assert!(close(front, 0.9, 0.05), "{front}");
         assert!(!none.open_space().sub_arcs.is_empty());
@@ -555,7 +555,7 @@ fn the_decider_measures_the_wall_ahead_and_the_manual_baseline_leaves_it_alone()
     }
     // The open loop brakes the same decision.
     let mut open = decider(ControllerKind::OpenLoop, &cal);
-    let d = open.decide(&grid, &Pose2::IDENTITY, &camera, &MOVING);
+    let d = open.decide(&grid, &Pose2::IDENTITY, &camera, &MOVING, 0.0);
     let c = open.command(&d, &MOVING);
     assert!(c.left.max(c.right) > 0.0, "{c:?}");
     assert!(open.engaged());
@@ -576,7 +576,7 @@ fn pwm_quantisation_lands_on_the_boards_steps() {
     cal.brakes.pwm_steps = 10;
     let (grid, camera) = wall_ahead(0.9);
     let mut open = decider(ControllerKind::OpenLoop, &cal);
-    let d = open.decide(&grid, &Pose2::IDENTITY, &camera, &MOVING);
+    let d = open.decide(&grid, &Pose2::IDENTITY, &camera, &MOVING, 0.0);
     let front = d.front_distance_m.unwrap();
     let c = open.command(&d, &MOVING);
     let level = open_loop_level(front, 0.5, 1.25);
@@ -587,7 +587,7 @@ fn pwm_quantisation_lands_on_the_boards_steps() {
     // The closed loop's duties too, and they are what is applied.
     let mut closed = decider(ControllerKind::ClosedLoop, &cal);
     for _ in 0..4 {
-        let d = closed.decide(&grid, &Pose2::IDENTITY, &camera, &MOVING);
+        let d = closed.decide(&grid, &Pose2::IDENTITY, &camera, &MOVING, 0.0);
         let c = closed.command(&d, &MOVING);
         for duty in [c.left, c.right] {
             assert!((duty * 10.0 - (duty * 10.0).round()).abs() < 1e-12, "{c:?}");
@@ -602,7 +602,7 @@ fn release_takes_the_brakes_off_and_assumed_duties_are_applied() {
     let (grid, camera) = wall_ahead(0.7);
     let mut open = decider(ControllerKind::OpenLoop, &cal);
     assert!(!open.engaged(), "starts released");
-    let d = open.decide(&grid, &Pose2::IDENTITY, &camera, &MOVING);
+    let d = open.decide(&grid, &Pose2::IDENTITY, &camera, &MOVING, 0.0);
     open.command(&d, &MOVING);
     assert!(open.engaged());
     open.release();
@@ -624,7 +624,7 @@ fn the_closed_loop_accounts_for_the_duties_applied() {
     let cal = Calibration::builtin();
     let (grid, camera) = wall_ahead(0.9);
     let mut closed = decider(ControllerKind::ClosedLoop, &cal);
-    let d = closed.decide(&grid, &Pose2::IDENTITY, &camera, &MOVING);
+    let d = closed.decide(&grid, &Pose2::IDENTITY, &camera, &MOVING, 0.0);
     let turning = |b: BrakeDuties| match d.side {
         Side::Left => b.left,
         Side::Right => b.right,

@@ -1,5 +1,5 @@
-//! The obstacle course (thesis ch. 6.4, Table 6.3): manual vs open loop vs closed loop with dead
-//! reckoning, simulated impaired users, collisions by category with exact confidence intervals
+//! The obstacle course (thesis ch. 6.4, Table 6.3): manual vs open loop vs closed loop (and the
+//! predictive law) with dead reckoning, simulated impaired users, collisions by category with exact confidence intervals
 //! and a significance test against the manual baseline.
 
 use super::stats::{poisson_interval, poisson_rate_test};
@@ -24,6 +24,9 @@ pub enum Mode {
     OpenLoopSideClearance,
     /// The closed loop choosing, when the map leaves a choice, the side the user pushes for.
     ClosedLoopUserIntent,
+    /// The dynamic-window law (`control::predictive`): the least braking whose predicted swept
+    /// footprint stays clear.
+    Predictive,
 }
 
 impl Mode {
@@ -40,6 +43,7 @@ impl Mode {
             Mode::ClosedLoopThesisBug => "closed-loop, thesis's unsigned R",
             Mode::OpenLoopSideClearance => "open-loop, side clearance 0.2 m",
             Mode::ClosedLoopUserIntent => "closed-loop, user intent",
+            Mode::Predictive => "predictive",
         }
     }
 
@@ -51,6 +55,7 @@ impl Mode {
             Mode::ClosedLoopThesisBug => "closed-loop-thesis-bug",
             Mode::OpenLoopSideClearance => "open-loop-side-clearance",
             Mode::ClosedLoopUserIntent => "closed-loop-user-intent",
+            Mode::Predictive => "predictive",
         }
     }
 
@@ -62,6 +67,7 @@ impl Mode {
             Mode::ClosedLoop | Mode::ClosedLoopThesisBug | Mode::ClosedLoopUserIntent => {
                 ControllerKind::ClosedLoop
             }
+            Mode::Predictive => ControllerKind::Predictive,
         };
         c.thesis_unsigned_radius = self == Mode::ClosedLoopThesisBug;
         if self == Mode::OpenLoopSideClearance {
@@ -72,13 +78,14 @@ impl Mode {
         }
     }
 
-    pub const ALL: [Mode; 6] = [
+    pub const ALL: [Mode; 7] = [
         Mode::Manual,
         Mode::OpenLoop,
         Mode::ClosedLoop,
         Mode::ClosedLoopThesisBug,
         Mode::OpenLoopSideClearance,
         Mode::ClosedLoopUserIntent,
+        Mode::Predictive,
     ];
 }
 

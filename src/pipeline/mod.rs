@@ -331,9 +331,13 @@ impl Pipeline {
         };
         self.history.push(input.depth.t, pose);
         self.grid.insert(&pose, &scan.points, &self.view);
-        let decision = self
-            .decider
-            .decide(&self.grid, &pose, &self.camera_pose(&pose), &motion);
+        let decision = self.decider.decide(
+            &self.grid,
+            &pose,
+            &self.camera_pose(&pose),
+            &motion,
+            input.depth.t,
+        );
         let duties = self.decider.command(&decision, &motion);
         self.last_command_t = Some(input.now);
         report.decision = Some(decision);

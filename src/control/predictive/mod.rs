@@ -1,0 +1,557 @@
+//! The predictive braking law (`controller = "predictive"`): a dynamic window over brake pairs.
+//!
+//! The thesis's laws brake by the distance to the nearest obstacle straight ahead and turn toward
+//! the side with more open space, whatever the user is doing and whatever the turn sweeps. This
+//! law asks instead what the walker *will do* under each brake pair, and brakes only as much as it
+//! takes to keep the walker's whole outline clear:
+//!
+//! 1. **The user's push.** The handle forces that hold the measured speed and yaw rate under the
+//!    duties on the brakes now (eq. 5.11, with the walker's own D, D_phi and rolling resistance,
+//!    [`DynamicsParams::steady_handle_forces`]). Their sum is taken every frame. Their difference
+//!    (the user's turn) is read only while the brakes are symmetric and held while a brake turns the
+//!    walker: under a braked turn the user's hands resist the yaw the brake makes, and that
+//!    resistance would read as an intent to turn the other way ([`TurnIntent`]).
+//! 2. **Prediction.** For each candidate pair of duties (every pair of `brake_levels`) the walker
+//!    is stepped over `horizon_s` with that push held, by the simulator's own integrator
+//!    ([`WalkerSim`], the same Coulomb contact, brake lag and damping), starting from the measured
+//!    motion and the brakes' present torques. Holding the push is the dynamic window's "constant
+//!    control over a short horizon" (Fox, Burgard and Thrun 1997); here the controls are brakes.
+//! 3. **Swept footprint.** Each predicted pose places the walker's outline, rear wheels included
+//!    ([`Footprint`]), and its distance to every obstacle cell near the walker is measured: the map's
+//!    occupied cells and those remembered from the last few seconds beside the walker, which the
+//!    camera no longer sees ([`SideMemory`]). A candidate is clear when that distance never falls
+//!    below the margin, or, already inside the margin (a narrow passage), never gets closer than
+//!    now by more than half a cell (the map's resolution).
+//! 4. **Least braking.** The brakes are released when the released candidate (the user's own path)
+//!    is clear. Otherwise the clear candidate with the least total duty is taken (ties: the one
+//!    nearest the present duties, so the side does not chatter). When none is clear, the one that
+//!    meets something latest, then with the least braking: at worst this is both brakes on, Nav2's
+//!    collision monitor's stop zone (footprint polygons with slow-down and stop zones), reached
+//!    only when no turn clears.
+//! 5. **Release rules.** No braking while the walker stands or backs away (below
+//!    `[control] min_speed_m_per_s`): a brake can only resist, and a user backing off must not be
+//!    held. A contact (the measured speed falls well below what last frame's prediction said,
+//!    which no brake can do in one frame) releases both brakes for `contact_release_s`, so the
+//!    user can back off and try again.
+
+mod footprint;
+mod memory;
+
+pub use footprint::{Footprint, Rect};
+pub use memory::SideMemory;
+
+use super::actuator::{BrakeActuator, BrakeDuties};
+use super::Motion;
+use crate::config::{Calibration, PredictiveConfig};
+use crate::dynamics::{AppliedHandleForces, DynamicsParams, FloorCondition, WalkerSim};
+use crate::geometry::Pose2;
+use crate::map::OccupancyGrid;
+use crate::sensors::{BrakeCommand, Time};
+use nalgebra::Vector2;
+
+/// Duties differing by less than this count as symmetric (no brake turns the walker).
+const SYMMETRIC_DUTY: f64 = 0.02;
+
+/// One predicted instant: the walker's pose relative to where it is now (`now_from_walker`)
+/// and its forward speed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PredictedState {
+    pub t_s: f64,
+    pub now_from_walker: Pose2,
+    pub speed_m_per_s: f64,
+}
+
+/// How a candidate's swept footprint fared.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outcome {
+    pub duties: BrakeDuties,
+    /// True when the footprint keeps the required clearance over the whole horizon.
+    pub clear: bool,
+    /// The least clearance met (up to the first intrusion, if any), m; infinite with nothing near.
+    pub min_clearance_m: f64,
+    /// When the footprint first came closer than required, s from now.
+    pub first_intrusion_s: Option<f64>,
+}
+
+/// Why the law chose what it chose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reason {
+    /// Standing or backing away: never braked.
+    NotMovingForward,
+    /// Within `contact_release_s` of a detected contact.
+    AfterContact,
+    /// The pose or the motion is not finite.
+    Invalid,
+    /// The user's own path (brakes released) keeps clear.
+    UserPathClear,
+    /// The least braking that keeps the footprint clear.
+    Clearing,
+    /// Nothing keeps clear: the candidate that meets something latest.
+    Unavoidable,
+}
+
+/// One frame's decision.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    pub duties: BrakeDuties,
+    pub reason: Reason,
+    /// The released candidate's outcome and the chosen one's (when predicted).
+    pub user_path: Option<Outcome>,
+    pub chosen: Option<Outcome>,
+    /// Obstacle cells tested (map and memory).
+    pub obstacles: usize,
+    /// The clearance required of every candidate this frame, m.
+    pub required_clearance_m: f64,
+}
+
+impl Plan {
+    fn released(reason: Reason) -> Self {
+        Plan {
+            duties: BrakeDuties::RELEASED,
+            reason,
+            user_path: None,
+            chosen: None,
+            obstacles: 0,
+            required_clearance_m: 0.0,
+        }
+    }
+}
+
+/// The user's turn from the handle forces, read only while no brake turns the walker.
+///
+/// Under a braked turn the measured yaw is the brake's turn less what the user's hands resist of
+/// it; eq. 5.11 then reports the resistance as a push for the other side (the confound that keeps
+/// `[control] intent_weight` at 0 by default). Reading the difference only under symmetric duties
+/// and holding it otherwise keeps the intent the user showed before the brakes acted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TurnIntent {
+    time_constant_s: f64,
+    /// F_hR - F_hL, filtered (N).
+    difference_n: Option<f64>,
+    last_t: Option<Time>,
+}
+
+impl TurnIntent {
+    pub fn new(time_constant_s: f64) -> Self {
+        TurnIntent {
+            time_constant_s,
+            difference_n: None,
+            last_t: None,
+        }
+    }
+
+    /// Takes this frame's estimate `difference_n` (F_hR - F_hL) when `symmetric`, and returns
+    /// the intent to predict with.
+    pub fn update(&mut self, t: Time, difference_n: f64, symmetric: bool) -> f64 {
+        let dt = self.last_t.map_or(0.0, |l| (t - l).max(0.0));
+        self.last_t = Some(t);
+        if symmetric && difference_n.is_finite() {
+            self.difference_n = Some(match self.difference_n {
+                None => difference_n,
+                Some(d) => {
+                    let a = 1.0 - (-dt / self.time_constant_s).exp();
+                    d + a * (difference_n - d)
+                }
+            });
+        }
+        self.difference_n.unwrap_or(0.0)
+    }
+
+    pub fn reset(&mut self) {
+        self.difference_n = None;
+        self.last_t = None;
+    }
+}
+
+/// The predictive law with its state between frames.
+#[derive(Debug, Clone)]
+pub struct Predictive {
+    settings: PredictiveConfig,
+    min_speed_m_per_s: f64,
+    params: DynamicsParams,
+    /// The walker's dynamics stepping at the prediction's time step, brakes released, at rest.
+    template: WalkerSim,
+    actuator: BrakeActuator,
+    footprint: Footprint,
+    /// Candidate duties, least total braking first.
+    candidates: Vec<BrakeDuties>,
+    memory: SideMemory,
+    intent: TurnIntent,
+    /// Released until then, after a contact.
+    released_until: Option<Time>,
+    /// Last frame's time and the chosen candidate's prediction, for contact detection.
+    last: Option<(Time, Vec<PredictedState>)>,
+    /// Scratch: obstacle points in the walker frame, and predictions.
+    obstacles: Vec<Vector2<f64>>,
+    path: Vec<PredictedState>,
+    best_path: Vec<PredictedState>,
+}
+
+impl Predictive {
+    /// The law of `settings` for the walker and brakes of `calibration`, braking only above
+    /// `min_speed_m_per_s`. `None` when the calibration's dynamics are invalid.
+    pub fn new(
+        settings: &PredictiveConfig,
+        min_speed_m_per_s: f64,
+        calibration: &Calibration,
+    ) -> Option<Self> {
+        let mut params = DynamicsParams::from_calibration(&calibration.walker);
+        params.max_step_s = settings.time_step_s;
+        let template =
+            WalkerSim::with_params(params.clone(), &calibration.brakes, FloorCondition::clean())
+                .ok()?;
+        let actuator = BrakeActuator::new(
+            calibration.walker.rear_wheel_radius_m(),
+            calibration.brakes.clone(),
+        );
+        Some(Predictive {
+            settings: settings.clone(),
+            min_speed_m_per_s,
+            params,
+            template,
+            actuator,
+            footprint: Footprint::from_walker(&calibration.walker),
+            candidates: candidates(&settings.brake_levels),
+            memory: SideMemory::new(),
+            intent: TurnIntent::new(settings.intent_time_constant_s),
+            released_until: None,
+            last: None,
+            obstacles: Vec::new(),
+            path: Vec::new(),
+            best_path: Vec::new(),
+        })
+    }
+
+    /// Replaces the footprint (experiments: what the rear wheels add).
+    pub fn set_footprint(&mut self, footprint: Footprint) {
+        self.footprint = footprint;
+    }
+
+    pub fn footprint(&self) -> &Footprint {
+        &self.footprint
+    }
+
+    pub fn settings(&self) -> &PredictiveConfig {
+        &self.settings
+    }
+
+    /// The candidates in the order they are tried (least total duty first).
+    pub fn candidates(&self) -> &[BrakeDuties] {
+        &self.candidates
+    }
+
+    pub fn memory(&self) -> &SideMemory {
+        &self.memory
+    }
+
+    /// Forgets the last prediction (the brakes were released from outside: a fault).
+    pub fn forget_prediction(&mut self) {
+        self.last = None;
+    }
+
+    /// The handle forces (eq. 5.11, this walker's physics) that explain `motion` under
+    /// `applied`.
+    pub fn handle_forces(&self, motion: &Motion, applied: &BrakeDuties) -> AppliedHandleForces {
+        let f = self.actuator.forces(applied);
+        self.params.steady_handle_forces(
+            motion.speed_m_per_s,
+            motion.yaw_rate_rad_per_s,
+            f.left_n,
+            f.right_n,
+        )
+    }
+
+    /// The walker's motion over the horizon from `motion` under `hands` held and `duties`, the
+    /// brakes starting at the `applied` duties' torques, into `out` (one state per time step,
+    /// the first at one step from now).
+    pub fn predict(
+        &self,
+        motion: &Motion,
+        hands: AppliedHandleForces,
+        applied: &BrakeDuties,
+        duties: &BrakeDuties,
+        out: &mut Vec<PredictedState>,
+    ) {
+        out.clear();
+        let mut sim = self.template.clone();
+        sim.settle_brakes(&BrakeCommand {
+            t: 0.0,
+            left: applied.left,
+            right: applied.right,
+        });
+        sim.set_velocity(motion.speed_m_per_s, motion.yaw_rate_rad_per_s);
+        let cmd = BrakeCommand {
+            t: 0.0,
+            left: duties.left,
+            right: duties.right,
+        };
+        let dt = self.settings.time_step_s;
+        let n = (self.settings.horizon_s / dt).round().max(1.0) as usize;
+        for k in 1..=n {
+            if sim.step(dt, hands, &cmd).is_err() {
+                break;
+            }
+            let s = sim.state();
+            out.push(PredictedState {
+                t_s: k as f64 * dt,
+                now_from_walker: Pose2::new(s.x_m, s.y_m, s.heading_rad),
+                speed_m_per_s: s.v_m_per_s,
+            });
+        }
+    }
+
+    /// How the footprint along `path` fares against `obstacles` (walker frame now): clear when
+    /// its distance to every obstacle stays at or above `required_m`.
+    pub fn evaluate(
+        &self,
+        duties: &BrakeDuties,
+        path: &[PredictedState],
+        obstacles: &[Vector2<f64>],
+        required_m: f64,
+    ) -> Outcome {
+        let fp = &self.footprint;
+        // Points farther than this from the footprint's circle cannot matter.
+        let far = fp.radius() + required_m.max(0.0) + 0.5;
+        let far2 = far * far;
+        let mut min = f64::INFINITY;
+        for s in path {
+            let walker_from_now = s.now_from_walker.inverse();
+            let centre = s.now_from_walker.transform_point(fp.centre());
+            let mut step_min = f64::INFINITY;
+            for &p in obstacles {
+                if (p - centre).norm_squared() > far2 {
+                    continue;
+                }
+                let c = fp.clearance(walker_from_now.transform_point(p));
+                step_min = step_min.min(c);
+            }
+            min = min.min(step_min);
+            if step_min < required_m {
+                return Outcome {
+                    duties: *duties,
+                    clear: false,
+                    min_clearance_m: min,
+                    first_intrusion_s: Some(s.t_s),
+                };
+            }
+        }
+        Outcome {
+            duties: *duties,
+            clear: true,
+            min_clearance_m: min,
+            first_intrusion_s: None,
+        }
+    }
+
+    /// The obstacle points this frame tests, in the walker frame at `pose`: the map's occupied
+    /// cells near the walker and the remembered ones, after refreshing the memory at `t`.
+    fn gather_obstacles(&mut self, grid: &OccupancyGrid, pose: &Pose2, t: Time) {
+        let reach = self.settings.reach_m();
+        self.memory
+            .refresh(grid, pose, reach, t, self.settings.side_memory_s);
+        self.obstacles.clear();
+        let walker_from_world = pose.inverse();
+        self.obstacles.extend(
+            self.memory
+                .points()
+                .map(|p| walker_from_world.transform_point(p)),
+        );
+    }
+
+    /// True when the measured speed is far below what last frame's prediction gave for now: the
+    /// walker was stopped by something (a brake cannot do that within one frame).
+    fn contact(&self, t: Time, motion: &Motion) -> bool {
+        let Some((t0, path)) = &self.last else {
+            return false;
+        };
+        let dt = t - t0;
+        if !(dt > 0.0) {
+            return false;
+        }
+        // The predicted speed at t, interpolated (before the first step: the first step's).
+        let step = self.settings.time_step_s;
+        let k = dt / step;
+        let Some(v) = (if k <= 1.0 {
+            path.first().map(|s| s.speed_m_per_s)
+        } else {
+            let i = (k.floor() as usize).min(path.len());
+            if i >= path.len() {
+                None
+            } else {
+                let a = &path[i - 1];
+                let b = &path[i];
+                let f = (dt - a.t_s) / step;
+                Some(a.speed_m_per_s + f * (b.speed_m_per_s - a.speed_m_per_s))
+            }
+        }) else {
+            return false;
+        };
+        v > self.min_speed_m_per_s
+            && v - motion.speed_m_per_s > self.settings.contact_speed_drop_m_per_s
+    }
+
+    /// This frame's duties for the walker at `pose` (world) moving by `motion`, with `applied`
+    /// on the brakes, at time `t`.
+    pub fn plan(
+        &mut self,
+        grid: &OccupancyGrid,
+        pose: &Pose2,
+        motion: &Motion,
+        applied: &BrakeDuties,
+        t: Time,
+    ) -> Plan {
+        // The memory keeps up whatever the brakes do.
+        if pose.is_finite() && t.is_finite() {
+            self.gather_obstacles(grid, pose, t);
+        }
+        let diff_now = {
+            let h = self.handle_forces(motion, applied);
+            h.right_n - h.left_n
+        };
+        let symmetric = (applied.left - applied.right).abs() < SYMMETRIC_DUTY;
+        let intent = self.intent.update(t, diff_now, symmetric);
+        if !(pose.is_finite()
+            && t.is_finite()
+            && motion.speed_m_per_s.is_finite()
+            && motion.yaw_rate_rad_per_s.is_finite())
+        {
+            self.last = None;
+            return Plan::released(Reason::Invalid);
+        }
+        if self.contact(t, motion) {
+            self.released_until = Some(t + self.settings.contact_release_s);
+        }
+        if self.released_until.is_some_and(|u| t < u) {
+            self.last = None;
+            return Plan::released(Reason::AfterContact);
+        }
+        if motion.speed_m_per_s <= self.min_speed_m_per_s {
+            self.last = None;
+            return Plan::released(Reason::NotMovingForward);
+        }
+        let mut hands = self.handle_forces(motion, applied);
+        let sum = hands.left_n + hands.right_n;
+        hands = AppliedHandleForces::new(0.5 * (sum - intent), 0.5 * (sum + intent));
+        let obstacles = std::mem::take(&mut self.obstacles);
+        // Already inside the margin (a narrow passage): do not come closer than now by more
+        // than half a cell, the map's own uncertainty.
+        let now_clearance = obstacles
+            .iter()
+            .map(|&p| self.footprint.clearance(p))
+            .fold(f64::INFINITY, f64::min);
+        let required = self
+            .settings
+            .footprint_margin_m
+            .min(now_clearance - 0.5 * grid.cell_m());
+        let mut path = std::mem::take(&mut self.path);
+        let mut best_path = std::mem::take(&mut self.best_path);
+        self.predict(motion, hands, applied, &BrakeDuties::RELEASED, &mut path);
+        let user = self.evaluate(&BrakeDuties::RELEASED, &path, &obstacles, required);
+        let mut plan = Plan {
+            duties: BrakeDuties::RELEASED,
+            reason: Reason::UserPathClear,
+            user_path: Some(user),
+            chosen: Some(user),
+            obstacles: obstacles.len(),
+            required_clearance_m: required,
+        };
+        if user.clear {
+            std::mem::swap(&mut path, &mut best_path);
+        } else {
+            // Least total duty first; among equal totals the one nearest the present duties.
+            let mut best: Option<Outcome> = None;
+            let mut fallback = user;
+            best_path.clone_from(&path);
+            let mut i = 0;
+            while i < self.candidates.len() {
+                let total = self.candidates[i].left + self.candidates[i].right;
+                let mut j = i;
+                while j < self.candidates.len()
+                    && (self.candidates[j].left + self.candidates[j].right - total).abs() < 1e-9
+                {
+                    j += 1;
+                }
+                for c in i..j {
+                    let duties = self.candidates[c];
+                    if duties == BrakeDuties::RELEASED {
+                        continue;
+                    }
+                    self.predict(motion, hands, applied, &duties, &mut path);
+                    let o = self.evaluate(&duties, &path, &obstacles, required);
+                    if o.clear {
+                        let nearer = best.is_none_or(|b| {
+                            distance(&duties, applied) < distance(&b.duties, applied)
+                        });
+                        if nearer {
+                            best = Some(o);
+                            best_path.clone_from(&path);
+                        }
+                    } else if best.is_none() && later(&o, &fallback) {
+                        fallback = o;
+                        best_path.clone_from(&path);
+                    }
+                }
+                if best.is_some() {
+                    break;
+                }
+                i = j;
+            }
+            let (chosen, reason) = match best {
+                Some(b) => (b, Reason::Clearing),
+                None => (fallback, Reason::Unavoidable),
+            };
+            plan.duties = chosen.duties;
+            plan.reason = reason;
+            plan.chosen = Some(chosen);
+        }
+        self.obstacles = obstacles;
+        self.path = path;
+        self.last = Some((t, best_path.clone()));
+        self.best_path = best_path;
+        plan
+    }
+}
+
+/// Meets something later than `than` (never counts as latest).
+fn later(o: &Outcome, than: &Outcome) -> bool {
+    let at = |x: &Outcome| x.first_intrusion_s.unwrap_or(f64::INFINITY);
+    at(o) > at(than) + 1e-9
+}
+
+fn distance(a: &BrakeDuties, b: &BrakeDuties) -> f64 {
+    (a.left - b.left).abs() + (a.right - b.right).abs()
+}
+
+/// Every pair of `levels` (and both released), least total duty first, then the more even
+/// pair (a slowdown before a pivot), then left before right.
+fn candidates(levels: &[f64]) -> Vec<BrakeDuties> {
+    let mut levels: Vec<f64> = levels
+        .iter()
+        .copied()
+        .filter(|l| l.is_finite())
+        .map(|l| l.clamp(0.0, 1.0))
+        .collect();
+    levels.push(0.0);
+    levels.sort_by(f64::total_cmp);
+    levels.dedup();
+    let mut out = Vec::with_capacity(levels.len() * levels.len());
+    for &l in &levels {
+        for &r in &levels {
+            out.push(BrakeDuties { left: l, right: r });
+        }
+    }
+    out.sort_by(|a, b| {
+        (a.left + a.right)
+            .total_cmp(&(b.left + b.right))
+            .then(
+                (a.left - a.right)
+                    .abs()
+                    .total_cmp(&(b.left - b.right).abs()),
+            )
+            .then(b.left.total_cmp(&a.left))
+    });
+    out
+}
+
+#[cfg(test)]
+mod tests;
