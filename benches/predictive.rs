@@ -48,6 +48,17 @@ fn bench(c: &mut Criterion) {
     let mut dead_end = line(Vector2::new(-1.0, 0.45), Vector2::new(1.2, 0.45));
     dead_end.extend(line(Vector2::new(-1.0, -0.45), Vector2::new(1.2, -0.45)));
     dead_end.extend(line(Vector2::new(1.2, -0.45), Vector2::new(1.2, 0.45)));
+    // One candidate's prediction alone (30 steps of the simulator's integrator).
+    let law = Predictive::new(&PredictiveConfig::default(), 0.05, &cal).expect("law");
+    let hands = law.handle_forces(&motion, &BrakeDuties::RELEASED);
+    let duties = BrakeDuties {
+        left: 0.35,
+        right: 0.0,
+    };
+    let mut path = Vec::new();
+    c.bench_function("predictive: one 1.5 s prediction", |b| {
+        b.iter(|| law.predict(&motion, hands, &BrakeDuties::RELEASED, &duties, &mut path))
+    });
     for (name, points) in [
         ("clear hall", hall),
         ("post ahead-right", post),

@@ -37,6 +37,8 @@ impl Rect {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Footprint {
     rects: Vec<Rect>,
+    /// The rectangle around all of them.
+    bounds: Rect,
     /// Centre and radius of a circle holding every rectangle.
     centre: Vector2<f64>,
     radius: f64,
@@ -57,8 +59,15 @@ impl Footprint {
         } else {
             (0.5 * (lo + hi), 0.5 * (hi - lo).norm())
         };
+        let bounds = Rect {
+            x_min: lo.x,
+            x_max: hi.x,
+            y_min: lo.y,
+            y_max: hi.y,
+        };
         Footprint {
             rects,
+            bounds,
             centre,
             radius,
         }
@@ -119,6 +128,19 @@ impl Footprint {
 
     pub fn radius(&self) -> f64 {
         self.radius
+    }
+
+    /// [`Footprint::clearance`] when it may be below `limit`; `None` when `p` is farther than
+    /// `limit` outside the rectangle around the footprint (so certainly clear of it by `limit`).
+    #[inline]
+    pub fn clearance_within(&self, p: Vector2<f64>, limit: f64) -> Option<f64> {
+        let b = &self.bounds;
+        let l = limit.max(0.0);
+        if p.x < b.x_min - l || p.x > b.x_max + l || p.y < b.y_min - l || p.y > b.y_max + l {
+            None
+        } else {
+            Some(self.clearance(p))
+        }
     }
 
     /// Signed distance from `p` (walker frame) to the footprint: negative inside.

@@ -63,7 +63,8 @@ impl SideMemory {
         let reach2 = reach_m * reach_m;
         for iy in y0..=y1 {
             for ix in x0..=x1 {
-                if !grid.is_occupied(ix, iy) {
+                // Most cells were never hit: skip them before the ratio.
+                if grid.counts(ix, iy).0 == 0 || !grid.is_occupied(ix, iy) {
                     continue;
                 }
                 let c = grid.cell_centre(ix, iy);

@@ -67,7 +67,8 @@ pub struct Outcome {
     pub duties: BrakeDuties,
     /// True when the footprint keeps the required clearance over the whole horizon.
     pub clear: bool,
-    /// The least clearance met (up to the first intrusion, if any), m; infinite with nothing near.
+    /// The least clearance met (up to the first intrusion, if any) among obstacles within the
+    /// required clearance of the footprint's circle, m; infinite with none that near.
     pub min_clearance_m: f64,
     /// When the footprint first came closer than required, s from now.
     pub first_intrusion_s: Option<f64>,
@@ -310,8 +311,10 @@ impl Predictive {
         required_m: f64,
     ) -> Outcome {
         let fp = &self.footprint;
-        // Points farther than this from the footprint's circle cannot matter.
-        let far = fp.radius() + required_m.max(0.0) + 0.5;
+        // A point farther than this from the footprint's circle is farther than `required_m`
+        // from the footprint: it cannot make a candidate fail (the clearance reported is then
+        // the least among the nearer points, infinite if there are none).
+        let far = fp.radius() + required_m.max(0.0);
         let far2 = far * far;
         let mut min = f64::INFINITY;
         for s in path {
@@ -322,8 +325,10 @@ impl Predictive {
                 if (p - centre).norm_squared() > far2 {
                     continue;
                 }
-                let c = fp.clearance(walker_from_now.transform_point(p));
-                step_min = step_min.min(c);
+                if let Some(c) = fp.clearance_within(walker_from_now.transform_point(p), required_m)
+                {
+                    step_min = step_min.min(c);
+                }
             }
             min = min.min(step_min);
             if step_min < required_m {
