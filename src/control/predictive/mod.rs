@@ -370,7 +370,7 @@ impl Predictive {
             return false;
         };
         let dt = t - t0;
-        if !(dt > 0.0) {
+        if dt.is_nan() || dt <= 0.0 {
             return false;
         }
         // The predicted speed at t, interpolated (before the first step: the first step's).
