@@ -203,6 +203,30 @@ fn motion_model_odometry(
     }
 }
 
+/// The true steps drawn around `plan`, which the odometry then reports exactly: truth = measured
+/// plus noise at the *measured* step's variance, which is what the motion model assumes. (Drawing
+/// the odometry around the truth instead gives the model a wrong input on straights: there the
+/// measured |turn| is the noise itself, and the model's heading variance, linear in it, comes out
+/// about 3.5 times the generator's at this test's noise.)
+fn truth_around_odometry<R: Rng>(
+    plan: &[Step],
+    noise: &MotionNoiseConfig,
+    rng: &mut R,
+) -> Vec<Step> {
+    plan.iter()
+        .map(|s| {
+            let var_s =
+                noise.travel_var_per_m * s.ds.abs() + noise.travel_var_per_rad * s.dphi.abs();
+            let var_phi = noise.rot_var_per_rad * s.dphi.abs() + noise.rot_var_per_m * s.ds.abs();
+            Step {
+                ds: s.ds + var_s.sqrt() * normal(rng),
+                dphi: s.dphi + var_phi.sqrt() * normal(rng),
+                sees: s.sees,
+            }
+        })
+        .collect()
+}
+
 /// The chi-square quantile (Wilson-Hilferty), good to a fraction of a percent at 100+ dof.
 fn chi2_quantile(dof: f64, z: f64) -> f64 {
     let a = 2.0 / (9.0 * dof);
@@ -289,7 +313,7 @@ fn dead_reckoning_is_consistent_with_its_wheel_noise() {
     assert_consistent("dead reckoning", &values);
 }
 
-/// FastSLAM on the known map of the room, odometry drawn from its motion model.
+/// FastSLAM on the known map of the room, the truth drawn around the odometry by its motion model.
 fn localization_nees(version: FastSlamVersion) -> Vec<f64> {
     localization_nees_with(version, FastSlamConfig::default().particles, RUNS)
 }
@@ -322,14 +346,20 @@ fn localization_nees_in(
             Some(&map),
             seed,
         );
+        let plan = tour();
+        let truth = truth_around_odometry(&plan, &motion, &mut rng);
+        let mut odometry = plan.iter();
         let trace = drive(
             &mut f,
-            &tour(),
+            &truth,
             TOUR_START,
             &tags,
             &noise,
             &mut rng,
-            motion_model_odometry(&motion),
+            |_, _| {
+                let s = odometry.next().expect("one odometry step per true step");
+                wheels(s.ds, s.dphi)
+            },
         );
         let last = trace.estimate.len() - 1;
         let e = error(&trace.estimate[last].pose, &trace.truth[last]);
@@ -355,12 +385,13 @@ fn assert_not_overconfident(name: &str, values: &[f64]) {
 // The tour ends with 5 s seeing no tag, so the last estimate carries 2 m of motion not yet drawn.
 // Until the estimate moved every particle by it (`FastSlam::estimate`), the particles' heading
 // spread did not swing that motion, and a few runs in 60 sat at NEES 30-75 (average 4.60 for 1.0,
-// 4.18 for 2.0: this test failed). Now the filter errs the other way: over three sets of 60 runs (data seeds from
-// 100, 5000, 9000) the average is 2.93, 2.22, 2.48 for 1.0 and 2.75, 2.17, 2.37 for 2.0, against
-// the interval [2.41, 3.65]. The likely reason is the motion model's heading variance, linear in
-// the *measured* |turn| of each 10 ms increment: on a straight the measured turn is the noise
-// itself, which makes the model's heading variance there about 3.5 times the generator's. So the
-// one-sided test runs, and the two-sided one stays ignored until that is settled.
+// 4.18 for 2.0). After that fix the averages came out 2.2-2.9, below the interval: the odometry
+// was drawn around the truth, so on straights the model's heading variance (linear in the
+// *measured* |turn|, there the noise itself) was about 3.5 times the generator's. The truth is now
+// drawn around the odometry at the measured step's variance (`truth_around_odometry`), which is
+// what the model assumes, and the averages over five sets of 60 runs (data seeds from 100, 5000,
+// 9000, 20000, 31000) are 3.23, 3.19, 3.02, 3.51, 3.23 for 1.0 and 3.42, 3.27, 3.13, 3.42, 3.26
+// for 2.0, inside [2.41, 3.65].
 #[test]
 fn fastslam1_on_a_known_map_is_not_overconfident() {
     assert_not_overconfident("fastslam1", &localization_nees(FastSlamVersion::One));
@@ -372,13 +403,11 @@ fn fastslam2_on_a_known_map_is_not_overconfident() {
 }
 
 #[test]
-#[ignore = "conservative: average NEES 2.2-2.9 on three seed sets, lower bound 2.41; see above"]
 fn fastslam1_on_a_known_map_is_consistent() {
     assert_consistent("fastslam1", &localization_nees(FastSlamVersion::One));
 }
 
 #[test]
-#[ignore = "conservative: average NEES 2.2-2.8 on three seed sets, lower bound 2.41; see above"]
 fn fastslam2_on_a_known_map_is_consistent() {
     assert_consistent("fastslam2", &localization_nees(FastSlamVersion::Two));
 }

@@ -11,7 +11,7 @@
 //! on the normal of the map points around its match (point-to-line, Censi 2007), whose Hessian
 //! has no information along a straight wall.
 
-use super::voxel_map::VoxelMap;
+use super::voxel_map::{KeyMap, PointId, VoxelMap};
 use crate::geometry::Pose2;
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 
@@ -105,6 +105,37 @@ pub struct LineFit {
     pub gradient: Vector3<f64>,
 }
 
+/// The normals of map points, each computed once until the map changes: a frame's polishing
+/// steps match mostly the same map points again.
+#[derive(Debug, Clone, Default)]
+pub struct NormalCache {
+    normals: KeyMap<Option<Vector2<f64>>, PointId>,
+    scratch: Vec<Vector2<f64>>,
+}
+
+impl NormalCache {
+    /// Forgets every normal: call whenever the map changes.
+    pub fn clear(&mut self) {
+        self.normals.clear();
+    }
+
+    /// The normal of the map points within `radius` of map point `id` at `point` (`None` where
+    /// they do not form a line). `radius` must be the same until the next [`NormalCache::clear`].
+    fn normal(
+        &mut self,
+        map: &VoxelMap,
+        id: PointId,
+        point: &Vector2<f64>,
+        radius: f64,
+    ) -> Option<Vector2<f64>> {
+        let scratch = &mut self.scratch;
+        *self.normals.entry(id).or_insert_with(|| {
+            map.within(point, radius, scratch);
+            line_normal(scratch)
+        })
+    }
+}
+
 /// Fits the scan at `pose`: inliers within `threshold`, each with the normal of the map points
 /// within `normal_radius` of its match (skipped where those do not form a line).
 pub fn line_fit(
@@ -114,7 +145,7 @@ pub fn line_fit(
     threshold: f64,
     kernel: f64,
     normal_radius: f64,
-    scratch: &mut Vec<Vector2<f64>>,
+    normals: &mut NormalCache,
 ) -> LineFit {
     let (s, c) = pose.heading.sin_cos();
     let mut fit = LineFit {
@@ -130,13 +161,13 @@ pub fn line_fit(
     for p in source {
         let d = Vector2::new(c * p.x - s * p.y, s * p.x + c * p.y);
         let q = pose.translation() + d;
-        let Some((m, r2)) = map.nearest(&q, threshold) else {
+        let Some(near) = map.nearest_point(&q, threshold) else {
             continue;
         };
+        let m = near.point;
         fit.inliers += 1;
-        sum_r2 += r2;
-        map.within(&m, normal_radius, scratch);
-        let Some(n) = line_normal(scratch) else {
+        sum_r2 += near.d2;
+        let Some(n) = normals.normal(map, near.id, &m, normal_radius) else {
             continue;
         };
         let e = n.dot(&(q - m));

@@ -157,7 +157,8 @@ pub struct ScanMatcher {
     frame: Vec<Vector2<f64>>,
     filtered: Vec<Vector2<f64>>,
     seen: KeyMap<()>,
-    scratch: Vec<Vector2<f64>>,
+    /// Normals of map points, valid until the map next changes.
+    normals: icp::NormalCache,
 }
 
 impl ScanMatcher {
@@ -174,7 +175,7 @@ impl ScanMatcher {
             frame: Vec::new(),
             filtered: Vec::new(),
             seen: KeyMap::default(),
-            scratch: Vec::new(),
+            normals: icp::NormalCache::default(),
         }
     }
 
@@ -264,7 +265,7 @@ impl ScanMatcher {
             threshold,
             kernel,
             radius,
-            &mut self.scratch,
+            &mut self.normals,
         );
         for _ in 0..POLISH_STEPS {
             let Some(step) = icp::constrained_step(&fit, c.degeneracy_threshold) else {
@@ -278,7 +279,7 @@ impl ScanMatcher {
                 threshold,
                 kernel,
                 radius,
-                &mut self.scratch,
+                &mut self.normals,
             );
             if step.xy().norm() + (step.z * HEADING_SCALE_M).abs() < c.convergence_m {
                 break;
@@ -323,6 +324,7 @@ impl ScanMatcher {
             return;
         }
         let p = *pose;
+        self.normals.clear();
         self.map
             .insert(self.frame.iter().map(|q| p.transform_point(*q)));
         self.map

@@ -11,6 +11,18 @@ use std::hash::{BuildHasherDefault, Hasher};
 /// A voxel's integer coordinates.
 pub type VoxelKey = (i32, i32);
 
+/// A map point: its voxel and its place in it (valid until the map next changes).
+pub type PointId = (i32, i32, u32);
+
+/// The map point nearest a query.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Nearest {
+    pub id: PointId,
+    pub point: Vector2<f64>,
+    /// Squared distance from the query.
+    pub d2: f64,
+}
+
 /// A fast hasher for small integer keys (the standard SipHash costs more than the search).
 #[derive(Default, Clone, Copy)]
 pub struct KeyHasher(u64);
@@ -27,13 +39,17 @@ impl Hasher for KeyHasher {
     fn write_i32(&mut self, v: i32) {
         self.write_u64(v as u32 as u64);
     }
+    fn write_u32(&mut self, v: u32) {
+        self.write_u64(u64::from(v));
+    }
     fn write_u64(&mut self, v: u64) {
         // Multiply-rotate mixing (as in FxHash): keys differ in low bits, spread them.
         self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x517c_c1b7_2722_0a95);
     }
 }
 
-pub type KeyMap<V> = HashMap<VoxelKey, V, BuildHasherDefault<KeyHasher>>;
+/// A hash map on voxel keys (or other small integer keys) with [`KeyHasher`].
+pub type KeyMap<V, K = VoxelKey> = HashMap<K, V, BuildHasherDefault<KeyHasher>>;
 
 /// The voxel holding `p` at voxel size `size` (`None` for points too far out for an `i32` key).
 pub fn voxel_key(p: &Vector2<f64>, size: f64) -> Option<VoxelKey> {
@@ -139,34 +155,50 @@ impl VoxelMap {
         Some(((lo.0, hi.0), (lo.1, hi.1)))
     }
 
-    /// The map point nearest `q` within `radius` (searching the voxels that can hold one, and
-    /// skipping those whose square lies farther than the best found so far), with its squared
-    /// distance.
+    /// The map point nearest `q` within `radius`, with its squared distance.
     pub fn nearest(&self, q: &Vector2<f64>, radius: f64) -> Option<(Vector2<f64>, f64)> {
+        self.nearest_point(q, radius).map(|n| (n.point, n.d2))
+    }
+
+    /// The map point nearest `q` within `radius`. `q`'s own voxel is searched first: the match
+    /// usually lies in it, and the distance found there lets the search skip every other voxel
+    /// whose square lies farther.
+    pub fn nearest_point(&self, q: &Vector2<f64>, radius: f64) -> Option<Nearest> {
         let ((x0, x1), (y0, y1)) = self.span(q, radius)?;
-        let mut best: Option<(Vector2<f64>, f64)> = None;
+        let own = voxel_key(q, self.size)?;
+        let mut best: Option<Nearest> = None;
         let mut best_d2 = radius * radius;
+        let mut search = |key: VoxelKey, best_d2: &mut f64| {
+            if let Some(v) = self.voxels.get(&key) {
+                for (i, p) in v.iter().enumerate() {
+                    let d2 = (p - q).norm_squared();
+                    if d2 <= *best_d2 {
+                        *best_d2 = d2;
+                        best = Some(Nearest {
+                            id: (key.0, key.1, i as u32),
+                            point: *p,
+                            d2,
+                        });
+                    }
+                }
+            }
+        };
+        search(own, &mut best_d2);
         let gap = |v: f64, k: i32| {
             let (lo, hi) = (k as f64 * self.size, (k + 1) as f64 * self.size);
             (lo - v).max(v - hi).max(0.0)
         };
         for kx in x0..=x1 {
             let gx = gap(q.x, kx);
+            if gx * gx > best_d2 {
+                continue;
+            }
             for ky in y0..=y1 {
                 let gy = gap(q.y, ky);
-                if gx * gx + gy * gy > best_d2 {
+                if (kx, ky) == own || gx * gx + gy * gy > best_d2 {
                     continue;
                 }
-                let Some(v) = self.voxels.get(&(kx, ky)) else {
-                    continue;
-                };
-                for p in v {
-                    let d2 = (p - q).norm_squared();
-                    if d2 <= best_d2 {
-                        best_d2 = d2;
-                        best = Some((*p, d2));
-                    }
-                }
+                search((kx, ky), &mut best_d2);
             }
         }
         best
@@ -234,7 +266,12 @@ mod tests {
                 .filter(|(_, d2)| *d2 <= r * r)
                 .min_by(|a, b| a.1.total_cmp(&b.1))
                 .map(|(_, d2)| d2);
-            assert_eq!(m.nearest(&q, r).map(|(_, d2)| d2), brute, "q {q:?} r {r}");
+            let found = m.nearest_point(&q, r);
+            assert_eq!(found.map(|n| n.d2), brute, "q {q:?} r {r}");
+            if let Some(n) = found {
+                let (kx, ky, i) = n.id;
+                assert_eq!(m.voxels[&(kx, ky)][i as usize], n.point);
+            }
             m.within(&q, r, &mut got);
             let mut want: Vec<_> = all
                 .iter()
