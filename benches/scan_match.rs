@@ -1,8 +1,9 @@
 //! One frame's scan match (`ScanMatcher::register`) on a simulated obstacle-course frame, at
 //! perception decimation 1 and 4: the map is built from the frames at two poses behind, the
-//! registered frame is 5 cm and 1 degree on, predicted 3 cm and half a degree off.
+//! registered frame is 5 cm and 1 degree on, predicted 3 cm and half a degree off. Every
+//! iteration starts from the same matcher (a clone made outside the timing).
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};
 use nalgebra::Vector2;
 use rand::SeedableRng;
 use rollator::config::{LoadedConfig, ScanMatchingConfig};
@@ -51,8 +52,18 @@ fn scan_match(c: &mut Criterion) {
             "the benchmarked frame must match: {check:?}"
         );
         let label = format!("decimation {decimation}, {} points", scans[2].len());
+        // Each iteration registers on a fresh copy, as the walker registers each frame once
+        // against a map its last commit changed: no state (adaptive threshold, cached normals)
+        // carries from one iteration to the next.
         group.bench_with_input(BenchmarkId::from_parameter(label), &decimation, |b, _| {
-            b.iter(|| m.register(&scans[2], &predicted))
+            b.iter_batched(
+                || m.clone(),
+                |mut m| {
+                    let report = m.register(&scans[2], &predicted);
+                    (m, report)
+                },
+                BatchSize::LargeInput,
+            )
         });
     }
     group.finish();

@@ -57,7 +57,7 @@ fn commands_reach_the_brakes_and_reports_come_back_every_10_ms() {
 }
 
 #[test]
-fn a_cut_link_releases_the_brakes_on_both_sides_within_150_ms() {
+fn a_cut_link_releases_the_brakes_on_both_sides_150_ms_after_the_last_command() {
     let (mut host, board) = link();
     // Braking hard, commands every 20 ms.
     let start = Instant::now();
@@ -71,7 +71,8 @@ fn a_cut_link_releases_the_brakes_on_both_sides_within_150_ms() {
         let _ = host.poll(Duration::from_millis(20)).unwrap();
     }
     assert_eq!(board.pwm(), (255, 255));
-    // The cable is pulled.
+    // The cable is pulled. The board heard its last command at most 20 ms before (the loop above
+    // sends one every 20 ms), so its 150 ms watchdog fires at most 150 ms after the cut.
     board.link_cut.store(true, Ordering::Relaxed);
     let cut = Instant::now();
     let mut board_released = None;
@@ -95,15 +96,23 @@ fn a_cut_link_releases_the_brakes_on_both_sides_within_150_ms() {
     }
     let board_released = board_released.expect("the board never released its brakes");
     let host_lost = host_lost.expect("the host never reported the lost link");
-    // 150 ms of silence, plus the loops' granularity (2 ms board, 5 ms host) and scheduling slack.
+    // The bound is 150 ms; the test allows 40 ms on top for the loops' granularity (2 ms board,
+    // 5 ms host) and for a loaded test machine's scheduling, and says so when it uses them.
+    let slack = Duration::from_millis(40);
+    let bound = Duration::from_millis(150);
     assert!(
-        board_released <= Duration::from_millis(190),
+        board_released <= bound + slack,
         "board released after {board_released:?}"
     );
     assert!(
-        host_lost <= Duration::from_millis(190),
+        host_lost <= bound + slack,
         "host noticed after {host_lost:?}"
     );
+    for (who, after) in [("board", board_released), ("host", host_lost)] {
+        if after > bound {
+            eprintln!("{who} released {after:?} after the cut: within the slack, over 150 ms");
+        }
+    }
     assert!(
         host_lost >= Duration::from_millis(140),
         "host gave up too early: {host_lost:?}"
@@ -111,8 +120,9 @@ fn a_cut_link_releases_the_brakes_on_both_sides_within_150_ms() {
     assert_eq!(board.watchdog_releases.load(Ordering::Relaxed), 1);
     // The link comes back: reports flow again, the board hears commands again.
     board.link_cut.store(false, Ordering::Relaxed);
+    // (The board's watchdog error went out while the cable was pulled, so it is lost: the host
+    // knows of the release from its own link check above, not from the board.)
     let back = Instant::now();
-    let mut saw_error = false;
     let mut recovered = false;
     while back.elapsed() < Duration::from_millis(300) {
         host.send_brakes(&BrakeCommand {
@@ -121,17 +131,46 @@ fn a_cut_link_releases_the_brakes_on_both_sides_within_150_ms() {
             right: 0.0,
         })
         .unwrap();
-        match host.poll(Duration::from_millis(10)) {
-            Ok(Some(BoardEvent::Error { code })) if code == ERROR_WATCHDOG_RELEASE => {
-                saw_error = true
-            }
-            Ok(Some(BoardEvent::Encoders { .. })) => recovered = true,
-            _ => {}
+        if let Ok(Some(BoardEvent::Encoders { .. })) = host.poll(Duration::from_millis(10)) {
+            recovered = true;
         }
     }
     assert!(recovered, "no report after the link came back");
-    let _ = saw_error;
     assert_eq!(board.pwm(), (51, 0), "the board hears commands again");
+    stop(&board);
+}
+
+/// A host that stops commanding (hung, not unplugged) is released by the board's watchdog, and
+/// the board tells it so: the error reaches the host over the intact link.
+#[test]
+fn a_silent_host_is_released_by_the_board_and_told_so() {
+    let (mut host, board) = link();
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_millis(100) {
+        host.send_brakes(&BrakeCommand {
+            t: 0.0,
+            left: 1.0,
+            right: 0.5,
+        })
+        .unwrap();
+        let _ = host.poll(Duration::from_millis(20)).unwrap();
+    }
+    assert_eq!(board.pwm(), (255, 128));
+    let quiet = Instant::now();
+    let mut told = None;
+    while quiet.elapsed() < Duration::from_millis(400) && told.is_none() {
+        if let Ok(Some(BoardEvent::Error { code })) = host.poll(Duration::from_millis(10)) {
+            told = Some((code, quiet.elapsed()));
+        }
+    }
+    let (code, after) = told.expect("the board never reported its watchdog release");
+    assert_eq!(code, ERROR_WATCHDOG_RELEASE);
+    assert_eq!(board.pwm(), (0, 0), "released");
+    assert_eq!(board.watchdog_releases.load(Ordering::Relaxed), 1);
+    assert!(
+        after >= Duration::from_millis(130),
+        "released too early, {after:?} after the last command"
+    );
     stop(&board);
 }
 

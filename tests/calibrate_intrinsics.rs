@@ -14,6 +14,8 @@
 
 #![cfg(feature = "opencv")]
 
+mod skip;
+
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -910,10 +912,10 @@ fn ippe_and_apriltag_agree_on_simulated_tags() {
 fn ippe_and_apriltag_agree_on_the_real_photos() {
     let dir = root().join("../shared/data/apriltag");
     if !dir.is_dir() {
-        eprintln!(
-            "skipped: {} is missing (the shared AprilTag photos)",
+        skip::skip(&format!(
+            "{} is missing (the shared AprilTag photos)",
             dir.display()
-        );
+        ));
         return;
     }
     let mut photos: Vec<PathBuf> = std::fs::read_dir(&dir)

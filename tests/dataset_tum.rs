@@ -1,5 +1,7 @@
 //! Reads a real TUM RGB-D excerpt (fr2/desk, Kinect v1) unmodified: see its PROVENANCE.txt.
 
+mod skip;
+
 use rollator::dataset::{associate, Dataset, DatasetConfig, Record, DEFAULT_MAX_DIFFERENCE};
 use rollator::sensors::Sample;
 use std::path::{Path, PathBuf};
@@ -12,10 +14,10 @@ fn data_dir() -> Option<PathBuf> {
     if dir.join("PROVENANCE.txt").is_file() {
         Some(dir.to_path_buf())
     } else {
-        eprintln!(
-            "skipping: {} not found (shared/ must sit beside the crate)",
+        skip::skip(&format!(
+            "{} not found (shared/ must sit beside the crate)",
             dir.display()
-        );
+        ));
         None
     }
 }

@@ -3,6 +3,8 @@
 //! a pseudo-terminal to a simulated board. Skips when libfreenect-bin is missing.
 #![cfg(all(feature = "kinect", unix))]
 
+mod skip;
+
 use rollator::config::LoadedConfig;
 use rollator::dataset::Dataset;
 use rollator::deploy::devices::DeviceWalker;
@@ -22,7 +24,9 @@ static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 fn deploy_over_fakenect_and_a_pty_board_acts_on_every_frame_and_ends_released() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     if !Path::new(FAKENECT).exists() {
-        println!("skipped: {FAKENECT} missing (apt-get install libfreenect-dev libfreenect-bin)");
+        skip::skip(&format!(
+            "{FAKENECT} missing (apt-get install libfreenect-dev libfreenect-bin)"
+        ));
         return;
     }
     let ds = Dataset::open(concat!(
@@ -113,7 +117,9 @@ fn deploy_over_fakenect_and_a_pty_board_acts_on_every_frame_and_ends_released() 
 fn the_deploy_command_runs_on_the_devices_and_records_the_walk() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     if !Path::new(FAKENECT).exists() {
-        println!("skipped: {FAKENECT} missing (apt-get install libfreenect-dev libfreenect-bin)");
+        skip::skip(&format!(
+            "{FAKENECT} missing (apt-get install libfreenect-dev libfreenect-bin)"
+        ));
         return;
     }
     let ds = Dataset::open(concat!(

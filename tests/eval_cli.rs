@@ -1,5 +1,7 @@
 //! `rollator eval`, `generate kinematic` and `import optiodom` end to end, through the binary.
 
+mod skip;
+
 use std::path::Path;
 
 mod common;
@@ -182,13 +184,33 @@ fn eval_explains_what_it_cannot_do() {
     let msg = String::from_utf8_lossy(&e.stderr);
     assert!(!e.status.success());
     assert!(msg.contains(&format!("encoders.txt:{}", n + 1)), "{msg}");
+    // So is a ground-truth position too large to be one (its square overflows).
+    ok(&rollator(&[
+        "generate",
+        "kinematic",
+        "--out",
+        s(&k),
+        "--overwrite",
+    ]));
+    let gt = std::fs::read_to_string(k.join("groundtruth.txt")).unwrap();
+    let mut lines: Vec<String> = gt.lines().map(str::to_string).collect();
+    let n = lines.iter().position(|l| !l.starts_with('#')).unwrap() + 25;
+    let mut fields: Vec<&str> = lines[n].split_whitespace().collect();
+    fields[1] = "1e300";
+    lines[n] = fields.join(" ");
+    std::fs::write(k.join("groundtruth.txt"), lines.join("\n")).unwrap();
+    let e = rollator(&["eval", "--dataset", s(&k), "--out", s(&out)]);
+    let msg = String::from_utf8_lossy(&e.stderr);
+    assert!(!e.status.success());
+    assert!(msg.contains(&format!("groundtruth.txt:{}", n + 1)), "{msg}");
+    assert!(msg.contains("1e300"), "{msg}");
 }
 
 #[test]
 fn eval_on_camera_ground_truth_says_why_not() {
     let tum = root().join("../shared/data/tum_fr2_desk");
     if !tum.is_dir() {
-        println!("skipped: {} is not there", tum.display());
+        skip::skip(&format!("{} is not there", tum.display()));
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -210,7 +232,7 @@ fn eval_on_camera_ground_truth_says_why_not() {
 fn imported_optiodom_run_is_evaluated() {
     let session = root().join("../shared/data/optiodom/circular/231220200134");
     if !session.is_dir() {
-        println!("skipped: {} is not there", session.display());
+        skip::skip(&format!("{} is not there", session.display()));
         return;
     }
     let dir = tempfile::tempdir().unwrap();

@@ -9,6 +9,8 @@
 //! The data folder sits beside the crate (`../shared/data/evo` from the manifest directory,
 //! also in CI's clone); when it is missing the tests print why and pass without checking.
 
+mod skip;
+
 use rollator::dataset::{read_tum_trajectory, Trajectory};
 use rollator::eval::{
     ape, rpe, Alignment, ApeOptions, DeltaUnit, ErrorStats, RpeOptions, RpeRelation,
@@ -61,10 +63,10 @@ fn data_dir() -> Option<PathBuf> {
     if dir.join(GT).is_file() {
         Some(dir)
     } else {
-        eprintln!(
-            "skipping: evo test data not found at {} (expected a copy of shared/ beside the crate)",
+        skip::skip(&format!(
+            "evo test data not found at {} (expected a copy of shared/ beside the crate)",
             dir.display()
-        );
+        ));
         None
     }
 }

@@ -2,6 +2,8 @@
 //! keeps no build products, and checks it fits the ATmega328P: 32 KB of flash (less the
 //! bootloader is the user's concern), 2 KB of RAM.
 
+mod skip;
+
 use std::path::Path;
 use std::process::Command;
 
@@ -35,7 +37,7 @@ fn avr_size(elf: &Path) -> (u64, u64, u64) {
 #[test]
 fn firmware_builds_and_fits_the_atmega328p() {
     if !on_path("avr-gcc") || !on_path("avr-size") {
-        println!("skipped: avr-gcc not installed (apt-get install gcc-avr avr-libc)");
+        skip::skip("avr-gcc not installed (apt-get install gcc-avr avr-libc)");
         return;
     }
     let out = tempfile::tempdir().expect("temp dir");

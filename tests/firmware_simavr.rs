@@ -3,6 +3,8 @@
 //! quadrature edges driven on its pins, a brake command engaging the PWM, replayed and corrupted
 //! commands ignored, and the 150 ms watchdog releasing the brakes with an Error{1}.
 
+mod skip;
+
 use rollator::hw::protocol::{encode, FrameDecoder, Message, ERROR_WATCHDOG_RELEASE};
 use std::fmt::Write as _;
 use std::io::Write as _;
@@ -71,7 +73,7 @@ struct Received {
 #[test]
 fn firmware_in_simavr_speaks_the_protocol() {
     if let Some(reason) = skip_reason() {
-        println!("skipped: {reason}");
+        skip::skip(&format!("{reason}"));
         return;
     }
     let out = tempfile::tempdir().expect("temp dir");

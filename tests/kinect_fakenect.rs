@@ -2,6 +2,8 @@
 //! and played back through fakenect's libfreenect. Skips when libfreenect-bin is missing.
 #![cfg(feature = "kinect")]
 
+mod skip;
+
 use rollator::dataset::Dataset;
 use rollator::hw::kinect::{
     fakenect::write_dump, Kinect, KinectError, KinectFrame, KinectOptions, DISPARITY_A,
@@ -15,7 +17,9 @@ const FAKENECT: &str = "/usr/lib/x86_64-linux-gnu/fakenect/libfreenect.so";
 #[test]
 fn corner_dusty_through_fakenect() {
     if !Path::new(FAKENECT).exists() {
-        println!("skipped: {FAKENECT} missing (apt-get install libfreenect-dev libfreenect-bin)");
+        skip::skip(&format!(
+            "{FAKENECT} missing (apt-get install libfreenect-dev libfreenect-bin)"
+        ));
         return;
     }
     let ds = Dataset::open(concat!(

@@ -1,6 +1,8 @@
 //! Dead reckoning on a real differential-drive robot's encoders (OptiOdom, `../shared/data/optiodom`)
 //! against its OptiTrack ground truth.
 
+mod skip;
+
 use rollator::config::DeadReckoningConfig;
 use rollator::geometry::{angle_diff, pose2_from_pose3};
 use rollator::import::optiodom::read_run;
@@ -15,7 +17,7 @@ fn shared() -> Option<PathBuf> {
     if p.is_dir() {
         Some(p)
     } else {
-        println!("skipped: {} is not there", p.display());
+        skip::skip(&format!("{} is not there", p.display()));
         None
     }
 }

@@ -1,6 +1,8 @@
 //! The perception pipeline on synthetic scenes with known geometry and on real Kinect v1 frames
 //! (TUM RGB-D fr2/desk excerpt, see its PROVENANCE.txt).
 
+mod skip;
+
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rollator::config::{CameraMount, DepthCamera, PerceptionConfig, PinholeIntrinsics};
 use rollator::dataset::{Dataset, DatasetConfig};
@@ -326,7 +328,7 @@ fn data_dir() -> Option<PathBuf> {
     if dir.join("depth.txt").is_file() {
         Some(dir)
     } else {
-        eprintln!("skipping: {} not found", dir.display());
+        skip::skip(&format!("{} not found", dir.display()));
         None
     }
 }

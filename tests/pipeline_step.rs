@@ -150,13 +150,24 @@ fn the_manual_baseline_never_brakes() {
     }
 }
 
-/// Each bad input, arriving while a brake is engaged, releases both brakes and is counted.
+/// Each bad input, arriving while a brake is engaged, releases both brakes and is counted; the
+/// next good frames brake again.
 #[test]
-fn every_bad_input_releases_both_brakes_and_is_counted() {
+fn every_bad_input_releases_both_brakes_is_counted_and_braking_resumes() {
     type Spoil = fn(&mut Vec<EncoderReading>, &mut DepthFrame, &mut f64);
     type Counter = fn(&FaultCounts) -> u64;
     let cases: Vec<(&str, Spoil, Counter)> = vec![
         ("stale", |_, _, now| *now += 0.3, |f| f.stale_frame),
+        (
+            "stamped in the future",
+            |_, f, now| *now = f.t - 0.5,
+            |f| f.future_frame,
+        ),
+        (
+            "stamped in the future, far",
+            |_, f, _| f.t += 1e6,
+            |f| f.future_frame,
+        ),
         (
             "nan depth",
             |_, f, _| f.image.metres[1000] = f32::NAN,
@@ -214,6 +225,42 @@ fn every_bad_input_releases_both_brakes_and_is_counted() {
         assert_eq!((r.command.left, r.command.right), (0.0, 0.0), "{name}");
         assert!(r.fault.is_some(), "{name}");
         assert_eq!(counter(&p.faults()), before + 1, "{name}: {:?}", p.faults());
+        // The fault has cleared: the next good frame is used and brakes again.
+        let total = p.faults().total();
+        let (enc, frame) = d.next();
+        let r = step(&mut p, &enc, &frame);
+        assert_eq!(r.fault, None, "{name}: the frame after the fault");
+        assert!(
+            r.command.left > 0.0,
+            "{name}: braking resumed: {:?}",
+            r.command
+        );
+        assert_eq!(p.faults().total(), total, "{name}");
+    }
+}
+
+/// The staleness limit is 200 ms: a frame 199 ms old is used, one 201 ms old releases; a frame
+/// stamped up to the tolerance after the step's time is used, one beyond it releases.
+#[test]
+fn the_stale_and_future_limits_are_where_they_are_stated() {
+    let cases = [
+        (0.199, true),
+        (0.201, false),
+        (-0.049, true),
+        (-0.051, false),
+    ];
+    for (age, used) in cases {
+        let (mut p, mut d, _) = braking(ControllerKind::OpenLoop);
+        let (enc, frame) = d.next();
+        let r = p.step(&FrameInput {
+            now: frame.t + age,
+            depth: &frame,
+            encoders: &enc,
+            accel: None,
+            landmarks: &[],
+        });
+        assert_eq!(r.fault.is_none(), used, "age {age} s: {:?}", r.fault);
+        assert_eq!(r.command.left > 0.0, used, "age {age} s: {:?}", r.command);
     }
 }
 

@@ -12,7 +12,7 @@ fn reproduce_gives_the_shipped_recording_again() {
         "--out",
         dir.path().to_str().unwrap(),
     ]));
-    assert!(out.contains("identical streams"), "{out}");
+    assert!(out.contains("identical, every file"), "{out}");
     assert!(out.contains("dead-reckoning"), "{out}");
     for f in [
         "recording/path.png",
@@ -38,6 +38,57 @@ fn reproduce_gives_the_shipped_recording_again() {
         }
     }
     assert!(total < 25_000_000, "datasets/ holds {total} bytes");
+}
+
+/// A shipped recording that no longer matches what the simulator makes fails `reproduce`, and
+/// the failure names the files: here one depth image and the accelerometer log, spoiled in a copy.
+#[test]
+fn reproduce_fails_and_names_the_files_when_the_recording_differs() {
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("corner-dusty");
+    copy_tree(&root().join("datasets/corner-dusty"), &copy);
+    let depth_list = std::fs::read_to_string(copy.join("depth.txt")).unwrap();
+    let image = depth_list
+        .lines()
+        .find(|l| !l.starts_with('#'))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .expect("a depth image")
+        .to_string();
+    let mut bytes = std::fs::read(copy.join(&image)).unwrap();
+    let last = bytes.len() - 20;
+    bytes[last] ^= 0x01;
+    std::fs::write(copy.join(&image), bytes).unwrap();
+    let mut accel = std::fs::read_to_string(copy.join("accelerometer.txt")).unwrap();
+    accel.push_str("99.0 0 -9.81 0\n");
+    std::fs::write(copy.join("accelerometer.txt"), accel).unwrap();
+    let out = rollator(&[
+        "reproduce",
+        "--dataset",
+        copy.to_str().unwrap(),
+        "--out",
+        dir.path().join("out").to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stdout}");
+    assert!(stdout.contains("DIFFERENT in 2 files"), "{stdout}");
+    for f in [image.as_str(), "accelerometer.txt"] {
+        assert!(stdout.contains(f), "{f} not named: {stdout}");
+    }
+    assert!(stderr.contains("2 files differ"), "{stderr}");
+}
+
+fn copy_tree(from: &std::path::Path, to: &std::path::Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let target = to.join(e.file_name());
+        if e.path().is_dir() {
+            copy_tree(&e.path(), &target);
+        } else {
+            std::fs::copy(e.path(), target).unwrap();
+        }
+    }
 }
 
 #[test]

@@ -246,7 +246,6 @@ fn the_rear_axle_never_moves_sideways() {
             lateral.abs() < 1e-15 + 1e-12 * dx.hypot(dy),
             "{k}: {lateral}"
         );
-        assert_eq!(after.lateral_velocity_m_per_s(), 0.0);
     }
 }
 

@@ -65,6 +65,10 @@ pub fn read_tum_as_recorded(file: &Path) -> Result<(Trajectory, StampOrder), Dat
     parse_tum_as_recorded(file, &text)
 }
 
+/// The largest position coordinate read (1,000 km): beyond it a value is a corrupted field, and
+/// its square would overflow the error statistics.
+pub const MAX_ABS_POSITION_M: f64 = 1e6;
+
 fn parse_tum(
     file: &Path,
     text: &str,
@@ -107,6 +111,17 @@ fn parse_tum(
                 file,
                 line_no,
                 format!("timestamp `{}` is not finite", fields[0]),
+            ));
+        }
+        if let Some(k) = (1..4).find(|&k| v[k].abs() > MAX_ABS_POSITION_M) {
+            return Err(DatasetError::line(
+                file,
+                line_no,
+                format!(
+                    "field {} `{}` is beyond {MAX_ABS_POSITION_M:e} m: not a position",
+                    k + 1,
+                    fields[k]
+                ),
             ));
         }
         let pose =

@@ -163,6 +163,18 @@ fn a_device_that_disappears_ends_the_walk_with_the_error_and_the_brakes_released
     assert!(e.contains("board is gone"), "{e}");
     // The release could not reach a board that is gone; the simulated brakes keep the last
     // command that did reach them, which the board's own 150 ms watchdog then releases
-    // (firmware). What the host can check: it stopped at the fault, and said why.
+    // (firmware, tested in simavr). What the host must do: stop at the fault, say why, and
+    // still try to release on its way out, in case the board hears.
     assert!(io.now() >= 4.0 && io.now() < 4.1, "{}", io.now());
+    let last = io.last_attempted().expect("the host sent commands");
+    assert_eq!(
+        (last.left, last.right),
+        (0.0, 0.0),
+        "its last try: {last:?}"
+    );
+    let applied = io.applied();
+    assert!(
+        applied.left > 0.0 || applied.right > 0.0,
+        "the walk was braking when the board went: {applied:?}"
+    );
 }

@@ -253,11 +253,6 @@ impl WalkerState {
     pub fn pose(&self) -> Pose2 {
         Pose2::new(self.x_m, self.y_m, self.heading_rad)
     }
-    /// Sideways velocity of the axle midpoint in the body frame: zero by construction (no lateral
-    /// traction limit is modelled).
-    pub fn lateral_velocity_m_per_s(&self) -> f64 {
-        0.0
-    }
     /// World-frame velocity of the axle midpoint.
     pub fn world_velocity(&self) -> (f64, f64) {
         let (s, c) = self.heading_rad.sin_cos();

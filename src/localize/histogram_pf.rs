@@ -26,7 +26,7 @@
 
 use super::fused_motion::{fuse, MotionSource};
 use super::motion_model::{Increment, MotionModel};
-use super::particles::{normalize_log_weights, resample_below, weighted_pose};
+use super::particles::{normalize_log_weights, resample_below, weighted_pose_after};
 use super::scan_match::{FallbackReason, MatchStatus, ScanMatcher};
 use super::{
     CorrectionReport, Localizer, LocalizerCounts, Observations, OdometryDelta, PoseEstimate,
@@ -204,12 +204,15 @@ impl Localizer for HistogramPf {
     }
 
     fn estimate(&self) -> PoseEstimate {
-        let (mean, cov) = weighted_pose(self.particles.iter().map(|p| p.pose), &self.log_w);
-        let (pose, motion_cov) = self.pending.predict(&mean);
+        let (pose, covariance) = weighted_pose_after(
+            self.particles.iter().map(|p| p.pose),
+            &self.log_w,
+            &self.pending,
+        );
         PoseEstimate {
             t: self.t,
             pose,
-            covariance: cov + motion_cov,
+            covariance,
         }
     }
 

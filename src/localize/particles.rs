@@ -4,6 +4,7 @@
 //! Weights are kept as logarithms normalised so that their exponentials sum to one: a product of
 //! hundreds of small likelihoods never underflows to zero, and the weights stay comparable.
 
+use super::motion_model::Increment;
 use crate::geometry::{angle_diff, circular_mean, Pose2};
 use nalgebra::{Matrix3, Vector3};
 use rand::Rng;
@@ -110,6 +111,22 @@ pub fn weighted_pose(
     (mean, 0.5 * (cov + cov.transpose()))
 }
 
+/// The estimate of particles that have yet to draw the motion `pending`: each is moved by the
+/// motion's mean, so that their heading spread swings it (after a blind stretch that is most of
+/// the lateral uncertainty, which moving only their mean leaves out), then their weighted pose is
+/// taken and the motion's own covariance, at the mean start heading, added.
+pub fn weighted_pose_after(
+    poses: impl Iterator<Item = Pose2> + Clone,
+    log_w: &[f64],
+    pending: &Increment,
+) -> (Pose2, Matrix3<f64>) {
+    let relative = pending.relative;
+    let (pose, cov) = weighted_pose(poses.map(move |p| p * relative), log_w);
+    let start = Pose2::new(0.0, 0.0, pose.heading - relative.heading);
+    let (_, motion_cov) = pending.predict(&start);
+    (pose, cov + motion_cov)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -192,5 +209,45 @@ mod tests {
         assert!((mean.x - 1.0).abs() < 1e-12);
         assert!((cov[(2, 2)] - 0.01).abs() < 1e-9);
         assert!((cov[(0, 0)] - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn pending_motion_is_swung_by_each_particles_heading() {
+        // Two particles at the origin, headings +-0.1 rad, yet to move 2 m straight ahead with no
+        // noise of its own: they end at (2 cos 0.1, +-2 sin 0.1), so the estimate's lateral
+        // variance is (2 sin 0.1)^2, not the zero that moving their mean pose would give.
+        let poses = [Pose2::new(0.0, 0.0, 0.1), Pose2::new(0.0, 0.0, -0.1)];
+        let mut w = vec![0.0, 0.0];
+        normalize_log_weights(&mut w);
+        let pending = Increment {
+            relative: Pose2::new(2.0, 0.0, 0.0),
+            ..Increment::default()
+        };
+        let (mean, cov) = weighted_pose_after(poses.iter().copied(), &w, &pending);
+        assert!((mean.x - 2.0 * 0.1f64.cos()).abs() < 1e-12, "{mean:?}");
+        assert!(
+            mean.y.abs() < 1e-12 && mean.heading.abs() < 1e-12,
+            "{mean:?}"
+        );
+        assert!(
+            (cov[(1, 1)] - (2.0 * 0.1f64.sin()).powi(2)).abs() < 1e-12,
+            "{cov}"
+        );
+        assert!((cov[(2, 2)] - 0.01).abs() < 1e-12, "{cov}");
+
+        // The motion's own covariance is added, rotated into the world at the mean start heading.
+        let turned = [Pose2::new(0.0, 0.0, PI / 2.0)];
+        let w = vec![0.0];
+        let mut noisy = pending;
+        noisy.covariance = Matrix3::from_diagonal(&Vector3::new(0.04, 0.0, 0.0));
+        let (mean, cov) = weighted_pose_after(turned.iter().copied(), &w, &noisy);
+        assert!(
+            (mean.y - 2.0).abs() < 1e-12 && mean.x.abs() < 1e-12,
+            "{mean:?}"
+        );
+        assert!(
+            (cov[(1, 1)] - 0.04).abs() < 1e-12 && cov[(0, 0)].abs() < 1e-12,
+            "{cov}"
+        );
     }
 }

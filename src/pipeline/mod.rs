@@ -46,11 +46,19 @@ pub enum PipelineError {
     Landmarks(#[from] crate::landmarks::LandmarkError),
 }
 
+/// How far after the step's time a frame may be stamped: the device clock is mapped onto the
+/// host's with a few milliseconds of jitter, never more than a frame period (33 ms) ahead.
+pub const FUTURE_TOLERANCE_S: f64 = 0.05;
+
 /// Why a step released both brakes instead of braking.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Fault {
     /// The frame is older than the staleness limit when processed.
     StaleFrame { age_s: f64 },
+    /// The frame is stamped more than [`FUTURE_TOLERANCE_S`] after the step's time (a clock
+    /// fault). Accepting it would make every later frame "time backwards" until the clock caught
+    /// up, so it is rejected and does not become the previous frame.
+    FutureFrame { ahead_s: f64 },
     /// The frame's time is not after the previous frame's.
     TimeBackwards { t: Time, previous: Time },
     /// The frame does not fit the calibrated camera.
@@ -69,6 +77,7 @@ impl Fault {
     pub fn name(&self) -> &'static str {
         match self {
             Fault::StaleFrame { .. } => "stale frame",
+            Fault::FutureFrame { .. } => "future frame",
             Fault::TimeBackwards { .. } => "time backwards",
             Fault::InvalidFrame(_) => "invalid frame",
             Fault::NonFiniteDepth { .. } => "non-finite depth",
@@ -83,6 +92,7 @@ impl Fault {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub struct FaultCounts {
     pub stale_frame: u64,
+    pub future_frame: u64,
     pub time_backwards: u64,
     pub invalid_frame: u64,
     pub non_finite_depth: u64,
@@ -97,6 +107,7 @@ impl FaultCounts {
     fn count(&mut self, f: &Fault) {
         let c = match f {
             Fault::StaleFrame { .. } => &mut self.stale_frame,
+            Fault::FutureFrame { .. } => &mut self.future_frame,
             Fault::TimeBackwards { .. } => &mut self.time_backwards,
             Fault::InvalidFrame(_) => &mut self.invalid_frame,
             Fault::NonFiniteDepth { .. } => &mut self.non_finite_depth,
@@ -109,6 +120,7 @@ impl FaultCounts {
 
     pub fn total(&self) -> u64 {
         self.stale_frame
+            + self.future_frame
             + self.time_backwards
             + self.invalid_frame
             + self.non_finite_depth
@@ -441,12 +453,15 @@ impl Pipeline {
                 input.now
             )));
         }
+        let age = input.now - t;
+        if age < -FUTURE_TOLERANCE_S {
+            return Err(Fault::FutureFrame { ahead_s: -age });
+        }
         if let Some(previous) = self.last_frame_t {
             if t <= previous {
                 return Err(Fault::TimeBackwards { t, previous });
             }
         }
-        let age = input.now - t;
         if age.is_nan() || age > self.stale_after_s {
             return Err(Fault::StaleFrame { age_s: age });
         }

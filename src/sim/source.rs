@@ -34,6 +34,8 @@ pub struct SimSource {
     /// The last command that reached the simulated brakes.
     applied: BrakeCommand,
     sent: u64,
+    /// The last command the host tried to send, whether or not it reached the brakes.
+    last_attempted: Option<BrakeCommand>,
 }
 
 impl SimSource {
@@ -51,6 +53,7 @@ impl SimSource {
             paused: true,
             applied: BrakeCommand::default(),
             sent: 0,
+            last_attempted: None,
         }
     }
 
@@ -70,6 +73,11 @@ impl SimSource {
     /// Commands that reached the brakes.
     pub fn commands_sent(&self) -> u64 {
         self.sent
+    }
+
+    /// The last command the host tried to send, reached or not (a gone board hears nothing).
+    pub fn last_attempted(&self) -> Option<BrakeCommand> {
+        self.last_attempted
     }
 
     fn gone(&self) -> Result<(), SourceError> {
@@ -144,6 +152,7 @@ impl SampleSource for SimSource {
 
 impl CommandSink for SimSource {
     fn send_brakes(&mut self, command: &BrakeCommand) -> Result<(), SourceError> {
+        self.last_attempted = Some(*command);
         self.gone()?;
         self.sim.set_brake_command(*command);
         self.applied = *command;

@@ -37,7 +37,7 @@ pub use landmark_map::{LandmarkEstimate, LandmarkMap};
 
 use super::fused_motion::ScanOdometry;
 use super::motion_model::{draw_factor, standard_normal3, symmetric_sqrt, Increment, MotionModel};
-use super::particles::{normalize_log_weights, resample_below, weighted_pose};
+use super::particles::{normalize_log_weights, resample_below, weighted_pose_after};
 use super::range_bearing;
 use super::{
     CorrectionReport, Localizer, LocalizerCounts, Observations, OdometryDelta, PoseEstimate,
@@ -670,16 +670,15 @@ impl Localizer for FastSlam {
     /// motion's translation (after a blind stretch it is most of the lateral uncertainty); the
     /// motion's own noise is added, rotated into the world at the mean's starting heading.
     fn estimate(&self) -> PoseEstimate {
-        let motion = self.motion_so_far();
-        let relative = motion.relative;
-        let moved = self.particles.iter().map(|p| p.pose * relative);
-        let (pose, cov) = weighted_pose(moved, &self.log_w);
-        let start = Pose2::new(0.0, 0.0, pose.heading - relative.heading);
-        let (_, motion_cov) = motion.predict(&start);
+        let (pose, covariance) = weighted_pose_after(
+            self.particles.iter().map(|p| p.pose),
+            &self.log_w,
+            &self.motion_so_far(),
+        );
         PoseEstimate {
             t: self.t,
             pose,
-            covariance: cov + motion_cov,
+            covariance,
         }
     }
 
