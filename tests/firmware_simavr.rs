@@ -73,7 +73,7 @@ struct Received {
 #[test]
 fn firmware_in_simavr_speaks_the_protocol() {
     if let Some(reason) = skip_reason() {
-        skip::skip(&format!("{reason}"));
+        skip::skip(reason);
         return;
     }
     let out = tempfile::tempdir().expect("temp dir");

@@ -157,6 +157,7 @@ fn sweep(first_seed: u64, seeds: u64, threads: usize) -> Report {
         first_seed,
         duration_s: Some(8.0),
         localizers: vec![LocalizerKind::FastSlam1, LocalizerKind::HistogramPf],
+        decimation: None,
     };
     run(
         &loaded.run,

@@ -89,6 +89,10 @@ pub enum Which {
         /// reckoning always runs: it drives, and the ratios are to it).
         #[arg(long, value_delimiter = ',', value_parser = named::<LocalizerKind>("localizer"))]
         localizers: Vec<LocalizerKind>,
+        /// Depth rendered and perceived at every k-th row and column (default: the trials' 4;
+        /// 1 is the shipped perception's full resolution).
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=16))]
+        decimation: Option<u32>,
         #[command(flatten)]
         common: Common,
     },
@@ -124,8 +128,16 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
             first_seed,
             duration,
             localizers,
+            decimation,
             common,
-        } => run_localization(*sweep, *seeds, *first_seed, *duration, localizers, common),
+        } => run_localization(
+            *sweep,
+            *seeds,
+            *first_seed,
+            (*duration, *decimation),
+            localizers,
+            common,
+        ),
         Which::Corner { trials, common } => {
             let (loaded, flag, used) = common.load()?;
             let Common { threads, out, .. } = common;
@@ -238,7 +250,7 @@ fn run_localization(
     sweep: SweepArg,
     seeds: u64,
     first_seed: u64,
-    duration: Option<f64>,
+    (duration, decimation): (Option<f64>, Option<u32>),
     localizers: &[LocalizerKind],
     common: &Common,
 ) -> Result<()> {
@@ -259,16 +271,18 @@ fn run_localization(
         } else {
             localizers.to_vec()
         },
+        decimation,
     };
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
     let command = format!(
-        "# Localization sweeps\n\nCommand: `rollator experiment localization --sweep {} --seeds {seeds} --first-seed {first_seed}{}{}{flag}` (localizers {}{used}; trial settings: depth decimation {}, RGB at most 10 Hz, tags handed to the next frame).",
+        "# Localization sweeps\n\nCommand: `rollator experiment localization --sweep {} --seeds {seeds} --first-seed {first_seed}{}{}{}{flag}` (localizers {}{used}; trial settings: depth decimation {}, RGB at most 10 Hz, tags handed to the next frame).",
         match sweep {
             SweepArg::A => "a",
             SweepArg::B => "b",
             SweepArg::Both => "both",
         },
         duration.map_or(String::new(), |d| format!(" --duration {d}")),
+        decimation.map_or(String::new(), |d| format!(" --decimation {d}")),
         if localizers.is_empty() {
             String::new()
         } else {
@@ -278,7 +292,7 @@ fn run_localization(
             )
         },
         plan.kinds().iter().map(|k| k.name()).collect::<Vec<_>>().join(", "),
-        rollator::runs::closed_loop::TRIAL_DECIMATION,
+        decimation.unwrap_or(rollator::runs::closed_loop::TRIAL_DECIMATION),
     );
     let bar = crate::cli::bar_with(
         "localization walks [{bar:40}] {pos}/{len} x 0.1 s simulated ({elapsed}, eta {eta})",

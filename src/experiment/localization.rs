@@ -94,6 +94,9 @@ pub struct Plan {
     /// The localizers to compare; dead reckoning is always run (it drives, and every ratio is
     /// to it).
     pub localizers: Vec<LocalizerKind>,
+    /// Depth rendered and perceived at this decimation instead of the trials' own
+    /// ([`crate::runs::closed_loop::TRIAL_DECIMATION`]); 1 is the shipped perception's.
+    pub decimation: Option<u32>,
 }
 
 impl Plan {
@@ -105,6 +108,7 @@ impl Plan {
             first_seed: 1,
             duration_s: None,
             localizers: LocalizerKind::ALL.to_vec(),
+            decimation: None,
         }
     }
 
@@ -337,7 +341,7 @@ pub fn run(
             base,
             &calibration,
             &kinds,
-            (sweep, floor, duration),
+            (sweep, floor, duration, plan.decimation),
             jobs[i].seed,
             &truth,
             &share,
@@ -418,7 +422,7 @@ fn walk(
     base: &RunConfig,
     calibration: &Calibration,
     kinds: &[LocalizerKind],
-    (sweep, floor, duration): (Sweep, Floor, f64),
+    (sweep, floor, duration, decimation): (Sweep, Floor, f64, Option<u32>),
     seed: u64,
     truth: &Truth,
     progress: &dyn Progress,
@@ -430,6 +434,10 @@ fn walk(
     // The filters' own random streams differ from walk to walk too.
     config.seed = seed;
     fast_trial_settings(&mut settings, &mut config);
+    if let Some(d) = decimation {
+        settings.depth_decimation = d;
+        config.perception.decimation = d;
+    }
     // The shadows on tags need the colour frames even though dead reckoning drives.
     settings.render_rgb = kinds.iter().any(|k| k.uses_landmarks());
     let shadows: Vec<LocalizerKind> = kinds[1..].to_vec();
