@@ -15,6 +15,20 @@ fn link() -> (
     board_on_pty(10).expect("a pseudo-terminal")
 }
 
+/// Sends the brake duties every 20 ms (reading the reports between) for `how_long`.
+fn command_for(host: &mut Board, how_long: Duration, left: f64, right: f64) {
+    let start = Instant::now();
+    while start.elapsed() < how_long {
+        host.send_brakes(&BrakeCommand {
+            t: 0.0,
+            left,
+            right,
+        })
+        .unwrap();
+        let _ = host.poll(Duration::from_millis(20)).unwrap();
+    }
+}
+
 #[test]
 fn commands_reach_the_brakes_and_reports_come_back_every_10_ms() {
     let (mut host, board) = link();
@@ -60,16 +74,7 @@ fn commands_reach_the_brakes_and_reports_come_back_every_10_ms() {
 fn a_cut_link_releases_the_brakes_on_both_sides_150_ms_after_the_last_command() {
     let (mut host, board) = link();
     // Braking hard, commands every 20 ms.
-    let start = Instant::now();
-    while start.elapsed() < Duration::from_millis(200) {
-        host.send_brakes(&BrakeCommand {
-            t: 0.0,
-            left: 1.0,
-            right: 1.0,
-        })
-        .unwrap();
-        let _ = host.poll(Duration::from_millis(20)).unwrap();
-    }
+    command_for(&mut host, Duration::from_millis(200), 1.0, 1.0);
     assert_eq!(board.pwm(), (255, 255));
     // The cable is pulled. The board heard its last command at most 20 ms before (the loop above
     // sends one every 20 ms), so its 150 ms watchdog fires at most 150 ms after the cut.
@@ -145,16 +150,7 @@ fn a_cut_link_releases_the_brakes_on_both_sides_150_ms_after_the_last_command() 
 #[test]
 fn a_silent_host_is_released_by_the_board_and_told_so() {
     let (mut host, board) = link();
-    let start = Instant::now();
-    while start.elapsed() < Duration::from_millis(100) {
-        host.send_brakes(&BrakeCommand {
-            t: 0.0,
-            left: 1.0,
-            right: 0.5,
-        })
-        .unwrap();
-        let _ = host.poll(Duration::from_millis(20)).unwrap();
-    }
+    command_for(&mut host, Duration::from_millis(100), 1.0, 0.5);
     assert_eq!(board.pwm(), (255, 128));
     let quiet = Instant::now();
     let mut told = None;

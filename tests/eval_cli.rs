@@ -168,13 +168,16 @@ fn eval_explains_what_it_cannot_do() {
         String::from_utf8_lossy(&e.stderr)
     );
     // A malformed encoder line is named by file and line.
-    ok(&rollator(&[
-        "generate",
-        "kinematic",
-        "--out",
-        s(&k),
-        "--overwrite",
-    ]));
+    let regenerate = || {
+        ok(&rollator(&[
+            "generate",
+            "kinematic",
+            "--out",
+            s(&k),
+            "--overwrite",
+        ]))
+    };
+    regenerate();
     let enc = std::fs::read_to_string(k.join("encoders.txt")).unwrap();
     let mut lines: Vec<&str> = enc.lines().collect();
     let n = lines.iter().position(|l| !l.starts_with('#')).unwrap() + 10;
@@ -185,13 +188,7 @@ fn eval_explains_what_it_cannot_do() {
     assert!(!e.status.success());
     assert!(msg.contains(&format!("encoders.txt:{}", n + 1)), "{msg}");
     // So is a ground-truth position too large to be one (its square overflows).
-    ok(&rollator(&[
-        "generate",
-        "kinematic",
-        "--out",
-        s(&k),
-        "--overwrite",
-    ]));
+    regenerate();
     let gt = std::fs::read_to_string(k.join("groundtruth.txt")).unwrap();
     let mut lines: Vec<String> = gt.lines().map(str::to_string).collect();
     let n = lines.iter().position(|l| !l.starts_with('#')).unwrap() + 25;

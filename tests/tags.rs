@@ -2,6 +2,8 @@
 //! (`../shared/data/apriltag`, see its PROVENANCE.txt), range and bearing of simulated tags in
 //! the walker frame, the rejection rules on bad input, and `rollator tags detect` end to end.
 
+mod skip;
+
 use nalgebra::{Point3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -27,10 +29,10 @@ fn photo_dir() -> Option<PathBuf> {
     if dir.is_dir() {
         Some(dir)
     } else {
-        eprintln!(
-            "skipped: {} is missing (the shared AprilTag photos)",
+        skip::skip(&format!(
+            "{} is missing (the shared AprilTag photos)",
             dir.display()
-        );
+        ));
         None
     }
 }

@@ -9,6 +9,8 @@
 //! translation part, unaligned and `align(correct_scale=False)`; `metrics.RPE` delta 1 frame);
 //! `evo_ape tum gt est [-a]` and `evo_rpe tum gt est` print the same to 6 decimals.
 
+mod skip;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -61,9 +63,7 @@ fn rollator(args: &[&str]) -> (serde_json::Value, String) {
 #[test]
 fn repeated_and_backward_stamps_give_evos_numbers() {
     let Some(data) = data_dir() else {
-        eprintln!(
-            "SKIPPED: ../shared/data/evo is missing, evo agreement on unordered files not checked"
-        );
+        skip::skip("../shared/data/evo is missing, evo agreement on unordered files not checked");
         return;
     };
     let dir = tempfile::tempdir().unwrap();
