@@ -20,7 +20,7 @@ fn ate(track: &[TrackPoint]) -> f64 {
 }
 
 #[test]
-#[ignore = "not yet true: in the 2026-12-22 Sweep B (180 s) scan matching beat dead reckoning on 11 of 20 seeds (docs/LOCALIZATION.md)"]
+#[ignore = "not yet true: in the session-12 Sweep B (180 s, wheel-space fusion) scan matching beat dead reckoning on 16 of 20 seeds (docs/LOCALIZATION.md)"]
 fn scan_matching_beats_dead_reckoning_on_braked_slipping_walks() {
     let loaded = LoadedConfig::builtin();
     let mut config = loaded.run.clone();

@@ -1,41 +1,44 @@
 //! The walker's motion between two frames from both sources: the encoders' increment and the
-//! scan match's, fused by their information (a one-step information filter on the relative pose).
+//! scan match's.
 //!
-//! The encoders' covariance comes from the [`MotionModel`]; a braked wheel inflates it steeply
-//! (`brake_slip_var_per_m`: at full duty 0.4 m^2 per metre walked, so a 0.1 m step gives that
-//! wheel a 0.2 m standard deviation), so on braked frames the fused motion is, in effect, the
-//! scan match's. Where the two disagree beyond a chi-square gate even so, the braking decides who
-//! is wrong. With a brake on, a wheel may skid: the encoders' covariance is inflated until the
-//! difference is a one-sigma one (chi-square at most 1, the most likely scale for one
-//! discrepant direction), so the scan match is taken, within a fraction of its own standard
-//! deviation, in every direction it constrains; the encoders keep the rest. With no brake on, an
-//! unbraked wheel on the walker's floors barely slips (0.14 % in travel, measured by `calibrate
-//! motion-noise`), while a scan match can lock onto the wrong wall in a brisk turn: the match is
-//! refused and the encoders' increment kept. And where they agree with no brake on, the encoders'
-//! increment is kept as well (`fuse_unbraked = false`, the default): their error there is mostly
-//! the counts' quantisation, which cancels from one frame to the next, so fusing it as white
-//! noise would let every match error in and let them accumulate.
+//! With a brake on, a wheel may skid (`brake_slip_var_per_m`: at full duty 0.4 m^2 per metre
+//! walked, so a 0.1 m step gives that wheel a 0.2 m standard deviation). A walker on two rear
+//! wheels skids along a wheel, never sideways (the simulator's and the thesis's model: only
+//! longitudinal slip), so the true motion is the encoders' arc with each wheel's travel
+//! corrected: two numbers, not three. The match estimates that correction under the wheels'
+//! prior (the braked wheel's wide, the free one's tight), by least squares in wheel space; what
+//! no correction explains (a sideways step, a turn neither wheel's slip can make) is the match's
+//! own error. Beyond a chi-square gate on it the direction of the match carrying most of the
+//! disagreement is dropped, and if the rest still disagrees the match is refused. Fusing in pose
+//! space instead let every match error in, in all three directions: over the 20 walks of Sweep B
+//! (180 s, open-loop braking) scan matching beat dead reckoning on 11 in pose space and on 16 in
+//! wheel space, and FastSLAM 2.0's median ATE fell from 0.17 to 0.09 of dead reckoning's
+//! (docs/LOCALIZATION.md).
+//!
+//! With no brake on, an unbraked wheel on the walker's floors barely slips (0.14 % in travel,
+//! measured by `calibrate motion-noise`), while a scan match can lock onto the wrong wall in a
+//! brisk turn: a match beyond the gate is refused and the encoders' increment kept. And where they
+//! agree with no brake on, the encoders' increment is kept as well (`fuse_unbraked = false`, the
+//! default): their error there is mostly the counts' quantisation, which cancels from one frame to
+//! the next, so fusing it as white noise would let every match error in and let them accumulate.
 
 use super::motion_model::{Increment, MotionModel};
 use super::scan_match::{FallbackReason, MatchQuality, MatchStatus, ScanIncrement, ScanMatcher};
 use super::{LocalizerCounts, OdometryDelta};
 use crate::config::{FusionConfig, ScanMatchingConfig};
 use crate::geometry::{angle_diff, Pose2};
-use nalgebra::{Matrix3, Vector3};
-
-/// Inflation steps of the encoders' covariance on a disagreement (factor 2 each: up to 2^30).
-const MAX_INFLATIONS: u32 = 30;
+use nalgebra::{Matrix2, Matrix3, Matrix3x2, Vector2, Vector3};
 
 /// Where a fused increment came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MotionSource {
     /// No usable scan match: the encoders' increment unchanged.
     Encoders,
-    /// Both, information-weighted.
+    /// Both: on a braked interval the wheels' travel corrected by the match; with no brake on
+    /// (`fuse_unbraked` only) information-weighted.
     Fused,
-    /// They disagreed beyond the gate on a braked interval: the scan match where it constrains.
-    ScanOverruled,
-    /// They disagreed beyond the gate with no brake on: the encoders' increment unchanged.
+    /// They disagreed beyond the gate (on a braked interval: the match asks for a motion no
+    /// wheel slip explains): the encoders' increment unchanged.
     ScanRefused,
     /// They agreed with no brake on: the encoders' increment unchanged (the match only checked
     /// it), unless `fuse_unbraked` is set.
@@ -48,10 +51,9 @@ pub struct Fused {
     /// The motion (relative pose + covariance), usable wherever an encoder [`Increment`] is.
     pub increment: Increment,
     pub source: MotionSource,
-    /// The disagreement's chi-square (3 degrees of freedom, fewer on a partial match).
+    /// The disagreement's chi-square (3 degrees of freedom unbraked, 1 on a braked interval;
+    /// fewer on a partial match).
     pub chi2: f64,
-    /// What the encoders' covariance was multiplied by to agree (1 when it did).
-    pub inflation: f64,
 }
 
 /// Accumulates encoder increments between frames and fuses them with the frame's scan match.
@@ -88,7 +90,7 @@ impl FusedMotion {
 
     /// The motion since the last call, fused with `scan` (if any), and starts over.
     pub fn take(&mut self, scan: Option<&ScanIncrement>) -> Fused {
-        let out = fuse(&self.encoder, scan, &self.config);
+        let out = fuse(&self.encoder, scan, &self.config, self.model.track_m);
         self.encoder = Increment::default();
         out
     }
@@ -98,13 +100,19 @@ fn vector(p: &Pose2) -> Vector3<f64> {
     Vector3::new(p.x, p.y, p.heading)
 }
 
-/// Fuses an encoder increment with a scan increment from the same start pose.
-pub fn fuse(encoder: &Increment, scan: Option<&ScanIncrement>, config: &FusionConfig) -> Fused {
+/// Fuses an encoder increment with a scan increment from the same start pose: on a braked
+/// interval in wheel space ([`fuse_braked`]); otherwise the encoders' increment, checked by the
+/// match (and fused with it by information only with `fuse_unbraked`).
+pub fn fuse(
+    encoder: &Increment,
+    scan: Option<&ScanIncrement>,
+    config: &FusionConfig,
+    track_m: f64,
+) -> Fused {
     let alone = Fused {
         increment: encoder.clone(),
         source: MotionSource::Encoders,
         chi2: 0.0,
-        inflation: 1.0,
     };
     let Some(scan) = scan else {
         return alone;
@@ -112,6 +120,9 @@ pub fn fuse(encoder: &Increment, scan: Option<&ScanIncrement>, config: &FusionCo
     let i_s = scan.information;
     if !scan.relative.is_finite() || !i_s.iter().all(|v| v.is_finite()) {
         return alone;
+    }
+    if encoder.braked_m > 0.0 {
+        return fuse_braked(encoder, scan, config, track_m).unwrap_or(alone);
     }
     let floor = Matrix3::from_diagonal(&Vector3::new(
         config.min_encoder_sigma_m.powi(2),
@@ -125,18 +136,14 @@ pub fn fuse(encoder: &Increment, scan: Option<&ScanIncrement>, config: &FusionCo
     let d = Vector3::new(xs.x - xe.x, xs.y - xe.y, angle_diff(xs.z, xe.z));
     // Chi-square of the difference: d^T (P_e + P_s)^-1 d, in information form so that a
     // partial match (singular I_s) counts only its constrained directions.
-    let chi2_at = |k: f64| -> Option<(f64, Matrix3<f64>)> {
-        let i_ek = i_e / k;
-        let p = (i_s + i_ek).try_inverse()?;
-        let c = (d.transpose() * i_s * p * i_ek * d)[0];
-        Some((c, p))
-    };
-    let Some((chi2, mut p)) = chi2_at(1.0) else {
+    let Some(p) = (i_s + i_e).try_inverse() else {
         return alone;
     };
-    let mut k = 1.0;
-    let mut source = MotionSource::Fused;
-    if encoder.braked_m <= 0.0 && (chi2 > config.gate_chi2 || !config.fuse_unbraked) {
+    let chi2 = (d.transpose() * i_s * p * i_e * d)[0];
+    if !chi2.is_finite() {
+        return alone;
+    }
+    if chi2 > config.gate_chi2 || !config.fuse_unbraked {
         let source = if chi2 > config.gate_chi2 {
             MotionSource::ScanRefused
         } else {
@@ -148,21 +155,6 @@ pub fn fuse(encoder: &Increment, scan: Option<&ScanIncrement>, config: &FusionCo
             ..alone
         };
     }
-    if chi2 > config.gate_chi2 {
-        source = MotionSource::ScanOverruled;
-        for _ in 0..MAX_INFLATIONS {
-            k *= 2.0;
-            match chi2_at(k) {
-                Some((c, pk)) => {
-                    p = pk;
-                    if c <= 1.0 {
-                        break;
-                    }
-                }
-                None => return alone,
-            }
-        }
-    }
     let x = xe + p * i_s * d;
     if !x.iter().all(|v| v.is_finite()) {
         return alone;
@@ -173,10 +165,88 @@ pub fn fuse(encoder: &Increment, scan: Option<&ScanIncrement>, config: &FusionCo
     increment.steps = increment.steps.max(1);
     Fused {
         increment,
-        source,
+        source: MotionSource::Fused,
         chi2,
-        inflation: k,
     }
+}
+
+/// A braked interval's motion from both sources in the only directions a walker on two rear
+/// wheels can move: the sim and the real walker skid along each wheel, never sideways, so the
+/// true motion is the encoders' arc with each wheel's travel corrected (`delta`, 2-D). The scan
+/// match estimates that correction under the wheels' prior (the braked wheel's slip wide, the
+/// free wheel's tight); whatever of the match no correction explains (sideways motion, a turn the
+/// wheels cannot make) is the match's own error. Beyond the gate the match's worst direction is
+/// dropped; if what is left still asks for more than the wheels allow, the match is refused.
+fn fuse_braked(
+    encoder: &Increment,
+    scan: &ScanIncrement,
+    config: &FusionConfig,
+    track_m: f64,
+) -> Option<Fused> {
+    let b = track_m;
+    if !(b > 0.0 && b.is_finite()) {
+        return None;
+    }
+    let floor = Matrix2::identity() * config.min_encoder_sigma_m.powi(2);
+    let w_inv = (encoder.wheel_covariance + floor).try_inverse()?;
+    // d(end pose)/d(extra travel of each wheel), the extra spread along the arc: translation
+    // along the mid heading, and the heading change swinging the second half's travel.
+    let e = encoder.relative;
+    let ds = 0.5 * (encoder.wheels_m.x + encoder.wheels_m.y);
+    let (sm, cm) = (0.5 * e.heading).sin_cos();
+    let swing = Vector2::new(-sm, cm) * (0.5 * ds / b);
+    let along = Vector2::new(cm, sm) * 0.5;
+    let col_l = along - swing;
+    let col_r = along + swing;
+    let j = Matrix3x2::new(col_l.x, col_r.x, col_l.y, col_r.y, -1.0 / b, 1.0 / b);
+    let (xe, xs) = (vector(&e), vector(&scan.relative));
+    let d = Vector3::new(xs.x - xe.x, xs.y - xe.y, angle_diff(xs.z, xe.z));
+    let mut i_s = scan.information;
+    let fit = |i_s: &Matrix3<f64>| -> Option<(Matrix2<f64>, Vector2<f64>, f64)> {
+        let a_inv = (j.transpose() * i_s * j + w_inv).try_inverse()?;
+        let delta = a_inv * j.transpose() * i_s * d;
+        let r = d - j * delta;
+        let chi2 = (r.transpose() * i_s * r)[0] + (delta.transpose() * w_inv * delta)[0];
+        (chi2.is_finite() && delta.iter().all(|v| v.is_finite())).then_some((a_inv, delta, chi2))
+    };
+    let (mut a_inv, mut delta, mut chi2) = fit(&i_s)?;
+    // One direction of the match far off what the wheels allow (a frame sliding along a wall,
+    // most often) does not make the others wrong: drop the direction that carries most of the
+    // disagreement and fit again. Refusing the whole match would hand the frame's skid, all of
+    // it, to the encoders.
+    if chi2 > config.gate_chi2 {
+        let r = d - j * delta;
+        let e = i_s.symmetric_eigen();
+        let worst = (0..3)
+            .max_by(|&a, &b| {
+                let c = |k: usize| e.eigenvalues[k] * e.eigenvectors.column(k).dot(&r).powi(2);
+                c(a).total_cmp(&c(b))
+            })
+            .unwrap_or(0);
+        let u = e.eigenvectors.column(worst).into_owned();
+        i_s -= e.eigenvalues[worst] * u * u.transpose();
+        (a_inv, delta, chi2) = fit(&i_s)?;
+    }
+    if chi2 > config.gate_chi2 {
+        return Some(Fused {
+            increment: encoder.clone(),
+            source: MotionSource::ScanRefused,
+            chi2,
+        });
+    }
+    let x = xe + j * delta;
+    let mut increment = encoder.clone();
+    increment.relative = Pose2::new(x.x, x.y, x.z);
+    let p = j * a_inv * j.transpose();
+    increment.covariance = 0.5 * (p + p.transpose());
+    increment.wheels_m += delta;
+    increment.wheel_covariance = 0.5 * (a_inv + a_inv.transpose());
+    increment.steps = increment.steps.max(1);
+    Some(Fused {
+        increment,
+        source: MotionSource::Fused,
+        chi2,
+    })
 }
 
 /// The filters' motion source: the encoders fused with each frame's scan match, the matcher's
@@ -212,10 +282,7 @@ impl ScanOdometryFrame {
     /// was used, in full or in part.
     pub fn count(&self, counts: &mut LocalizerCounts) -> bool {
         counts.non_finite_points += self.non_finite as u64;
-        if matches!(
-            self.fused.source,
-            MotionSource::ScanOverruled | MotionSource::ScanRefused
-        ) {
+        if self.fused.source == MotionSource::ScanRefused {
             counts.disagreements += 1;
         }
         match self.status {
@@ -359,7 +426,7 @@ mod tests {
     #[test]
     fn without_a_scan_the_encoders_pass_unchanged() {
         let enc = walk(0.0);
-        let f = fuse(&enc, None, &FusionConfig::default());
+        let f = fuse(&enc, None, &FusionConfig::default(), 0.64);
         assert_eq!(f.increment, enc);
         assert_eq!(f.source, MotionSource::Encoders);
     }
@@ -376,7 +443,7 @@ mod tests {
         };
         let var_x = enc.covariance[(0, 0)];
         let s = scan(0.1 + var_x.sqrt(), 0.0, 0.0, var_x.sqrt(), 1.0);
-        let f = fuse(&enc, Some(&s), &cfg);
+        let f = fuse(&enc, Some(&s), &cfg, 0.64);
         assert_eq!(f.source, MotionSource::Fused);
         assert!((f.increment.relative.x - (0.1 + 0.5 * var_x.sqrt())).abs() < 1e-6);
         assert!((f.increment.covariance[(0, 0)] - 0.5 * var_x).abs() < 0.01 * var_x);
@@ -396,72 +463,103 @@ mod tests {
             min_encoder_sigma_rad: 1e-9,
             ..Default::default()
         };
-        let f = fuse(&enc, Some(&s), &cfg);
+        let f = fuse(&enc, Some(&s), &cfg, 0.64);
         assert_eq!(f.source, MotionSource::EncodersUnbraked);
         assert_eq!(f.increment, enc);
         // The check is still made: a one-sigma difference in x of two equal sources.
         assert!((f.chi2 - 0.5).abs() < 0.01, "chi2 {}", f.chi2);
         // A braked walk with the same disagreement is fused.
         let braked = walk(0.1);
-        let f = fuse(&braked, Some(&s), &cfg);
+        let f = fuse(&braked, Some(&s), &cfg, 0.64);
         assert_eq!(f.source, MotionSource::Fused);
         assert_ne!(f.increment.relative, braked.relative);
     }
 
-    #[test]
-    fn a_braked_wheel_leaves_the_motion_to_the_scan_match() {
-        // The model's braked-wheel slip makes the encoders' heading a poor guess: a 1 cm, 1 mrad
-        // scan match is taken nearly as is, without any disagreement.
-        let enc = walk(1.0);
-        let free = walk(0.0);
-        assert!(enc.covariance[(2, 2)] > 100.0 * free.covariance[(2, 2)]);
-        let s = scan(0.13, 0.01, -0.08, 0.01, 0.001);
-        let f = fuse(&enc, Some(&s), &FusionConfig::default());
-        assert_eq!(f.source, MotionSource::Fused, "chi2 {}", f.chi2);
-        let r = f.increment.relative;
-        assert!((r.heading + 0.08).abs() < 0.001, "{r:?}");
-        assert!(
-            (r.x - 0.13).abs() < 0.01 && (r.y - 0.01).abs() < 0.01,
-            "{r:?}"
-        );
+    /// Where a walker goes whose wheels travel (left, right) on one arc of the test track.
+    fn arc(left: f64, right: f64) -> Pose2 {
+        crate::localize::integrate_arc(&Pose2::IDENTITY, left, right, 0.64)
     }
 
     #[test]
-    fn a_disagreement_beyond_the_gate_takes_the_scan_match_only_with_a_brake_on() {
-        // A lightly braked left wheel (duty 0.1): the encoders say 0.1 m straight, the scan saw a
-        // 0.3 rad turn (the wheel skidded): the scan match wins.
+    fn a_braked_wheels_skid_is_measured_by_the_match_in_wheel_space() {
+        // The left wheel, braked at full duty, counted 0.1 m but went 0.132 m: the walker turned
+        // 0.05 rad to the right while its encoders say straight on. A 1 cm, 1 mrad match of that
+        // arc is taken nearly as is, and the correction lands on the left wheel.
+        let enc = walk(1.0);
+        let truth = arc(0.132, 0.1);
+        let s = scan(truth.x, truth.y, truth.heading, 0.01, 0.001);
+        let f = fuse(&enc, Some(&s), &FusionConfig::default(), 0.64);
+        assert_eq!(f.source, MotionSource::Fused, "chi2 {}", f.chi2);
+        let r = f.increment.relative;
+        assert!(
+            (r.heading - truth.heading).abs() < 0.001,
+            "{r:?} vs {truth:?}"
+        );
+        assert!(
+            (r.x - truth.x).abs() < 0.002 && (r.y - truth.y).abs() < 0.002,
+            "{r:?} vs {truth:?}"
+        );
+        let w = f.increment.wheels_m;
+        assert!(
+            (w.x - 0.132).abs() < 0.002 && (w.y - 0.1).abs() < 1e-3,
+            "{w}"
+        );
+        // The fused motion is no more uncertain than the match in heading, and far surer than
+        // the encoders alone.
+        assert!(f.increment.covariance[(2, 2)] < 0.001f64.powi(2));
+        assert!(f.increment.covariance[(2, 2)] < 0.01 * enc.covariance[(2, 2)]);
+    }
+
+    #[test]
+    fn a_braked_match_no_wheel_slip_explains_is_cut_down_or_refused() {
+        // A match 4 cm to the side of the encoders' straight line, no turn: the walker cannot
+        // step sideways, whatever its braked wheel did. That direction is dropped; the rest
+        // agrees with the encoders, and the motion stays theirs.
         let enc = walk(0.1);
         assert!(enc.braked_m > 0.09);
-        let s = scan(0.1, 0.0, 0.3, 0.002, 0.002);
-        let f = fuse(&enc, Some(&s), &FusionConfig::default());
-        assert_eq!(f.source, MotionSource::ScanOverruled);
+        let s = scan(0.1, 0.04, 0.0, 0.002, 0.002);
+        let f = fuse(&enc, Some(&s), &FusionConfig::default(), 0.64);
+        assert_eq!(f.source, MotionSource::Fused);
+        let r = f.increment.relative;
+        assert!(r.y.abs() < 1e-3 && r.heading.abs() < 2e-3, "{r:?}");
+        // Sideways and 3 cm short of the free wheel's count as well: no single direction explains
+        // it, and the free wheel's count is sure. Refused.
+        let s = scan(0.07, 0.04, 0.0, 0.002, 0.002);
+        let f = fuse(&enc, Some(&s), &FusionConfig::default(), 0.64);
+        assert_eq!(f.source, MotionSource::ScanRefused);
         assert!(f.chi2 > FusionConfig::default().gate_chi2);
-        assert!(f.inflation > 1.0);
-        assert!((f.increment.relative.heading - 0.3).abs() < 0.01);
-        // No brake on: the same disagreement is the match's fault (a wrong wall in a turn).
+        assert_eq!(f.increment, enc);
+        // A skid of the braked wheel the same match size would be taken: a 0.06 rad turn to the
+        // right from the left wheel going 0.038 m further.
+        let truth = arc(0.138, 0.1);
+        let s = scan(truth.x, truth.y, truth.heading, 0.002, 0.002);
+        let f = fuse(&enc, Some(&s), &FusionConfig::default(), 0.64);
+        assert_eq!(f.source, MotionSource::Fused, "chi2 {}", f.chi2);
+        assert!((f.increment.relative.heading - truth.heading).abs() < 0.003);
+        // No brake on: a turn of the same size is the match's fault (a wrong wall in a turn).
         let enc = walk(0.0);
         assert_eq!(enc.braked_m, 0.0);
-        let f = fuse(&enc, Some(&s), &FusionConfig::default());
+        let f = fuse(&enc, Some(&s), &FusionConfig::default(), 0.64);
         assert_eq!(f.source, MotionSource::ScanRefused);
         assert!(f.chi2 > FusionConfig::default().gate_chi2);
         assert_eq!(f.increment, enc);
     }
 
     #[test]
-    fn a_partial_match_leaves_its_free_direction_to_the_encoders() {
-        // The scan constrains y and heading only (a wall along x): x stays the encoders' but
-        // for what its correlation with the braked wheel's heading moves (lightly braked, so
-        // the disagreeing match may overrule them where it constrains). The scan's 0.5 m is
-        // not taken.
-        let enc = walk(0.1);
-        let mut s = scan(0.5, 0.02, 0.01, 0.002, 0.002);
+    fn a_partial_match_on_a_braked_interval_still_fixes_the_skid() {
+        // The scan constrains y and heading only (a wall along x): its heading fixes the braked
+        // left wheel's travel, and x follows from that wheel's arc, not from the scan's 0.5 m.
+        let enc = walk(1.0);
+        let truth = arc(0.13, 0.1);
+        let mut s = scan(0.5, truth.y, truth.heading, 0.002, 0.001);
         s.information[(0, 0)] = 0.0;
-        let f = fuse(&enc, Some(&s), &FusionConfig::default());
+        let f = fuse(&enc, Some(&s), &FusionConfig::default(), 0.64);
+        assert_eq!(f.source, MotionSource::Fused, "chi2 {}", f.chi2);
         let r = f.increment.relative;
-        assert!((r.x - enc.relative.x).abs() < 5e-3, "{r:?}");
+        assert!((r.x - truth.x).abs() < 2e-3, "{r:?} vs {truth:?}");
         assert!(
-            (r.y - 0.02).abs() < 2e-3 && (r.heading - 0.01).abs() < 2e-3,
-            "{r:?}"
+            (r.heading - truth.heading).abs() < 2e-3,
+            "{r:?} vs {truth:?}"
         );
     }
 
@@ -471,12 +569,12 @@ mod tests {
         let mut s = scan(0.1, 0.0, 0.0, 0.01, 0.01);
         s.information[(1, 1)] = f64::NAN;
         assert_eq!(
-            fuse(&enc, Some(&s), &FusionConfig::default()).source,
+            fuse(&enc, Some(&s), &FusionConfig::default(), 0.64).source,
             MotionSource::Encoders
         );
         let s = scan(f64::INFINITY, 0.0, 0.0, 0.01, 0.01);
         assert_eq!(
-            fuse(&enc, Some(&s), &FusionConfig::default()).source,
+            fuse(&enc, Some(&s), &FusionConfig::default(), 0.64).source,
             MotionSource::Encoders
         );
     }

@@ -163,7 +163,7 @@ impl Localizer for HistogramPf {
                 non_finite = report.non_finite as u64;
             }
             let scan = report.increment_from(&start);
-            let fused = fuse(&pending, scan.as_ref(), &self.fusion);
+            let fused = fuse(&pending, scan.as_ref(), &self.fusion, self.motion.track_m);
             let mut proposal = fused.increment.clone();
             proposal.covariance *= self.config.proposal_spread.powi(2);
             let pose = proposal.sampler().sample(&start, &mut self.rng);

@@ -19,7 +19,7 @@ use super::dead_reckoning::integrate_arc;
 use super::OdometryDelta;
 use crate::config::MotionNoiseConfig;
 use crate::geometry::Pose2;
-use nalgebra::{Matrix2, Matrix3, Matrix3x2, Vector3};
+use nalgebra::{Matrix2, Matrix3, Matrix3x2, Vector2, Vector3};
 use rand::Rng;
 use rand_distr::StandardNormal;
 
@@ -45,6 +45,11 @@ pub struct Increment {
     /// Travel (|ds|) while a brake was on (duty above [`BRAKED_DUTY`]): only then may the
     /// encoders be overruled by a scan match that disagrees with them.
     pub braked_m: f64,
+    /// Each wheel's counted travel (left, right), summed.
+    pub wheels_m: Vector2<f64>,
+    /// Covariance of the wheels' true travel about `wheels_m` (slip included), summed: the
+    /// motion's uncertainty in the two directions a rear-wheel-driven walker can move.
+    pub wheel_covariance: Matrix2<f64>,
 }
 
 /// A brake duty above this makes an increment "braked" (the wheel may skid).
@@ -60,6 +65,8 @@ impl Default for Increment {
             t: 0.0,
             steps: 0,
             braked_m: 0.0,
+            wheels_m: Vector2::zeros(),
+            wheel_covariance: Matrix2::zeros(),
         }
     }
 }
@@ -77,6 +84,16 @@ impl MotionModel {
         let dphi = (d.right_m - d.left_m) / b;
         let var_s = n.travel_var_per_m * ds.abs() + n.travel_var_per_rad * dphi.abs();
         let var_phi = n.rot_var_per_rad * dphi.abs() + n.rot_var_per_m * ds.abs();
+        let slip = self.slip_variance(d);
+        let (slip_l, slip_r) = (slip.x, slip.y);
+        // (travel, turn) = J (left, right).
+        let j = Matrix2::new(0.5, 0.5, -1.0 / b, 1.0 / b);
+        Matrix2::new(var_s, 0.0, 0.0, var_phi)
+            + j * Matrix2::new(slip_l, 0.0, 0.0, slip_r) * j.transpose()
+    }
+
+    /// The braked-wheel slip variance of each wheel (left, right) over one encoder increment.
+    pub fn slip_variance(&self, d: &OdometryDelta) -> Vector2<f64> {
         let duty = |x: f64| {
             if x.is_finite() {
                 x.clamp(0.0, 1.0)
@@ -87,12 +104,21 @@ impl MotionModel {
         // A braked wheel skids: it can lock and read nothing while the walker moves on, so its
         // slip grows with how far the walker went (the faster wheel), not with its own count.
         let travel = d.left_m.abs().max(d.right_m.abs());
-        let slip_l = n.brake_slip_var_per_m * duty(d.brake_left).powi(2) * travel;
-        let slip_r = n.brake_slip_var_per_m * duty(d.brake_right).powi(2) * travel;
-        // (travel, turn) = J (left, right).
-        let j = Matrix2::new(0.5, 0.5, -1.0 / b, 1.0 / b);
-        Matrix2::new(var_s, 0.0, 0.0, var_phi)
-            + j * Matrix2::new(slip_l, 0.0, 0.0, slip_r) * j.transpose()
+        let k = self.noise.brake_slip_var_per_m * travel;
+        Vector2::new(
+            k * duty(d.brake_left).powi(2),
+            k * duty(d.brake_right).powi(2),
+        )
+    }
+
+    /// A (travel, turn) covariance of [`MotionModel::increment_covariance`] in wheel space: of
+    /// the (left, right) true travel.
+    pub fn in_wheel_space(&self, q: &Matrix2<f64>) -> Matrix2<f64> {
+        let b = self.track_m;
+        // (left, right) = K (travel, turn).
+        let k = Matrix2::new(1.0, -0.5 * b, 1.0, 0.5 * b);
+        let w = k * q * k.transpose();
+        0.5 * (w + w.transpose())
     }
 }
 
@@ -120,6 +146,8 @@ impl Increment {
         self.relative = integrate_arc(&p, d.left_m, d.right_m, b);
         self.travel_m += ds.abs();
         self.turn_rad += dphi.abs();
+        self.wheels_m += Vector2::new(d.left_m, d.right_m);
+        self.wheel_covariance += model.in_wheel_space(&q);
         let braked = |x: f64| !x.is_finite() || x > BRAKED_DUTY;
         if braked(d.brake_left) || braked(d.brake_right) {
             self.braked_m += ds.abs();
@@ -153,6 +181,8 @@ impl Increment {
         self.travel_m += other.travel_m;
         self.turn_rad += other.turn_rad;
         self.braked_m += other.braked_m;
+        self.wheels_m += other.wheels_m;
+        self.wheel_covariance += other.wheel_covariance;
         if other.steps > 0 {
             self.t = other.t;
         }

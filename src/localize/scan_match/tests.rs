@@ -161,9 +161,17 @@ fn a_single_wall_constrains_only_the_motion_across_it() {
     assert!((r.pose.x - truth.x).abs() < 0.003, "{r:?}");
     let info = r.quality.information;
     assert!(info[(1, 1)] < 1e-6 * info[(0, 0)], "{info}");
-    // Fused with the guess of encoders on a braked walk (they disagree by 3 cm; with no brake
-    // on the match would be refused): x from the scan, y from the encoders.
-    let model = MotionModel::new(MotionNoiseConfig::default(), 0.64);
+    // On a braked walk the match fixes the skid in the directions it constrains: the encoders
+    // counted 0.13 m on each wheel, the braked left one went 0.16 m (a turn of -0.047 rad).
+    // The match gives x and the heading; y comes from the wheels' arc, not from the match.
+    let b = 0.64;
+    let truth = crate::localize::integrate_arc(&start, 0.16, 0.13, b);
+    let r = match_once(&wall, start, truth, guess, 1.0, 0.0, 7);
+    assert!(
+        matches!(r.status, MatchStatus::Partial { unconstrained: 1 }),
+        "{r:?}"
+    );
+    let model = MotionModel::new(MotionNoiseConfig::default(), b);
     let mut enc = crate::localize::Increment::default();
     enc.add(
         &OdometryDelta {
@@ -176,13 +184,25 @@ fn a_single_wall_constrains_only_the_motion_across_it() {
         },
         &model,
     );
-    enc.relative = guess;
     let inc = r.increment_from(&start).unwrap();
-    let f = crate::localize::fused_motion::fuse(&enc, Some(&inc), &FusionConfig::default());
+    let f = crate::localize::fused_motion::fuse(&enc, Some(&inc), &FusionConfig::default(), b);
     let p = f.increment.relative;
     assert!(
-        (p.x - truth.x).abs() < 0.004 && (p.y - guess.y).abs() < 0.002,
-        "{p:?}"
+        (p.x - truth.x).abs() < 0.003
+            && (p.y - truth.y).abs() < 0.002
+            && (p.heading - truth.heading).abs() < 0.003,
+        "{p:?} vs {truth:?}"
+    );
+    // A disagreement no skid of the braked wheel explains (the walker 3 cm short of both
+    // wheels' counts, the unbraked one's being right): the match's x is dropped, and the motion
+    // stays the encoders' 0.13 m straight on, not the match's 0.1 m.
+    let short = match_once(&wall, start, Pose2::new(0.1, 0.0, 0.0), guess, 1.0, 0.0, 7);
+    let inc = short.increment_from(&start).unwrap();
+    let f = crate::localize::fused_motion::fuse(&enc, Some(&inc), &FusionConfig::default(), b);
+    let p = f.increment.relative;
+    assert!(
+        (p.x - 0.13).abs() < 0.002 && p.y.abs() < 0.001 && p.heading.abs() < 0.003,
+        "{f:?}"
     );
 }
 
@@ -336,7 +356,55 @@ fn the_localizer_follows_a_walk_its_encoders_get_wrong() {
     assert!(dt > 0.2, "dead reckoning should have drifted: {dt}");
     assert!(
         et < 0.05 && eh < 0.02,
-        "scan matching {et} m {eh} rad, dead reckoning {dt} m"
+        "scan matching {et} m {eh} rad, dead reckoning {dt} m; {:?}",
+        l.counts()
     );
     assert_eq!(l.counts().fallbacks, 0, "{:?}", l.counts());
+}
+
+/// A walker turning and stepping through the room, each frame registered against the map of
+/// the frames before at the pose the matches gave: the heading error after `frames` frames.
+fn chained_turn_error(step_rad: f64, predict_the_motion: bool, frames: usize) -> (f64, f64) {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let walls = room();
+    let mut m = ScanMatcher::new(ScanMatchingConfig::default());
+    let mut truth = Pose2::IDENTITY;
+    let mut est = truth;
+    m.register(&scan(&walls, &truth, 1.0, 0.002, &mut rng), &truth);
+    m.commit(&truth);
+    let mut turned = 0.0;
+    for k in 0..frames {
+        let sign = if k < frames / 2 { 1.0 } else { -1.0 };
+        let next = truth * Pose2::new(0.01, 0.0, sign * step_rad);
+        let pts = scan(&walls, &next, 1.0, 0.002, &mut rng);
+        let guess = if predict_the_motion {
+            est * truth.relative_to(&next)
+        } else {
+            est
+        };
+        est = m.register(&pts, &guess).pose;
+        m.commit(&est);
+        turned += step_rad;
+        truth = next;
+    }
+    (
+        crate::geometry::angle_diff(est.heading, truth.heading),
+        turned,
+    )
+}
+
+#[test]
+fn chained_matches_through_a_turn_keep_the_heading_without_a_scale_bias() {
+    // Sensor-fixed ray patterns can pull point-to-point ICP toward "no motion" and make every
+    // turn come out short. Over 1.2 and 2.4 rad of turning (left, then right), from a perfect
+    // prediction and from none, the heading ends within 1 mrad: under 0.1 % of the turn.
+    for predict in [true, false] {
+        for step in [0.01, 0.02] {
+            let (err, turned) = chained_turn_error(step, predict, 120);
+            assert!(
+                err.abs() < 1e-3,
+                "step {step} rad, prediction {predict}: heading off by {err} rad after {turned} rad"
+            );
+        }
+    }
 }
