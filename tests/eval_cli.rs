@@ -73,9 +73,17 @@ fn eval_writes_estimate_metrics_and_plot_and_agrees_with_ate() {
         assert!(m.get(key).is_some(), "metrics lack `{key}`: {m}");
     }
     assert_eq!(m["localizer"], "dead-reckoning");
-    let file: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
-    assert_eq!(file, m);
+    // The file is stdout's metrics without the wall-clock time, which goes to its own file.
+    let read = |f: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(out.join(f)).unwrap()).unwrap()
+    };
+    let mut results = m.as_object().unwrap().clone();
+    let per_update = results.remove("seconds_per_update").unwrap();
+    assert_eq!(read("metrics.json"), serde_json::Value::Object(results));
+    assert_eq!(
+        read("metrics.timing.json"),
+        serde_json::json!({ "seconds_per_update": per_update })
+    );
     assert_eq!(
         &std::fs::read(out.join("trajectory.png")).unwrap()[1..4],
         b"PNG"

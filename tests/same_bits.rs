@@ -1,7 +1,9 @@
 //! Same seed, same bits: a seeded closed-loop run and a replay of the shipped recording write
 //! exactly the commands and collisions they wrote before the loops were made one (issue 13;
 //! the hashes were recorded with that day's main), and a run with the tag detector on its own
-//! thread is as reproducible as one without.
+//! thread is as reproducible as one without; and `simulate`, `run`, `eval` twice and `experiment
+//! corner|course` on one thread and two write the same bits in every file but the wall-clock ones
+//! (issue 16).
 
 use sha2::{Digest, Sha256};
 use std::path::Path;
@@ -141,4 +143,157 @@ fn a_run_with_the_tag_detector_on_its_thread_is_reproducible() {
             p.t
         );
     }
+}
+
+/// Every file under `dir` (relative path and bytes), but the wall-clock files (`*.timing.json`):
+/// what a run measured about this machine is never the same twice.
+fn results_under(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    fn walk(root: &Path, dir: &Path, out: &mut Vec<(String, Vec<u8>)>) {
+        let mut entries: Vec<_> = std::fs::read_dir(dir)
+            .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+            .map(|e| e.unwrap().path())
+            .collect();
+        entries.sort();
+        for p in entries {
+            if p.is_dir() {
+                walk(root, &p, out);
+            } else if !p.to_string_lossy().ends_with(".timing.json") {
+                let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
+                out.push((rel, std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(dir, dir, &mut out);
+    out
+}
+
+/// Runs `args` + `first` with `--out A` and `args` + `second` with `--out B`, and asserts both
+/// wrote the same files (among them `expect`) with the same bytes.
+fn same_bits_twice(args: &[&str], first: &[&str], second: &[&str], expect: &[&str]) {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let mut first_args = args.to_vec();
+    first_args.extend(first);
+    first_args.extend(["--out", a.to_str().unwrap()]);
+    rollator(&first_args);
+    let mut second_args = args.to_vec();
+    second_args.extend(second);
+    second_args.extend(["--out", b.to_str().unwrap()]);
+    rollator(&second_args);
+    let (ra, rb) = (results_under(&a), results_under(&b));
+    let names = |r: &[(String, Vec<u8>)]| r.iter().map(|f| f.0.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&ra), names(&rb), "{args:?}: different files");
+    for want in expect {
+        assert!(
+            names(&ra).iter().any(|n| n == want),
+            "{args:?}: no {want} in {:?}",
+            names(&ra)
+        );
+    }
+    for ((name, x), (_, y)) in ra.iter().zip(&rb) {
+        assert!(
+            x == y,
+            "{args:?} with {first:?}, then {second:?}: {name} differs"
+        );
+    }
+}
+
+#[test]
+fn simulate_twice_writes_the_same_bits() {
+    same_bits_twice(
+        &[
+            "simulate",
+            "--world",
+            "obstacle-course",
+            "--floor",
+            "dusty",
+            "--seed",
+            "5",
+            "--duration",
+            "3",
+            "--frame-rate",
+            "10",
+        ],
+        &[],
+        &[],
+        &[
+            "encoders.txt",
+            "groundtruth.txt",
+            "depth.txt",
+            "rgb.txt",
+            "dataset.toml",
+        ],
+    );
+}
+
+#[test]
+fn a_closed_loop_run_twice_writes_the_same_bits() {
+    same_bits_twice(
+        &[
+            "run",
+            "--world",
+            "obstacle-course",
+            "--floor",
+            "dusty",
+            "--controller",
+            "open-loop",
+            "--localizer",
+            "scan-matching",
+            "--seed",
+            "5",
+            "--duration",
+            "6",
+            "--frame-rate",
+            "10",
+            "--depth-decimation",
+            "4",
+        ],
+        &[],
+        &[],
+        &["brakes.txt", "collisions.txt", "summary.json", "map.png"],
+    );
+}
+
+#[test]
+fn eval_twice_writes_the_same_bits() {
+    same_bits_twice(
+        &[
+            "eval",
+            "--dataset",
+            "datasets/corner-dusty",
+            "--localizer",
+            "all",
+        ],
+        &[],
+        &[],
+        &["metrics.json", "fastslam2.tum", "trajectory.png"],
+    );
+}
+
+#[test]
+fn the_corner_experiment_writes_the_same_bits_on_one_thread_and_two() {
+    same_bits_twice(
+        &["experiment", "corner", "--trials", "1"],
+        &["--threads", "1"],
+        &["--threads", "2"],
+        &["corner.md", "corner.json"],
+    );
+}
+
+#[test]
+fn the_course_experiment_writes_the_same_bits_on_one_thread_and_two() {
+    same_bits_twice(
+        &[
+            "experiment",
+            "course",
+            "--trials",
+            "3",
+            "--modes",
+            "open-loop,closed-loop",
+        ],
+        &["--threads", "1"],
+        &["--threads", "2"],
+        &["course-thesis.md", "course-thesis.json"],
+    );
 }

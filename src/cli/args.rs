@@ -214,14 +214,6 @@ pub struct WithConfig<'a, T> {
     pub config: &'a ConfigOrigin,
 }
 
-/// `value` and the configuration, pretty JSON with a final newline.
-pub fn json_with_config<T: serde::Serialize>(value: &T, config: &ConfigOrigin) -> Result<String> {
-    Ok(serde_json::to_string_pretty(&WithConfig {
-        inner: value,
-        config,
-    })? + "\n")
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

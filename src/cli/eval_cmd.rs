@@ -207,14 +207,15 @@ pub fn run_eval(args: &EvalArgs) -> Result<()> {
             config: &origin,
         })
         .collect();
-    let json = if rows.len() == 1 && args.localizer != Some(LocalizerChoice::All) {
-        serde_json::to_string_pretty(&rows_written[0])?
+    let value = if rows.len() == 1 && args.localizer != Some(LocalizerChoice::All) {
+        serde_json::to_value(&rows_written[0])?
     } else {
-        serde_json::to_string_pretty(&rows_written)?
+        serde_json::to_value(&rows_written)?
     };
+    let json = serde_json::to_string_pretty(&value)?;
+    // The file without the wall-clock fields (those go to metrics.timing.json); stdout gets all.
     let metrics_file = out.join("metrics.json");
-    std::fs::write(&metrics_file, format!("{json}\n"))
-        .with_context(|| format!("{}: cannot write", metrics_file.display()))?;
+    crate::cli::timing::write_json(&metrics_file, &value)?;
     let plot_file = out.join("trajectory.png");
     let title = format!(
         "{}: estimate vs ground truth",

@@ -157,10 +157,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
                 "# Corner tests\n\nCommand: `rollator experiment corner --trials {trials}{flag}` (tester user, corner-push world, clean floor, seeds 1..={trials}{used}).\n\n{md}"
             );
             std::fs::write(out.join("corner.md"), &text)?;
-            std::fs::write(
-                out.join("corner.json"),
-                serde_json::to_string_pretty(&rows)? + "\n",
-            )?;
+            crate::cli::timing::write_json(&out.join("corner.json"), &rows)?;
             println!("{text}");
             println!(
                 "wrote {}: corner.md, corner.json, corner-<sweep>.png",
@@ -231,10 +228,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
                 kind.name(),
             );
             std::fs::write(out.join(format!("course-{label}.md")), &text)?;
-            std::fs::write(
-                out.join(format!("course-{label}.json")),
-                serde_json::to_string_pretty(&rows)? + "\n",
-            )?;
+            crate::cli::timing::write_json(&out.join(format!("course-{label}.json")), &rows)?;
             println!("{text}");
             println!(
                 "wrote {}: course-{label}.md, .json, course-{label}-<mode>.png",

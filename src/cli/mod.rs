@@ -16,6 +16,7 @@ pub mod reproduce;
 pub mod run;
 pub mod simulate;
 pub mod tags;
+pub mod timing;
 pub mod traj;
 pub mod world;
 

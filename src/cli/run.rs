@@ -1,7 +1,7 @@
 //! `rollator run` (the pipeline closed loop in the simulator) and `rollator replay` (the pipeline
 //! open loop over a recording).
 
-use crate::cli::args::{json_with_config, named, use_known_tags, ConfigArg, WalkArgs};
+use crate::cli::args::{named, use_known_tags, ConfigArg, WalkArgs, WithConfig};
 use anyhow::{anyhow, bail, Context, Result};
 use rollator::config::{Calibration, ConfigOrigin, ControllerKind, LocalizerKind, RunConfig};
 use rollator::dataset::Dataset;
@@ -227,11 +227,13 @@ fn prepare_out(out: &Path, overwrite: bool) -> Result<()> {
 
 /// summary.json and the map pictures of a closed-loop run.
 pub fn write_run_outputs(out: &Path, run: &ClosedLoopRun, config: &ConfigOrigin) -> Result<()> {
-    std::fs::write(
-        out.join("summary.json"),
-        json_with_config(&run.summary, config)?,
-    )
-    .with_context(|| format!("{}: cannot write summary.json", out.display()))?;
+    crate::cli::timing::write_json(
+        &out.join("summary.json"),
+        &WithConfig {
+            inner: &run.summary,
+            config,
+        },
+    )?;
     let truth: Vec<(f64, f64)> = run.track.iter().map(|p| (p.truth.x, p.truth.y)).collect();
     let estimate: Vec<(f64, f64)> = run
         .track
@@ -383,9 +385,12 @@ pub fn run_replay(args: &ReplayArgs) -> Result<()> {
         &r.commands,
         dataset.config().brake_pwm_steps,
     )?;
-    std::fs::write(
-        args.out.join("summary.json"),
-        json_with_config(&r.summary, &origin)?,
+    crate::cli::timing::write_json(
+        &args.out.join("summary.json"),
+        &WithConfig {
+            inner: &r.summary,
+            config: &origin,
+        },
     )?;
     let estimate: Vec<(f64, f64)> = r.estimate.iter().map(|(_, p)| (p.x, p.y)).collect();
     let truth: Vec<(f64, f64)> = r.truth.iter().map(|(_, p)| (p.x, p.y)).collect();
