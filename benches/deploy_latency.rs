@@ -190,6 +190,7 @@ fn latency(c: &mut Criterion, tags: bool) {
                     record: None,
                     tags: stage,
                     status: &mut status,
+                    observers: Vec::new(),
                 },
             )
             .unwrap();

@@ -52,6 +52,8 @@ enum Command {
     Record(cli::deploy::DeployArgs),
     /// AprilTag landmarks: detect tags in photos and see which the walker would use, and why not.
     Tags(cli::tags::TagsArgs),
+    /// The fault soak: simulated walks through the walker's loop with a fault every 5-15 s, checked.
+    Soak(cli::soak::SoakArgs),
     /// Calibration from recordings: damping, inertia, brake curve, camera intrinsics, tag map.
     Calibrate(cli::calibrate::CalibrateArgs),
 }
@@ -79,6 +81,7 @@ fn main() {
         Command::Record(a) => cli::deploy::run_deploy(a, false),
         Command::Tags(a) => cli::tags::run_tags(a),
         Command::Calibrate(a) => cli::calibrate::run_calibrate(a),
+        Command::Soak(a) => cli::soak::run_soak(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

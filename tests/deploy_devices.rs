@@ -77,6 +77,7 @@ fn deploy_over_fakenect_and_a_pty_board_acts_on_every_frame_and_ends_released() 
             record: Some(&mut rec),
             tags: None,
             status: &mut status,
+            observers: Vec::new(),
         },
     )
     .unwrap();

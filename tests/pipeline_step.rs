@@ -4,7 +4,7 @@
 use rand::SeedableRng;
 use rollator::config::{Calibration, ControllerKind, LoadedConfig, RunConfig};
 use rollator::geometry::Pose2;
-use rollator::pipeline::{FaultCounts, FrameInput, Pipeline, StepReport};
+use rollator::pipeline::{Fault, FaultCounts, FrameInput, Pipeline, StepReport};
 use rollator::sensors::DepthImage;
 use rollator::sensors::{DepthFrame, EncoderReading};
 use rollator::sim::kinect::{KinectRenderer, RenderOptions};
@@ -237,6 +237,37 @@ fn every_bad_input_releases_both_brakes_is_counted_and_braking_resumes() {
         );
         assert_eq!(p.faults().total(), total, "{name}");
     }
+}
+
+/// A frame with no return at any pixel is a frame with no points (a wall closer than the
+/// Kinect's minimum range looks like that); blind for longer than the staleness limit is as stale
+/// as no frame, so the brakes release, counted; the first frame with returns brakes again.
+#[test]
+fn a_blind_camera_releases_the_brakes_after_the_staleness_limit() {
+    let (mut p, mut d, r) = braking(ControllerKind::OpenLoop);
+    assert!(r.command.left > 0.0);
+    let mut first = None;
+    for k in 0..10 {
+        let (enc, mut frame) = d.next();
+        frame.image.metres.fill(0.0);
+        let since = frame.t - *first.get_or_insert(frame.t);
+        let r = step(&mut p, &enc, &frame);
+        if k <= 5 {
+            assert_eq!(r.fault, None, "blank for {since:.3} s");
+        } else if k >= 7 {
+            assert!(
+                matches!(r.fault, Some(Fault::Blind { .. })),
+                "blank for {since:.3} s: {:?}",
+                r.fault
+            );
+            assert_eq!((r.command.left, r.command.right), (0.0, 0.0));
+        }
+    }
+    assert_eq!(p.faults().blind, 3);
+    let (enc, frame) = d.next();
+    let r = step(&mut p, &enc, &frame);
+    assert_eq!(r.fault, None);
+    assert!(r.command.left > 0.0, "braking again: {:?}", r.command);
 }
 
 /// The staleness limit is 200 ms: a frame 199 ms old is used, one 201 ms old releases; a frame

@@ -134,6 +134,7 @@ fn walk(
             record,
             tags,
             status: &mut status,
+            observers: Vec::new(),
         },
     )?;
     bar.finish_and_clear();

@@ -15,6 +15,7 @@ pub mod map_cmd;
 pub mod reproduce;
 pub mod run;
 pub mod simulate;
+pub mod soak;
 pub mod tags;
 pub mod timing;
 pub mod traj;

@@ -2,7 +2,7 @@
 //! Samples are stamped on one clock, the time they reach the laptop, so that the pipeline's
 //! staleness rule measures what matters: how old a frame is when it is acted on.
 
-use crate::hw::board::{Board, BoardEvent};
+use crate::hw::board::{Board, BoardError, BoardEvent};
 use crate::hw::kinect::{Kinect, KinectError, KinectFrame};
 use crate::sensors::{BrakeCommand, CommandSink, Sample, SampleSource, SourceError};
 
@@ -20,6 +20,8 @@ pub struct DeviceWalker {
     board_clock: BoardClock,
     stop: Option<Arc<AtomicBool>>,
     stop_at_s: Option<f64>,
+    /// The board link is lost and the loop has been told (once per loss).
+    link_lost: bool,
     /// Error codes the board sent (its watchdog released the brakes, ...), newest last.
     pub board_errors: Vec<u8>,
 }
@@ -36,6 +38,7 @@ impl DeviceWalker {
             board_clock: BoardClock::default(),
             stop: None,
             stop_at_s: None,
+            link_lost: false,
             board_errors: Vec::new(),
         }
     }
@@ -70,10 +73,20 @@ impl SampleSource for DeviceWalker {
                     let arrival = reading.t + self.now() - self.board.now();
                     reading.t = self.board_clock.stamp(board_time_us, arrival);
                     self.pending.push_back(Sample::Encoder(reading));
+                    self.link_lost = false;
                 }
                 Ok(Some(BoardEvent::Error { code })) => self.board_errors.push(code),
                 Ok(Some(BoardEvent::Heartbeat)) => {}
                 Ok(None) => break,
+                // Told once; meanwhile the Kinect's frames go on being read (and recorded).
+                Err(BoardError::LinkLost { .. }) if self.link_lost => break,
+                Err(BoardError::LinkLost { since_s }) => {
+                    self.link_lost = true;
+                    return Err(SourceError::LinkLost {
+                        device: "board",
+                        since_s,
+                    });
+                }
                 Err(e) => {
                     return Err(SourceError::DeviceGone {
                         device: "board",

@@ -45,6 +45,8 @@ pub struct DeployOptions<'a> {
     pub tags: Option<TagStage>,
     /// Called about once a second with a one-line status.
     pub status: &'a mut dyn FnMut(&str),
+    /// More observers of the walk (a soak's checks), told after the status line and recorder.
+    pub observers: Vec<&'a mut dyn Observer>,
 }
 
 /// Samples the recorder thread may hold before the loop drops from the recording (3 s of depth,
@@ -74,6 +76,7 @@ pub fn run(
         record,
         tags,
         status,
+        observers: extra,
     } = options;
     let real_time = io.real_time();
     std::thread::scope(|scope| {
@@ -113,6 +116,9 @@ pub fn run(
         let mut observers: Vec<&mut dyn Observer> = vec![&mut line];
         if queue.tx.is_some() {
             observers.push(&mut queue);
+        }
+        for o in extra {
+            observers.push(o);
         }
         let walk = drive(
             io,

@@ -28,6 +28,25 @@ fn walker(faults: Faults, duration_s: f64) -> (SimSource, Pipeline) {
     (SimSource::with_faults(sim, faults), pipeline)
 }
 
+/// The obstacle course with the impaired user and the open loop, which brakes often.
+fn course_walker(duration_s: f64) -> (SimSource, Pipeline) {
+    let loaded = LoadedConfig::builtin();
+    let mut config = loaded.run.clone();
+    config.control.controller = ControllerKind::OpenLoop;
+    let mut settings = SimSettings::new(
+        "obstacle-course",
+        Floor::Dusty,
+        UserProfile::impaired(),
+        2,
+        duration_s,
+    );
+    crate::runs::closed_loop::fast_trial_settings(&mut settings, &mut config);
+    let sim = Simulator::new(settings, &loaded.calibration).unwrap();
+    let start = sim.walker().pose();
+    let pipeline = Pipeline::new(&config, &loaded.calibration, start).unwrap();
+    (SimSource::new(sim), pipeline)
+}
+
 fn quiet() -> impl FnMut(&str) {
     |_: &str| {}
 }
@@ -44,6 +63,7 @@ fn a_simulated_walk_brakes_and_ends_released() {
             record: None,
             tags: None,
             status: &mut status,
+            observers: Vec::new(),
         },
     )
     .unwrap();
@@ -75,6 +95,7 @@ fn record_only_never_brakes_and_records_every_frame() {
             record: Some(&mut rec),
             tags: None,
             status: &mut status,
+            observers: Vec::new(),
         },
     )
     .unwrap();
@@ -156,6 +177,7 @@ fn a_device_that_disappears_ends_the_walk_with_the_error_and_the_brakes_released
             record: None,
             tags: None,
             status: &mut status,
+            observers: Vec::new(),
         },
     )
     .unwrap();
@@ -177,4 +199,73 @@ fn a_device_that_disappears_ends_the_walk_with_the_error_and_the_brakes_released
         applied.left > 0.0 || applied.right > 0.0,
         "the walk was braking when the board went: {applied:?}"
     );
+}
+
+/// Through the walker's loop: a cut link and a reset board release the brakes (the board's
+/// watchdog, the reset), the loop hears of each loss once and goes on, and braking is back as
+/// soon as the board reports again.
+#[test]
+fn a_lost_board_link_releases_the_brakes_and_braking_resumes_when_it_is_back() {
+    use crate::sim::inject::{FaultKind, Injector, InjectorSettings};
+    let (io, mut pipeline) = course_walker(40.0);
+    let bits = LoadedConfig::builtin().calibration.encoders.counter_bits;
+    let mut s = InjectorSettings::new(7, bits, crate::hw::protocol::WATCHDOG_TIMEOUT_S);
+    s.kinds = vec![FaultKind::LinkCut, FaultKind::BoardReset];
+    s.gap_s = (2.0, 3.0);
+    let mut io = Injector::new(io, s);
+    /// (frame time, a normal step: no fault and the pipeline's own command sent)
+    struct Steps(Vec<(f64, bool)>);
+    impl Observer for Steps {
+        fn step(&mut self, v: &crate::pipeline::StepView<'_>) -> Flow {
+            self.0.push((
+                v.input.depth.t,
+                v.report.fault.is_none() && !v.held_released,
+            ));
+            Flow::Continue
+        }
+    }
+    let mut steps = Steps(Vec::new());
+    let mut status = quiet();
+    let summary = run(
+        &mut io,
+        &mut pipeline,
+        DeployOptions {
+            brake: true,
+            record: None,
+            tags: None,
+            status: &mut status,
+            observers: vec![&mut steps],
+        },
+    )
+    .unwrap();
+    assert!(summary.walk.ended_by.is_none(), "{summary:?}");
+    let episodes = io.episodes();
+    let braking = episodes.iter().filter(|e| e.braking_at_start).count();
+    assert!(episodes.len() >= 6 && braking >= 3, "{episodes:?}");
+    assert_eq!(summary.walk.link_losses as usize, episodes.len());
+    for e in episodes {
+        let released = e.released_at.expect("released") - e.start;
+        assert!(released <= 0.15 + 0.011, "{e:?}");
+        assert!(e.engaged_during_s <= 0.15 + 0.011, "{e:?}");
+        let back = steps
+            .0
+            .iter()
+            .find(|(t, normal)| *normal && *t > e.end)
+            .map(|(t, _)| t - e.end);
+        assert!(back.is_some_and(|b| b < 0.2), "{e:?}: back after {back:?}");
+        // Nothing the loop commanded while the link was down counts as applied.
+        assert!(
+            !steps
+                .0
+                .iter()
+                .any(|(t, normal)| *t > e.start + 0.16 && *t < e.end && *normal),
+            "{e:?}: {:?}",
+            steps
+                .0
+                .iter()
+                .filter(|(t, _)| *t > e.start - 0.1 && *t < e.end + 0.1)
+                .collect::<Vec<_>>()
+        );
+    }
+    assert!(summary.walk.braking_frames > 50, "{summary:?}");
 }

@@ -6,14 +6,19 @@
 //! The fail-safe at the device boundary:
 //! - a source or sink error releases both brakes and ends the walk (`ended_by` says why);
 //! - a stretch without frames releases them through the pipeline's watchdog;
+//! - a lost board link ([`SourceError::LinkLost`]) releases them and holds them released until
+//!   the board reports again (the walk goes on: a cable that comes back resumes braking);
+//! - a sample stamped in the future (a clock fault) is stepped, so the pipeline refuses it, but
+//!   never handed to the observers, so it cannot poison a recording's time order;
 //! - leaving the loop on an error sends a release, and so does leaving it at the end when
 //!   [`DriveOptions::release_at_end`] says so (the walker always does).
 
 use super::assemble::FrameAssembler;
 use super::tags::{DetectionStats, Handoff, TagStage};
+use super::FUTURE_TOLERANCE_S;
 use super::{FrameInput, Pipeline, StepReport};
 use crate::landmarks::RejectionCounts;
-use crate::sensors::{BrakeCommand, Sample, Time, WalkerIo};
+use crate::sensors::{BrakeCommand, Sample, SourceError, Time, WalkerIo};
 use std::time::Instant;
 
 /// Whether an observer lets the walk go on.
@@ -32,6 +37,9 @@ pub struct StepView<'a> {
     pub report: &'a StepReport,
     /// The command sent (released when not braking).
     pub command: &'a BrakeCommand,
+    /// The loop sent a release instead of the pipeline's command: a walk that records only, or
+    /// a lost board link.
+    pub held_released: bool,
     pub pipeline: &'a Pipeline,
     /// The walker's true pose, where the source knows it.
     pub truth: Option<crate::geometry::Pose2>,
@@ -86,6 +94,11 @@ pub struct DriveSummary {
     /// Frames whose command had a brake above 5% duty.
     pub braking_frames: u64,
     pub releases_by_watchdog: u64,
+    /// Times the board link was lost (each released the brakes until the board reported again).
+    pub link_losses: u64,
+    /// Samples stamped more than [`FUTURE_TOLERANCE_S`] ahead of the loop's clock: stepped (the
+    /// pipeline refuses such frames) but not handed to the observers (nor recorded).
+    pub future_samples: u64,
     /// Wall-clock time of the pipeline steps, ms.
     pub step_ms_mean: f64,
     pub step_ms_max: f64,
@@ -123,6 +136,7 @@ pub fn drive(
         summary: DriveSummary::default(),
         latencies: Vec::new(),
         step_total_ms: 0.0,
+        link_down: false,
     };
     let mut assembler = FrameAssembler::new(walk.real_time);
     let ended = walk.run(pipeline, &mut assembler);
@@ -149,6 +163,8 @@ struct Walk<'a, 'o> {
     summary: DriveSummary,
     latencies: Vec<f64>,
     step_total_ms: f64,
+    /// The board link is lost: commands go out released until the board reports again.
+    link_down: bool,
 }
 
 impl Walk<'_, '_> {
@@ -159,7 +175,14 @@ impl Walk<'_, '_> {
             let mut next = if finished {
                 None
             } else {
-                self.io.next_sample(0.05).map_err(|e| e.to_string())?
+                match self.io.next_sample(0.05) {
+                    Ok(next) => next,
+                    Err(SourceError::LinkLost { .. }) => {
+                        self.lose_link(pipeline)?;
+                        None
+                    }
+                    Err(e) => return Err(e.to_string()),
+                }
             };
             let arrived = self.io.arrived().unwrap_or_else(Instant::now);
             if next.is_none() {
@@ -168,9 +191,11 @@ impl Walk<'_, '_> {
             }
             loop {
                 if let Some(s) = next.take() {
-                    if !matches!(s, Sample::Depth(_))
-                        && notify(&mut self.observers, |o| o.sample(&s))
-                    {
+                    if matches!(s, Sample::Encoder(_)) {
+                        // The board reports again: its link is back.
+                        self.link_down = false;
+                    }
+                    if !matches!(s, Sample::Depth(_)) && self.tell_sample(&s) {
                         return Err(STOPPED.into());
                     }
                     next = assembler.push(s);
@@ -234,7 +259,7 @@ impl Walk<'_, '_> {
             stage.submit(rgb, &depth, arrived);
         }
         let depth = Sample::Depth(depth);
-        if stop | notify(&mut self.observers, |o| o.sample(&depth)) {
+        if stop | self.tell_sample(&depth) {
             return Err(STOPPED.into());
         }
         Ok(())
@@ -258,7 +283,8 @@ impl Walk<'_, '_> {
         } else {
             report.command.t
         };
-        let command = if self.brake {
+        let held_released = !self.brake || self.link_down;
+        let command = if !held_released {
             BrakeCommand {
                 t,
                 ..report.command
@@ -267,6 +293,10 @@ impl Walk<'_, '_> {
             BrakeCommand::released(t)
         };
         self.io.send_brakes(&command).map_err(|e| e.to_string())?;
+        if self.link_down {
+            // What the pipeline decided never reached the wheels.
+            pipeline.release_brakes();
+        }
         let latency_ms = arrived.elapsed().as_secs_f64() * 1e3;
         self.latencies.push(latency_ms);
         self.step_total_ms += step_ms;
@@ -281,6 +311,7 @@ impl Walk<'_, '_> {
             input,
             report: &report,
             command: &command,
+            held_released,
             pipeline,
             truth: self.io.truth(),
             step_ms,
@@ -288,6 +319,34 @@ impl Walk<'_, '_> {
         };
         Ok(notify(&mut self.observers, |o| o.step(&view))
             | notify(&mut self.observers, |o| o.command(&command)))
+    }
+
+    /// The board link is lost: a release (in case the board still hears), counted once per loss;
+    /// the brakes stay released until the board reports again.
+    fn lose_link(&mut self, pipeline: &mut Pipeline) -> Ended {
+        if self.link_down {
+            return Ok(());
+        }
+        self.link_down = true;
+        self.summary.link_losses += 1;
+        pipeline.release_brakes();
+        let release = BrakeCommand::released(self.io.now());
+        if self.io.send_brakes(&release).is_ok()
+            && notify(&mut self.observers, |o| o.command(&release))
+        {
+            return Err(STOPPED.into());
+        }
+        Ok(())
+    }
+
+    /// Hands a sample to the observers, unless it is stamped in the future (counted instead);
+    /// `true` when one of them stops the walk.
+    fn tell_sample(&mut self, sample: &Sample) -> bool {
+        if sample.t() > self.io.now() + FUTURE_TOLERANCE_S {
+            self.summary.future_samples += 1;
+            return false;
+        }
+        notify(&mut self.observers, |o| o.sample(sample))
     }
 
     /// The summary with its timing statistics and the detector's counts.

@@ -65,6 +65,10 @@ pub enum Fault {
     InvalidFrame(String),
     /// The frame holds NaN or infinite depths (a corrupted frame; no return is 0).
     NonFiniteDepth { pixels: usize },
+    /// No pixel has had a return for longer than the staleness limit: the camera is blind (a
+    /// covered lens, a failed projector, or a wall closer than its minimum range). One blank
+    /// frame is a frame with no points; a blind stretch is as stale as no frames at all.
+    Blind { for_s: f64 },
     /// An encoder reading since the last step was rejected (jump, time backwards, NaN).
     Encoder(OdometryRejection),
     /// No encoder motion yet, so the speed is unknown.
@@ -81,6 +85,7 @@ impl Fault {
             Fault::TimeBackwards { .. } => "time backwards",
             Fault::InvalidFrame(_) => "invalid frame",
             Fault::NonFiniteDepth { .. } => "non-finite depth",
+            Fault::Blind { .. } => "blind",
             Fault::Encoder(_) => "encoder",
             Fault::NoOdometry => "no odometry",
             Fault::PoseNotFinite => "pose not finite",
@@ -96,6 +101,7 @@ pub struct FaultCounts {
     pub time_backwards: u64,
     pub invalid_frame: u64,
     pub non_finite_depth: u64,
+    pub blind: u64,
     pub encoder: u64,
     pub no_odometry: u64,
     pub pose_not_finite: u64,
@@ -111,6 +117,7 @@ impl FaultCounts {
             Fault::TimeBackwards { .. } => &mut self.time_backwards,
             Fault::InvalidFrame(_) => &mut self.invalid_frame,
             Fault::NonFiniteDepth { .. } => &mut self.non_finite_depth,
+            Fault::Blind { .. } => &mut self.blind,
             Fault::Encoder(_) => &mut self.encoder,
             Fault::NoOdometry => &mut self.no_odometry,
             Fault::PoseNotFinite => &mut self.pose_not_finite,
@@ -124,6 +131,7 @@ impl FaultCounts {
             + self.time_backwards
             + self.invalid_frame
             + self.non_finite_depth
+            + self.blind
             + self.encoder
             + self.no_odometry
             + self.pose_not_finite
@@ -207,6 +215,8 @@ pub struct Pipeline {
     stale_after_s: f64,
     last_frame_t: Option<Time>,
     last_command_t: Option<Time>,
+    /// The first of the frames in a row with no return at any pixel.
+    blank_since: Option<Time>,
     faults: FaultCounts,
     steps: u64,
     /// Wall-clock seconds spent in the localizer (predict and correct).
@@ -302,6 +312,7 @@ impl Pipeline {
             stale_after_s: c.stale_after_s,
             last_frame_t: None,
             last_command_t: None,
+            blank_since: None,
             faults: FaultCounts::default(),
             steps: 0,
             localizer_seconds: 0.0,
@@ -327,6 +338,18 @@ impl Pipeline {
             Ok(scan) => scan,
             Err(fault) => return self.release(report, fault, input.now),
         };
+        let c = &scan.counts;
+        if c.sampled > 0 && c.no_return == c.sampled {
+            let since = *self.blank_since.get_or_insert(input.depth.t);
+            if input.depth.t - since > self.stale_after_s {
+                let fault = Fault::Blind {
+                    for_s: input.depth.t - since,
+                };
+                return self.release(report, fault, input.now);
+            }
+        } else {
+            self.blank_since = None;
+        }
         let clock = std::time::Instant::now();
         let pose = localize(
             self.localizer.as_mut(),

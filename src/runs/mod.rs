@@ -9,5 +9,6 @@ pub mod evaluate;
 mod picture;
 pub mod record;
 pub mod replay;
+pub mod soak;
 
 pub use picture::{write_dragged_picture, write_map_picture, DraggedScene, MapScene};

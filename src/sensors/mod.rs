@@ -168,6 +168,10 @@ pub enum SourceError {
         device: &'static str,
         reason: String,
     },
+    /// The link to a device went quiet (no report within its watchdog): the brakes cannot be
+    /// commanded until it reports again, but the walk goes on. Reported once per loss.
+    #[error("the {device} link is lost: nothing heard for {since_s:.3} s")]
+    LinkLost { device: &'static str, since_s: f64 },
     #[error("{0}")]
     Other(String),
 }

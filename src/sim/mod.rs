@@ -12,6 +12,7 @@ pub mod brakes;
 pub mod contact;
 pub mod encoders;
 pub mod floor;
+pub mod inject;
 pub mod kinect;
 pub mod kinematic;
 pub mod scene;
