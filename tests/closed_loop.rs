@@ -144,7 +144,10 @@ fn run_and_replay_report_bad_arguments_clearly() {
     ]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("holds no depth frames"), "{err}");
+    assert!(
+        err.contains("kinematic-loop/depth.txt: lists no depth frames"),
+        "{err}"
+    );
 }
 
 /// The README's main command: three walks of the obstacle course, summaries and pictures.

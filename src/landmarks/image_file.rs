@@ -18,8 +18,12 @@ pub fn read_gray_image(path: &Path) -> Result<GrayImage, LandmarkError> {
         // The Rust decoder vets the file (a malformed one is an error, never handed to C); a
         // baseline JPEG is then decoded by the apriltag library's own reader, which is what its
         // expected detections were made with: decoders differ by a grey level here and there,
-        // enough to lose a small grazing tag.
+        // enough to lose a small grazing tag. The C decoder trusts its input, so a file it would
+        // mishandle (`pjpeg_guard`) stays with the Rust decoder.
         let checked = decode_jpeg_luma(&bytes).map_err(err)?;
+        if !super::pjpeg_guard::pjpeg_can_decode(&bytes) {
+            return Ok(checked);
+        }
         Ok(apriltag_jpeg_luma(&bytes)
             .filter(|g| g.width == checked.width && g.height == checked.height)
             .unwrap_or(checked))

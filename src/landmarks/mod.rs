@@ -7,6 +7,7 @@ mod detect;
 mod frontend;
 mod image_file;
 mod noise;
+mod pjpeg_guard;
 
 pub use bitmap::{tag_bitmap, TagBitmap, TagFamily};
 pub use detect::{

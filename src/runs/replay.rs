@@ -24,7 +24,7 @@ pub enum ReplayError {
     Write { file: String, message: String },
     #[error("tag detector: {0}")]
     Tags(#[from] crate::landmarks::LandmarkError),
-    #[error("{0}: holds no depth frames, so there is nothing to brake on")]
+    #[error("{0}: lists no depth frames (the file is missing or empty), so there is nothing to brake on")]
     NoDepth(String),
 }
 
@@ -93,7 +93,8 @@ pub fn replay_pipeline(
     progress: &dyn Progress,
 ) -> Result<Replay, ReplayError> {
     if dataset.depth_index().is_empty() {
-        return Err(ReplayError::NoDepth(dataset.dir().display().to_string()));
+        let index = dataset.stream_file(crate::dataset::Stream::Depth);
+        return Err(ReplayError::NoDepth(index.display().to_string()));
     }
     // Colour frames only for a localizer that looks for tags; recorded landmarks always.
     let options = ReadOptions {
