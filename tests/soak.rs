@@ -1,8 +1,9 @@
 //! The CI's fault soak: five simulated minutes of the obstacle course through the walker's own
 //! loop (recorder included), a fault every 5-15 s (issue 16). Every fault is checked by the soak
 //! itself (release within its bound, kept released, braking back, nothing lost from the
-//! recording, the recording valid and replayable); this test asserts they all passed and that
-//! every kind was struck, most while braking. The hour is `rollator soak --duration 3600`
+//! recording but what a full disk made the recorder drop, counted, the recording valid and
+//! replayable); this test asserts they all passed and that every kind was struck, most while
+//! braking. The hour is `rollator soak --duration 3600`
 //! (docs/RELIABILITY.md).
 
 use rollator::config::{ControllerKind, LoadedConfig};
@@ -57,6 +58,14 @@ fn five_simulated_minutes_of_faults_release_in_time_resume_and_lose_no_sample() 
     assert_eq!(report.samples_lost, 0, "{table}");
     assert_eq!(report.recordings_replayed, report.walks, "{table}");
     assert!(report.link_losses >= 4, "{table}");
+    // The recorder's disk filled at least twice; the walk braked on through it.
+    let disk = report
+        .rows
+        .iter()
+        .find(|r| r.kind == "recorder disk full")
+        .expect("a row for the full disk");
+    assert!(report.record_stalls >= disk.injected, "{table}");
+    assert!(disk.worst_braking_during_s > 0.2, "{table}");
     // Nothing left behind but what the caller asked for.
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
 }

@@ -164,8 +164,14 @@ fn finish(args: &DeployArgs, writer: Option<DatasetWriter>, summary: &DeploySumm
     );
     if summary.record_dropped + summary.record_refused > 0 {
         println!(
-            "recording: {} samples left out (the recorder fell behind), {} refused (time going backwards or values out of range)",
+            "recording: {} samples left out (the recorder fell behind or its disk failed), {} refused (time going backwards or values out of range)",
             summary.record_dropped, summary.record_refused
+        );
+    }
+    if let Some(e) = &summary.record_error {
+        println!(
+            "recording: writes failed {} times and were retried; the last error: {e}",
+            summary.record_stalls
         );
     }
     if let Some(why) = &summary.walk.ended_by {

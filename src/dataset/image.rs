@@ -2,9 +2,10 @@
 
 use super::config::ImageSize;
 use super::error::DatasetError;
+use super::storage::Storage;
 use crate::sensors::{DepthImage, RgbImage};
 use std::fs::File;
-use std::io::{BufReader, BufWriter, Read};
+use std::io::{BufReader, Read, Write};
 use std::path::Path;
 
 /// What a PNG's IHDR chunk says: enough to check size and bit depth without decoding.
@@ -184,9 +185,11 @@ pub fn decode_rgb(path: &Path, expected: Option<ImageSize>) -> Result<RgbImage, 
     })
 }
 
-/// Writes a PNG atomically (to a temporary name, then renamed) so that a crash never leaves a
-/// half-written image under its final name.
+/// Writes a PNG atomically (encoded in memory, written to a temporary name, then renamed) so
+/// that a crash or a full disk never leaves a half-written image under its final name; a failed
+/// write removes its temporary file.
 pub(crate) fn write_png(
+    storage: &dyn Storage,
     path: &Path,
     width: usize,
     height: usize,
@@ -194,15 +197,14 @@ pub(crate) fn write_png(
     depth: png::BitDepth,
     data: &[u8],
 ) -> Result<(), DatasetError> {
-    let tmp = path.with_extension("png.part");
     let err = |e: &dyn std::fmt::Display| DatasetError::file(path, format!("cannot write: {e}"));
     let (w, h) = (
         u32::try_from(width).map_err(|e| err(&e))?,
         u32::try_from(height).map_err(|e| err(&e))?,
     );
+    let mut bytes = Vec::with_capacity(data.len() / 2);
     {
-        let f = File::create(&tmp).map_err(|e| err(&e))?;
-        let mut enc = png::Encoder::new(BufWriter::new(f), w, h);
+        let mut enc = png::Encoder::new(&mut bytes, w, h);
         enc.set_color(color);
         enc.set_depth(depth);
         enc.set_compression(png::Compression::Default);
@@ -211,5 +213,14 @@ pub(crate) fn write_png(
         wr.write_image_data(data).map_err(|e| err(&e))?;
         wr.finish().map_err(|e| err(&e))?;
     }
-    std::fs::rename(&tmp, path).map_err(|e| err(&e))
+    let tmp = path.with_extension("png.part");
+    let written = storage.create(&tmp).and_then(|mut f| {
+        f.write_all(&bytes)?;
+        f.flush()
+    });
+    if let Err(e) = written.and_then(|()| std::fs::rename(&tmp, path)) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(err(&e));
+    }
+    Ok(())
 }

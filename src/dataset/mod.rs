@@ -11,6 +11,7 @@ mod error;
 mod image;
 mod reader;
 mod source;
+mod storage;
 mod text;
 pub mod tum;
 mod validate;
@@ -25,6 +26,7 @@ pub use error::DatasetError;
 pub use image::{decode_depth, decode_rgb, read_png_header, PngHeader};
 pub use reader::{Dataset, DepthRef, ReadOptions, Record, Records, RgbRef, Stream, StreamSummary};
 pub use source::DatasetSource;
+pub use storage::{FileSystem, Storage};
 pub use text::ImageEntry;
 pub use tum::{
     parse_tum_as_recorded, parse_tum_trajectory, read_tum_as_recorded, read_tum_trajectory,

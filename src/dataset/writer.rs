@@ -4,14 +4,14 @@ use super::config::{DatasetConfig, DATASET_TOML};
 use super::error::DatasetError;
 use super::image::{check_size, write_png};
 use super::reader::Stream;
+use super::storage::{FileSystem, Storage};
 use super::tum::tum_line;
 use crate::config::{Validate, Validator};
 use crate::sensors::{
     AccelSample, BrakeCommand, DepthFrame, EncoderReading, GroundTruthPose, LandmarkObservation,
     RgbFrame, Sample, Time, VelocitySample,
 };
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// How [`DatasetWriter::create_with`] treats a directory that already holds a dataset.
@@ -53,13 +53,25 @@ fn format_micros(us: i64) -> String {
     format!("{sign}{}.{:06}", a / 1_000_000, a % 1_000_000)
 }
 
-/// One output text file, created when its first sample arrives.
+/// Bytes a text stream gathers before it writes them out (as a `BufWriter` would).
+const TEXT_CHUNK: usize = 8 << 10;
+
+/// Bytes a text stream keeps while its writes fail (a full disk), before it refuses more lines:
+/// minutes of encoder reports.
+const TEXT_BACKLOG: usize = 4 << 20;
+
+/// One output text file, created when its first line is written out. Lines are gathered in
+/// `pending` and written out in chunks; a write that fails keeps the bytes not yet written for
+/// the next attempt, so the file always holds a prefix of the stream's text (never a line twice,
+/// never a line torn in the middle once the rest arrives).
 struct TextStream {
     file: PathBuf,
     header: &'static str,
     /// Whether equal timestamps are allowed (landmarks of one image).
     strict: bool,
-    out: Option<BufWriter<File>>,
+    out: Option<Box<dyn Write + Send>>,
+    pending: Vec<u8>,
+    started: bool,
     last_us: Option<i64>,
 }
 
@@ -70,6 +82,8 @@ impl TextStream {
             header,
             strict,
             out: None,
+            pending: Vec::new(),
+            started: false,
             last_us: None,
         }
     }
@@ -100,30 +114,52 @@ impl TextStream {
         DatasetError::file(&self.file, format!("cannot write: {e}"))
     }
 
-    /// Appends `line` (the timestamp already checked by [`Self::check_t`]).
-    fn append(&mut self, us: i64, line: &str) -> Result<(), DatasetError> {
-        if self.out.is_none() {
-            let f = File::create(&self.file).map_err(|e| self.io_err(e))?;
-            let mut w = BufWriter::new(f);
-            w.write_all(self.header.as_bytes())
-                .map_err(|e| self.io_err(e))?;
-            self.out = Some(w);
+    /// Appends `line` (the timestamp already checked by [`Self::check_t`]). Fails, appending
+    /// nothing, only when earlier lines could not be written out and the backlog is full.
+    fn append(&mut self, storage: &dyn Storage, us: i64, line: &str) -> Result<(), DatasetError> {
+        if self.pending.len() >= TEXT_BACKLOG {
+            self.write_out(storage)?;
         }
-        let res = match self.out.as_mut() {
-            Some(w) => writeln!(w, "{line}"),
-            None => Ok(()),
-        };
-        res.map_err(|e| self.io_err(e))?;
+        if !self.started {
+            self.pending.extend_from_slice(self.header.as_bytes());
+            self.started = true;
+        }
+        self.pending.extend_from_slice(line.as_bytes());
+        self.pending.push(b'\n');
         self.last_us = Some(us);
+        if self.pending.len() >= TEXT_CHUNK {
+            // A failure keeps the bytes for the next line's attempt or the flush.
+            let _ = self.write_out(storage);
+        }
         Ok(())
     }
 
-    fn flush(&mut self) -> Result<(), DatasetError> {
-        let res = match self.out.as_mut() {
-            Some(w) => w.flush(),
-            None => Ok(()),
+    /// Writes out every pending byte, creating the file first if need be.
+    fn write_out(&mut self, storage: &dyn Storage) -> Result<(), DatasetError> {
+        if self.pending.is_empty() {
+            return Ok(());
+        }
+        if self.out.is_none() {
+            let out = storage.create(&self.file).map_err(|e| self.io_err(e))?;
+            self.out = Some(out);
+        }
+        let Some(out) = self.out.as_mut() else {
+            return Ok(());
         };
-        res.map_err(|e| self.io_err(e))
+        let mut written = 0;
+        let result = loop {
+            if written == self.pending.len() {
+                break out.flush();
+            }
+            match out.write(&self.pending[written..]) {
+                Ok(0) => break Err(std::io::ErrorKind::WriteZero.into()),
+                Ok(n) => written += n,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => break Err(e),
+            }
+        };
+        self.pending.drain(..written);
+        result.map_err(|e| self.io_err(e))
     }
 }
 
@@ -136,8 +172,9 @@ fn bad(file: &Path, t: Time, message: impl Into<String>) -> DatasetError {
 }
 
 /// Writes a dataset directory. Each `write_*` either writes the whole sample or, when the sample
-/// is invalid (time not increasing, NaN, out of range), nothing, returning the error; what was
-/// written before stays intact. Text files are flushed by [`Self::finish`] and on drop.
+/// is invalid (time not increasing, NaN, out of range) or its image cannot be written (a full
+/// disk), nothing, returning the error; what was written before stays intact, and a sample that
+/// failed on the disk can be written again. Text files are flushed by [`Self::finish`] and on drop.
 pub struct DatasetWriter {
     dir: PathBuf,
     config: DatasetConfig,
@@ -150,6 +187,7 @@ pub struct DatasetWriter {
     landmarks: TextStream,
     ground_truth: TextStream,
     stats: WriteStats,
+    storage: Box<dyn Storage>,
 }
 
 /// Files whose presence means a directory already holds a dataset.
@@ -264,7 +302,14 @@ impl DatasetWriter {
             dir,
             config: config.clone(),
             stats: WriteStats::default(),
+            storage: Box::new(FileSystem),
         })
+    }
+
+    /// Writes through `storage` from now on (the fault soak's disk that fills up).
+    pub fn with_storage(mut self, storage: Box<dyn Storage>) -> Self {
+        self.storage = storage;
+        self
     }
 
     pub fn dir(&self) -> &Path {
@@ -317,6 +362,7 @@ impl DatasetWriter {
         let name = format!("rgb/{}.png", format_micros(us));
         self.image_dir("rgb")?;
         write_png(
+            self.storage.as_ref(),
             &self.dir.join(&name),
             img.width,
             img.height,
@@ -324,8 +370,11 @@ impl DatasetWriter {
             png::BitDepth::Eight,
             &img.data,
         )?;
-        self.rgb
-            .append(us, &format!("{} {name}", format_micros(us)))?;
+        self.rgb.append(
+            self.storage.as_ref(),
+            us,
+            &format!("{} {name}", format_micros(us)),
+        )?;
         self.stats.rgb += 1;
         Ok(())
     }
@@ -403,6 +452,7 @@ impl DatasetWriter {
         let name = format!("depth/{}.png", format_micros(us));
         self.image_dir("depth")?;
         write_png(
+            self.storage.as_ref(),
             &self.dir.join(&name),
             img.width,
             img.height,
@@ -410,8 +460,11 @@ impl DatasetWriter {
             png::BitDepth::Sixteen,
             &bytes,
         )?;
-        self.depth
-            .append(us, &format!("{} {name}", format_micros(us)))?;
+        self.depth.append(
+            self.storage.as_ref(),
+            us,
+            &format!("{} {name}", format_micros(us)),
+        )?;
         self.stats.depth += 1;
         self.stats.depth_no_data_pixels += no_data as u64;
         Ok(no_data)
@@ -419,8 +472,11 @@ impl DatasetWriter {
 
     pub fn write_encoder(&mut self, r: &EncoderReading) -> Result<(), DatasetError> {
         let us = self.encoders.check_t(r.t)?;
-        self.encoders
-            .append(us, &format!("{} {} {}", format_micros(us), r.left, r.right))?;
+        self.encoders.append(
+            self.storage.as_ref(),
+            us,
+            &format!("{} {} {}", format_micros(us), r.left, r.right),
+        )?;
         self.stats.encoders += 1;
         Ok(())
     }
@@ -439,6 +495,7 @@ impl DatasetWriter {
             ));
         }
         self.velocity.append(
+            self.storage.as_ref(),
             us,
             &format!(
                 "{} {} {}",
@@ -462,6 +519,7 @@ impl DatasetWriter {
             ));
         }
         self.accel.append(
+            self.storage.as_ref(),
             us,
             &format!("{} {} {} {}", format_micros(us), f.x, f.y, f.z),
         )?;
@@ -487,8 +545,11 @@ impl DatasetWriter {
             }
             pwm[k] = (d * steps).round() as u32;
         }
-        self.brakes
-            .append(us, &format!("{} {} {}", format_micros(us), pwm[0], pwm[1]))?;
+        self.brakes.append(
+            self.storage.as_ref(),
+            us,
+            &format!("{} {} {}", format_micros(us), pwm[0], pwm[1]),
+        )?;
         self.stats.brakes += 1;
         Ok(())
     }
@@ -511,6 +572,7 @@ impl DatasetWriter {
             ));
         }
         self.landmarks.append(
+            self.storage.as_ref(),
             us,
             &format!("{} {} {} {}", format_micros(us), o.id, o.range, o.bearing),
         )?;
@@ -528,13 +590,17 @@ impl DatasetWriter {
         let line = tum_line(g.t, &g.pose);
         // tum_line formats the stamp itself; replace it with the microsecond text used everywhere.
         let rest = line.split_once(' ').map_or("", |(_, r)| r);
-        self.ground_truth
-            .append(us, &format!("{} {rest}", format_micros(us)))?;
+        self.ground_truth.append(
+            self.storage.as_ref(),
+            us,
+            &format!("{} {rest}", format_micros(us)),
+        )?;
         self.stats.ground_truth += 1;
         Ok(())
     }
 
     fn flush_all(&mut self) -> Result<(), DatasetError> {
+        let storage = self.storage.as_ref();
         for s in [
             &mut self.rgb,
             &mut self.depth,
@@ -545,7 +611,7 @@ impl DatasetWriter {
             &mut self.landmarks,
             &mut self.ground_truth,
         ] {
-            s.flush()?;
+            s.write_out(storage)?;
         }
         Ok(())
     }
@@ -577,5 +643,108 @@ mod tests {
         assert_eq!(format_micros(micros(0.5)), "0.500000");
         assert_eq!(format_micros(micros(-1.25)), "-1.250000");
         assert_eq!(format_micros(micros(-0.000001)), "-0.000001");
+    }
+
+    /// A disk that fills up for a while and is then cleared: the encoder lines written meanwhile
+    /// wait in memory, the depth frames fail and are written again, and the dataset ends up
+    /// holding every sample once, in order, with no temporary file left.
+    #[test]
+    fn a_full_disk_fails_the_images_keeps_the_lines_and_a_retry_writes_them() {
+        use crate::dataset::{Dataset, DatasetConfig};
+        use crate::sensors::DepthImage;
+        use crate::sim::inject::DiskGate;
+        let dir = tempfile::tempdir().unwrap();
+        let disk = DiskGate::new();
+        let config = DatasetConfig {
+            images: None,
+            ..DatasetConfig::default()
+        };
+        let mut w = DatasetWriter::create(dir.path(), &config)
+            .unwrap()
+            .with_storage(disk.storage());
+        let mut image = DepthImage::new(8, 6);
+        image.metres.fill(1.5);
+        let mut failed = 0;
+        for k in 0..3000 {
+            let t = 10.0 + k as f64 * 0.01;
+            disk.set_full((1000..1800).contains(&k));
+            w.write_encoder(&EncoderReading {
+                t,
+                left: k,
+                right: 2 * k,
+            })
+            .unwrap();
+            if k % 3 == 0 {
+                let frame = DepthFrame {
+                    t,
+                    image: image.clone(),
+                };
+                while let Err(e) = w.write_depth(&frame) {
+                    assert!(e.to_string().contains("no space left"), "{e}");
+                    failed += 1;
+                    // The disk is cleared while the writer waits on it.
+                    if failed % 5 == 0 {
+                        disk.set_full(false);
+                    }
+                }
+            }
+        }
+        assert!(failed > 100, "{failed}");
+        let stats = w.finish().unwrap();
+        assert_eq!((stats.encoders, stats.depth), (3000, 1000));
+        let ds = Dataset::open(dir.path()).unwrap();
+        let counts: Vec<i64> = ds.encoder_readings().iter().map(|r| r.left).collect();
+        assert_eq!(counts, (0..3000).collect::<Vec<i64>>());
+        assert_eq!(ds.depth_index().len(), 1000);
+        assert_eq!(ds.load_depth(999).unwrap().image.metres, image.metres);
+        let parts = std::fs::read_dir(dir.path().join("depth"))
+            .unwrap()
+            .filter(|e| {
+                e.as_ref()
+                    .unwrap()
+                    .file_name()
+                    .to_string_lossy()
+                    .ends_with(".part")
+            })
+            .count();
+        assert_eq!(parts, 0);
+    }
+
+    /// While the disk stays full the lines wait, up to a bound; past it a line is refused and
+    /// nothing of it is kept, and the lines held are written once the disk is back.
+    #[test]
+    fn lines_wait_for_a_full_disk_up_to_a_bound() {
+        use crate::dataset::{Dataset, DatasetConfig};
+        use crate::sim::inject::DiskGate;
+        let dir = tempfile::tempdir().unwrap();
+        let disk = DiskGate::new();
+        let mut w = DatasetWriter::create(dir.path(), &DatasetConfig::default())
+            .unwrap()
+            .with_storage(disk.storage());
+        disk.set_full(true);
+        let mut k = 0i64;
+        let refused = loop {
+            let r = EncoderReading {
+                t: 1.0 + k as f64 * 1e-3,
+                left: k,
+                right: k,
+            };
+            match w.write_encoder(&r) {
+                Ok(()) => k += 1,
+                Err(e) => break (k, e),
+            }
+            assert!(k < 1_000_000, "never refused");
+        };
+        assert!(refused.0 > 50_000, "{}", refused.0);
+        assert!(
+            refused.1.to_string().contains("encoders.txt"),
+            "{}",
+            refused.1
+        );
+        disk.set_full(false);
+        w.finish().unwrap();
+        let ds = Dataset::open(dir.path()).unwrap();
+        assert_eq!(ds.encoder_readings().len() as i64, refused.0);
+        assert_eq!(ds.encoder_readings().last().unwrap().left, refused.0 - 1);
     }
 }

@@ -15,8 +15,9 @@ use crate::pipeline::{
 };
 use crate::sensors::{BrakeCommand, Sample, WalkerIo};
 use serde::Serialize;
-use std::sync::mpsc::{SyncSender, TrySendError};
-use std::time::Instant;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
+use std::time::{Duration, Instant};
 
 #[derive(Debug, thiserror::Error)]
 pub enum DeployError {
@@ -33,6 +34,11 @@ pub struct DeploySummary {
     pub record_dropped: u64,
     /// Samples the recording refused (time going backwards, values out of range), counted.
     pub record_refused: u64,
+    /// Times the recorder's writes started failing (a full disk) and it held what came while it
+    /// retried; the walk went on braking.
+    pub record_stalls: u64,
+    /// The last write error, if the recorder stalled.
+    pub record_error: Option<String>,
 }
 
 /// How the loop runs.
@@ -60,12 +66,14 @@ enum Recorded {
 }
 
 /// Runs the walk until the walker is finished or a device fails (then `ended_by` says which);
-/// an error only when the recording fails.
+/// an error only when the recorder thread panicked.
 ///
 /// The recording is written on its own thread, so that encoding images never delays a brake
 /// command; if it falls more than [`RECORD_QUEUE`] samples behind a real-time source, samples are
 /// left out of the recording and counted (`record_dropped`) rather than holding the walker up (a
-/// simulator is waited for instead).
+/// simulator is waited for instead). A write that fails (a full disk) is retried while the walk
+/// goes on; what comes meanwhile waits in the queue, and what it cannot hold is dropped and
+/// counted, so the recording keeps everything before the failure and everything after it.
 pub fn run(
     io: &mut dyn WalkerIo,
     pipeline: &mut Pipeline,
@@ -79,29 +87,13 @@ pub fn run(
         observers: extra,
     } = options;
     let real_time = io.real_time();
+    let stalled = AtomicBool::new(false);
+    let walk_over = AtomicBool::new(false);
     std::thread::scope(|scope| {
         let recorder = record.map(|rec| {
             let (tx, rx) = std::sync::mpsc::sync_channel::<Recorded>(RECORD_QUEUE);
-            // A sample the writer refuses (time going backwards, a NaN) is counted and left
-            // out; any other error (the disk) ends the recording and the walk.
-            let handle = scope.spawn(move || -> Result<u64, DatasetError> {
-                let mut refused = 0;
-                for item in rx {
-                    let written = match item {
-                        Recorded::Sample(s) => rec.write_sample(&s),
-                        Recorded::Brake(c) => rec.write_brake(&c),
-                    };
-                    match written {
-                        Ok(()) => {}
-                        Err(
-                            DatasetError::NotIncreasing { .. } | DatasetError::BadSample { .. },
-                        ) => refused += 1,
-                        Err(e) => return Err(e),
-                    }
-                }
-                Ok(refused)
-            });
-            (tx, handle)
+            let flags = (&stalled, &walk_over);
+            (tx, scope.spawn(move || record_all(rec, rx, flags)))
         });
         let (tx, handle) = match recorder {
             Some((tx, h)) => (Some(tx), Some(h)),
@@ -110,9 +102,10 @@ pub fn run(
         let mut queue = RecorderQueue {
             tx,
             real_time,
+            stalled: &stalled,
             dropped: 0,
         };
-        let mut line = StatusLine::new(status);
+        let mut line = StatusLine::new(status, &stalled);
         let mut observers: Vec<&mut dyn Observer> = vec![&mut line];
         if queue.tx.is_some() {
             observers.push(&mut queue);
@@ -130,57 +123,124 @@ pub fn run(
                 release_at_end: true,
             },
         );
+        walk_over.store(true, Ordering::SeqCst);
         let dropped = queue.dropped;
         drop(queue);
-        let recorded = match handle {
-            Some(h) => h.join().unwrap_or_else(|_| {
-                Err(DatasetError::file(
-                    "recording",
-                    "the recorder thread panicked",
-                ))
-            }),
-            None => Ok(0),
+        let tally = match handle {
+            Some(h) => h
+                .join()
+                .map_err(|_| DatasetError::file("recording", "the recorder thread panicked"))?,
+            None => RecorderTally::default(),
         };
         Ok(DeploySummary {
             walk,
-            record_dropped: dropped,
-            record_refused: recorded?,
+            record_dropped: dropped + tally.given_up,
+            record_refused: tally.refused,
+            record_stalls: tally.stalls,
+            record_error: tally.last_error,
         })
     })
 }
 
-/// Hands every sample and command to the recorder thread; stops the walk when the recorder has
-/// stopped (its error is returned when it is joined).
-struct RecorderQueue {
+/// How long the recorder waits between attempts at a write that failed (a full disk).
+pub const RECORD_RETRY_S: f64 = 0.001;
+
+/// After the walk, how long the recorder goes on trying to write what it still holds while its
+/// writes fail, s; then the rest is counted as dropped.
+pub const RECORD_GIVE_UP_S: f64 = 2.0;
+
+/// What the recorder thread did.
+#[derive(Debug, Default)]
+struct RecorderTally {
+    refused: u64,
+    stalls: u64,
+    given_up: u64,
+    last_error: Option<String>,
+}
+
+/// The recorder thread: writes every item in order. A sample the writer refuses (time going
+/// backwards, a NaN) is counted and left out. A write that fails on the disk is tried again
+/// until it succeeds, the recorder marked `stalled` meanwhile so that the loop drops (and counts)
+/// what the queue cannot hold instead of waiting; the walker never stops for its recording.
+/// Once `walk_over`, a disk that stays failed for [`RECORD_GIVE_UP_S`] ends the attempts.
+fn record_all(
+    rec: &mut DatasetWriter,
+    rx: Receiver<Recorded>,
+    (stalled, walk_over): (&AtomicBool, &AtomicBool),
+) -> RecorderTally {
+    let mut tally = RecorderTally::default();
+    let mut failing_since: Option<Instant> = None;
+    for item in rx {
+        loop {
+            let written = match &item {
+                Recorded::Sample(s) => rec.write_sample(s),
+                Recorded::Brake(c) => rec.write_brake(c),
+            };
+            match written {
+                Ok(()) => {
+                    failing_since = None;
+                    stalled.store(false, Ordering::SeqCst);
+                    break;
+                }
+                Err(DatasetError::NotIncreasing { .. } | DatasetError::BadSample { .. }) => {
+                    tally.refused += 1;
+                    break;
+                }
+                Err(e) => {
+                    if failing_since.is_none() {
+                        tally.stalls += 1;
+                        stalled.store(true, Ordering::SeqCst);
+                    }
+                    tally.last_error = Some(e.to_string());
+                    let since = *failing_since.get_or_insert_with(Instant::now);
+                    if walk_over.load(Ordering::SeqCst)
+                        && since.elapsed().as_secs_f64() > RECORD_GIVE_UP_S
+                    {
+                        tally.given_up += 1;
+                        break;
+                    }
+                    std::thread::sleep(Duration::from_secs_f64(RECORD_RETRY_S));
+                }
+            }
+        }
+    }
+    tally
+}
+
+/// Hands every sample and command to the recorder thread. From a real-time source, or while
+/// the recorder is stalled on its disk, what the queue cannot hold is dropped and counted; from
+/// a simulator otherwise the loop waits for room. Stops the walk if the recorder has gone.
+struct RecorderQueue<'a> {
     tx: Option<SyncSender<Recorded>>,
     real_time: bool,
+    stalled: &'a AtomicBool,
     dropped: u64,
 }
 
-impl RecorderQueue {
+impl RecorderQueue<'_> {
     fn send(&mut self, item: Recorded) -> Flow {
         let Some(tx) = &self.tx else {
             return Flow::Continue;
         };
-        if !self.real_time {
-            return if tx.send(item).is_ok() {
-                Flow::Continue
-            } else {
-                Flow::Stop
-            };
-        }
-        match tx.try_send(item) {
-            Ok(()) => Flow::Continue,
-            Err(TrySendError::Full(_)) => {
-                self.dropped += 1;
-                Flow::Continue
+        let mut item = item;
+        loop {
+            match tx.try_send(item) {
+                Ok(()) => return Flow::Continue,
+                Err(TrySendError::Full(back)) => {
+                    if self.real_time || self.stalled.load(Ordering::SeqCst) {
+                        self.dropped += 1;
+                        return Flow::Continue;
+                    }
+                    item = back;
+                    std::thread::sleep(Duration::from_micros(100));
+                }
+                Err(TrySendError::Disconnected(_)) => return Flow::Stop,
             }
-            Err(TrySendError::Disconnected(_)) => Flow::Stop,
         }
     }
 }
 
-impl Observer for RecorderQueue {
+impl Observer for RecorderQueue<'_> {
     fn sample(&mut self, sample: &Sample) -> Flow {
         self.send(Recorded::Sample(sample.clone()))
     }
@@ -192,14 +252,16 @@ impl Observer for RecorderQueue {
 /// A one-line status about once a second.
 struct StatusLine<'a> {
     status: &'a mut dyn FnMut(&str),
+    recorder_stalled: &'a AtomicBool,
     since: Instant,
     frames: u64,
 }
 
 impl<'a> StatusLine<'a> {
-    fn new(status: &'a mut dyn FnMut(&str)) -> Self {
+    fn new(status: &'a mut dyn FnMut(&str), recorder_stalled: &'a AtomicBool) -> Self {
         StatusLine {
             status,
+            recorder_stalled,
             since: Instant::now(),
             frames: 0,
         }
@@ -215,7 +277,7 @@ impl Observer for StatusLine<'_> {
             let pose = localizer.estimate().pose;
             let c = step.command;
             (self.status)(&format!(
-                "t {:7.1} s | {:4.1} frames/s | latency {:5.2} ms | brakes L {:3.0}% R {:3.0}% | {} at ({:.2}, {:.2}, {:.0} deg)",
+                "t {:7.1} s | {:4.1} frames/s | latency {:5.2} ms | brakes L {:3.0}% R {:3.0}% | {} at ({:.2}, {:.2}, {:.0} deg){}",
                 step.now,
                 self.frames as f64 / since,
                 step.latency_ms,
@@ -224,7 +286,12 @@ impl Observer for StatusLine<'_> {
                 localizer.name(),
                 pose.x,
                 pose.y,
-                pose.heading.to_degrees()
+                pose.heading.to_degrees(),
+                if self.recorder_stalled.load(Ordering::SeqCst) {
+                    " | recording stalled (disk), retrying"
+                } else {
+                    ""
+                }
             ));
             self.since = Instant::now();
             self.frames = 0;

@@ -269,3 +269,143 @@ fn a_lost_board_link_releases_the_brakes_and_braking_resumes_when_it_is_back() {
     }
     assert!(summary.walk.braking_frames > 50, "{summary:?}");
 }
+
+/// Through the walker's loop with its recorder: the disk fills up for 2.5 s while the walker
+/// brakes against the wall. The walk goes on braking, the recorder waits and retries, and the
+/// recording holds every sample from before the disk filled and after it cleared; what it had to
+/// drop meanwhile is counted.
+#[test]
+fn a_full_disk_never_stops_the_braking_and_the_recording_keeps_before_and_after() {
+    use crate::dataset::{Dataset, DatasetConfig};
+    use crate::sim::inject::DiskGate;
+    let (full_from, full_until) = (4.0, 6.5);
+    let (mut io, mut pipeline) = walker(Faults::default(), 9.0);
+    let dir = tempfile::tempdir().unwrap();
+    let disk = DiskGate::new();
+    let mut rec = DatasetWriter::create(dir.path(), &DatasetConfig::default())
+        .unwrap()
+        .with_storage(disk.storage());
+    /// Fills the disk by the simulated clock; logs every encoder report and braking step.
+    struct Filler {
+        disk: DiskGate,
+        span: (f64, f64),
+        encoders: Vec<f64>,
+        braking_while_full: u64,
+    }
+    impl Observer for Filler {
+        fn sample(&mut self, sample: &Sample) -> Flow {
+            let t = sample.t();
+            self.disk.set_full(t >= self.span.0 && t < self.span.1);
+            if let Sample::Encoder(r) = sample {
+                self.encoders.push(r.t);
+            }
+            Flow::Continue
+        }
+        fn step(&mut self, v: &StepView<'_>) -> Flow {
+            let (c, t) = (v.command, v.input.depth.t);
+            if t >= self.span.0 && t < self.span.1 && c.left.max(c.right) > 0.0 {
+                self.braking_while_full += 1;
+            }
+            Flow::Continue
+        }
+    }
+    let mut filler = Filler {
+        disk: disk.clone(),
+        span: (full_from, full_until),
+        encoders: Vec::new(),
+        braking_while_full: 0,
+    };
+    let mut status = quiet();
+    let s = run(
+        &mut io,
+        &mut pipeline,
+        DeployOptions {
+            brake: true,
+            record: Some(&mut rec),
+            tags: None,
+            status: &mut status,
+            observers: vec![&mut filler],
+        },
+    )
+    .unwrap();
+    rec.finish().unwrap();
+    assert!(s.walk.ended_by.is_none(), "{s:?}");
+    assert!(s.record_stalls >= 1, "{s:?}");
+    assert!(
+        s.record_error
+            .as_deref()
+            .is_some_and(|e| e.contains("no space left")),
+        "{s:?}"
+    );
+    assert!(
+        filler.braking_while_full > 20,
+        "the walker must go on braking: {}",
+        filler.braking_while_full
+    );
+    let ds = Dataset::open(dir.path()).unwrap();
+    let recorded: Vec<f64> = ds.encoder_readings().iter().map(|r| r.t).collect();
+    let missing: Vec<f64> = filler
+        .encoders
+        .iter()
+        .copied()
+        .filter(|t| !recorded.iter().any(|r| (r - t).abs() < 1e-6))
+        .collect();
+    assert!(
+        missing
+            .iter()
+            .all(|&t| t >= full_from && t < full_until + 0.25),
+        "lost outside the full disk: {missing:?}"
+    );
+    assert!(missing.len() as u64 <= s.record_dropped, "{s:?}");
+    assert!(recorded.iter().any(|&t| t > full_until + 1.0));
+    crate::dataset::validate(dir.path()).unwrap();
+}
+
+/// A sample the frame assembler hands back (one later than a frame still waiting for its
+/// accelerometer reading, as after a backwards-stamped frame) is pushed again after the step;
+/// the observers, the recorder among them, are told it once.
+#[test]
+fn observers_are_told_each_sample_once_even_when_the_assembler_hands_it_back() {
+    use crate::sim::inject::{FaultKind, Injector, InjectorSettings};
+    let (io, mut pipeline) = course_walker(40.0);
+    let bits = LoadedConfig::builtin().calibration.encoders.counter_bits;
+    let mut s = InjectorSettings::new(3, bits, crate::hw::protocol::WATCHDOG_TIMEOUT_S);
+    s.kinds = vec![FaultKind::BackwardsFrame];
+    s.gap_s = (1.0, 2.0);
+    s.wait_for_braking_s = 0.0;
+    let mut io = Injector::new(io, s);
+    #[derive(Default)]
+    struct Told(std::collections::HashMap<(u8, i64), u32>);
+    impl Observer for Told {
+        fn sample(&mut self, sample: &Sample) -> Flow {
+            let kind = match sample {
+                Sample::Depth(_) => 0,
+                Sample::Rgb(_) => 1,
+                Sample::Accel(_) => 2,
+                Sample::Encoder(_) => 3,
+                _ => 4,
+            };
+            let key = (kind, (sample.t() * 1e6).round() as i64);
+            *self.0.entry(key).or_default() += 1;
+            Flow::Continue
+        }
+    }
+    let mut told = Told::default();
+    drive(
+        &mut io,
+        &mut pipeline,
+        DriveOptions {
+            observers: vec![&mut told],
+            ..DriveOptions::braking()
+        },
+    );
+    let backwards = io.episodes().len();
+    assert!(backwards >= 10, "{backwards}");
+    let twice: Vec<_> = told.0.iter().filter(|(_, &n)| n > 1).collect();
+    // A backwards frame may share its stamp with an earlier frame only by chance; no other
+    // sample may be told twice.
+    assert!(
+        twice.iter().all(|((kind, _), _)| *kind == 0),
+        "told more than once: {twice:?}"
+    );
+}

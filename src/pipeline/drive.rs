@@ -189,14 +189,20 @@ impl Walk<'_, '_> {
                 // The source paused or ended: a held frame is complete.
                 assembler.flush();
             }
+            // The assembler may hand the sample back to be pushed again after a step: it is
+            // told to the observers once.
+            let mut told = false;
             loop {
                 if let Some(s) = next.take() {
-                    if matches!(s, Sample::Encoder(_)) {
-                        // The board reports again: its link is back.
-                        self.link_down = false;
-                    }
-                    if !matches!(s, Sample::Depth(_)) && self.tell_sample(&s) {
-                        return Err(STOPPED.into());
+                    if !told {
+                        told = true;
+                        if matches!(s, Sample::Encoder(_)) {
+                            // The board reports again: its link is back.
+                            self.link_down = false;
+                        }
+                        if !matches!(s, Sample::Depth(_)) && self.tell_sample(&s) {
+                            return Err(STOPPED.into());
+                        }
                     }
                     next = assembler.push(s);
                 }

@@ -1,8 +1,9 @@
 //! The fault soak: simulated walks through the walker's own loop ([`crate::deploy::run`], the
 //! recorder included) with a fault injected every 5-15 s ([`crate::sim::inject`]), each checked:
-//! the brakes released within the fault's bound and kept released while it lasts, braking back
-//! within [`RESUME_BOUND_S`] of it clearing, every sample the loop received in the recording,
-//! and the recording valid and replayable.
+//! the brakes released within the fault's bound and kept released while it lasts (braking going
+//! on, for the recorder's full disk), braking back within [`RESUME_BOUND_S`] of it clearing,
+//! every sample the loop received in the recording (but those the recorder had to drop, counted,
+//! while its disk was full), and the recording valid and replayable.
 
 use crate::config::{Calibration, RunConfig};
 use crate::dataset::{validate, Dataset, DatasetConfig, DatasetError, DatasetWriter, Stream};
@@ -11,9 +12,10 @@ use crate::pipeline::{
     Fault, Flow, Handoff, Observer, Pipeline, PipelineError, StepView, TagStage,
 };
 use crate::progress::Progress;
+use crate::sensors::Sample;
 use crate::sensors::Time;
 use crate::sim::inject::{
-    Delivered, Episode, FaultKind, FaultSchedule, Injector, InjectorSettings,
+    Delivered, DiskGate, Episode, FaultKind, FaultSchedule, Injector, InjectorSettings,
 };
 use crate::sim::simulator::{SimError, SimSettings, Simulator};
 use crate::sim::source::{SimSource, SLICE_S};
@@ -23,6 +25,11 @@ use std::path::PathBuf;
 
 /// Braking must be back this soon after a fault clears, s.
 pub const RESUME_BOUND_S: f64 = 1.0;
+
+/// Samples the recorder may drop after a full disk has cleared, s of simulated time: the
+/// recorder notices within [`crate::deploy::RECORD_RETRY_S`] of wall time, which the simulator
+/// may run through many times faster.
+pub const DISK_CATCH_UP_S: f64 = 0.25;
 
 /// The longest single walk of a soak, s (a walk also ends when its user arrives).
 pub const MAX_WALK_S: f64 = 600.0;
@@ -89,8 +96,13 @@ pub struct SoakReport {
     /// Samples the loop received, and those in the recordings (all streams).
     pub samples_received: u64,
     pub samples_recorded: u64,
-    /// Received, not recorded, and not a misstamped frame the loop refused to keep.
+    /// Received, not recorded, and neither a misstamped frame the loop refused to keep nor a
+    /// sample dropped (and counted) while the recorder's disk was full.
     pub samples_lost: u64,
+    /// Dropped by the recorder, counted, while its disk was full (the queue holds about 2 s).
+    pub samples_dropped_disk_full: u64,
+    /// Times the recorder's writes failed and it waited for its disk.
+    pub record_stalls: u64,
     pub misstamped_frames: u64,
     pub recordings_valid: u64,
     pub recordings_replayed: u64,
@@ -113,6 +125,19 @@ impl SoakReport {
             "| fault | injected | while braking | released in time | worst release | bound | longest braking during it | resumed | worst resume | walk ended |\n|---|---|---|---|---|---|---|---|---|---|\n",
         );
         for r in &self.rows {
+            if r.kind == FaultKind::DiskFull.name() {
+                s += &format!(
+                    "| {} | {} | {} | not released: braking goes on | | | {:.0} ms | {} | {:.0} ms | {} |\n",
+                    r.kind,
+                    r.injected,
+                    r.while_braking,
+                    1e3 * r.worst_braking_during_s,
+                    r.resumed,
+                    1e3 * r.worst_resume_s,
+                    r.walk_ended
+                );
+                continue;
+            }
             s += &format!(
                 "| {} | {} | {} | {} | {:.0} ms | {:.0} ms | {:.0} ms | {} | {:.0} ms | {} |\n",
                 r.kind,
@@ -128,7 +153,7 @@ impl SoakReport {
             );
         }
         s += &format!(
-            "\n{:.0} s simulated in {} walks, {} frames; samples received {}, recorded {}, lost {} ({} misstamped frames refused, as they must be); recordings valid {}/{}, replayed {}/{}; link losses {}, board watchdog releases {}, pipeline watchdog releases {}, commands lost on a cut link {}.\n",
+            "\n{:.0} s simulated in {} walks, {} frames; samples received {}, recorded {}, lost {} ({} misstamped frames refused, as they must be; {} dropped and counted while the recorder's disk was full, in {} stalls); recordings valid {}/{}, replayed {}/{}; link losses {}, board watchdog releases {}, pipeline watchdog releases {}, commands lost on a cut link {}.\n",
             self.simulated_s,
             self.walks,
             self.frames,
@@ -136,6 +161,8 @@ impl SoakReport {
             self.samples_recorded,
             self.samples_lost,
             self.misstamped_frames,
+            self.samples_dropped_disk_full,
+            self.record_stalls,
             self.recordings_valid,
             self.walks,
             self.recordings_replayed,
@@ -174,6 +201,8 @@ pub fn release_bound_s(kind: FaultKind, config: &RunConfig, calibration: &Calibr
             FaultKind::EncoderJump | FaultKind::CounterReset => frame,
             FaultKind::LinkCut => crate::hw::protocol::WATCHDOG_TIMEOUT_S,
             FaultKind::BoardReset => 0.0,
+            // Not released: braking goes on while the recorder waits for its disk.
+            FaultKind::DiskFull => 0.0,
         }
 }
 
@@ -236,7 +265,9 @@ fn soak_walk(
         calibration.encoders.counter_bits,
         crate::hw::protocol::WATCHDOG_TIMEOUT_S,
     );
-    let mut io = Injector::with_schedule(SimSource::new(sim), injector_settings, schedule.clone());
+    let disk = DiskGate::new();
+    let mut io = Injector::with_schedule(SimSource::new(sim), injector_settings, schedule.clone())
+        .with_disk(disk.clone());
     let dir = settings.dir.join(format!("walk-{k}"));
     if dir.exists() {
         std::fs::remove_dir_all(&dir).map_err(|e| SoakError::Io(dir.clone(), e))?;
@@ -247,7 +278,8 @@ fn soak_walk(
             name: format!("rollator soak, walk {k}"),
             ..DatasetConfig::default()
         },
-    )?;
+    )?
+    .with_storage(disk.storage());
     let mut steps = StepLog::default();
     let summary = crate::deploy::run(
         &mut io,
@@ -275,7 +307,37 @@ fn soak_walk(
     report.board_watchdog_releases += delivered.board_watchdog_releases;
     report.pipeline_watchdog_releases += summary.walk.releases_by_watchdog;
     report.commands_lost_on_the_link += delivered.commands_lost;
-    check_recording(&name, &dir, &delivered, config, calibration, report);
+    report.record_stalls += summary.record_stalls;
+    let disk_full: Vec<(Time, Time)> = io
+        .episodes()
+        .iter()
+        .filter(|e| e.kind == FaultKind::DiskFull)
+        .map(|e| (e.start, e.end + DISK_CATCH_UP_S))
+        .collect();
+    for e in io.episodes().iter().filter(|e| !e.kind.releases()) {
+        let held = steps.held_within(e);
+        if held > 0 {
+            report.problems.push(format!(
+                "{name}: {} at {:.2} s: {held} steps did not brake normally while it lasted",
+                e.kind.name(),
+                e.start
+            ));
+        }
+    }
+    let received = Received {
+        samples: &steps.samples,
+        disk_full: &disk_full,
+        counted_drops: summary.record_dropped,
+    };
+    check_recording(
+        &name,
+        &dir,
+        &delivered,
+        &received,
+        config,
+        calibration,
+        report,
+    );
     if !settings.keep_recordings {
         std::fs::remove_dir_all(&dir).map_err(|e| SoakError::Io(dir.clone(), e))?;
     }
@@ -290,23 +352,69 @@ fn soak_walk(
     })
 }
 
-/// Every sample the loop received is in the recording (less the misstamped frames, which it
-/// must refuse), the recording passes `dataset check`, and it replays frame for frame.
+/// What the loop received in one walk, for [`check_recording`].
+struct Received<'a> {
+    /// Every sample the loop's observers were handed, in order: its stream and stamp.
+    samples: &'a [(Stream, i64)],
+    /// Spans in which the recorder's disk was full (and it may have dropped samples).
+    disk_full: &'a [(Time, Time)],
+    /// Samples and commands the loop counted as dropped from the recording.
+    counted_drops: u64,
+}
+
+fn micros(t: Time) -> i64 {
+    (t * 1e6).round() as i64
+}
+
+/// The stamps the recording holds, by stream, sorted.
+fn recorded_stamps(dataset: &Dataset) -> BTreeMap<Stream, Vec<i64>> {
+    let mut m: BTreeMap<Stream, Vec<i64>> = BTreeMap::new();
+    let mut put = |s: Stream, ts: Vec<Time>| {
+        let mut v: Vec<i64> = ts.into_iter().map(micros).collect();
+        v.sort_unstable();
+        m.insert(s, v);
+    };
+    put(Stream::Depth, dataset.depth_stamps());
+    put(Stream::Rgb, dataset.rgb_stamps());
+    put(
+        Stream::Accelerometer,
+        dataset.accelerometer().iter().map(|a| a.t).collect(),
+    );
+    put(
+        Stream::Encoders,
+        dataset.encoder_readings().iter().map(|r| r.t).collect(),
+    );
+    put(
+        Stream::Velocity,
+        dataset.velocities().iter().map(|v| v.t).collect(),
+    );
+    put(
+        Stream::Landmarks,
+        dataset.landmarks().iter().map(|l| l.t).collect(),
+    );
+    put(
+        Stream::GroundTruth,
+        dataset
+            .ground_truth()
+            .map(|g| g.stamps.clone())
+            .unwrap_or_default(),
+    );
+    m
+}
+
+/// Every sample the loop received is in the recording, but for the misstamped frames it must
+/// refuse and what the recorder dropped, counted, while its disk was full; the recording passes
+/// `dataset check`, and it replays frame for frame.
 fn check_recording(
     name: &str,
     dir: &std::path::Path,
     delivered: &Delivered,
+    received: &Received<'_>,
     config: &RunConfig,
     calibration: &Calibration,
     report: &mut SoakReport,
 ) {
-    let received = delivered.depth
-        + delivered.rgb
-        + delivered.accel
-        + delivered.encoders
-        + delivered.ground_truth
-        + delivered.other;
-    report.samples_received += received;
+    report.samples_received += received.samples.len() as u64;
     report.misstamped_frames += delivered.misstamped_depth;
     if let Err(e) = validate(dir) {
         report
@@ -322,27 +430,55 @@ fn check_recording(
             return;
         }
     };
-    let expected = [
-        (Stream::Depth, delivered.depth - delivered.misstamped_depth),
-        (Stream::Rgb, delivered.rgb),
-        (Stream::Accelerometer, delivered.accel),
-        (Stream::Encoders, delivered.encoders),
-        (Stream::GroundTruth, delivered.ground_truth),
-        (Stream::Landmarks, delivered.other),
-    ];
-    let mut recorded = 0;
-    for (stream, want) in expected {
-        let got = dataset.len(stream) as u64;
-        recorded += got;
-        if got != want {
-            report.problems.push(format!(
-                "{name}: {} holds {got} samples, the loop received {want}",
-                stream.file_name()
-            ));
+    let recorded = recorded_stamps(&dataset);
+    report.samples_recorded += recorded.values().map(|v| v.len() as u64).sum::<u64>();
+    let mut newest: BTreeMap<Stream, i64> = BTreeMap::new();
+    let (mut refused, mut dropped, mut lost) = (0u64, 0u64, Vec::new());
+    for &(stream, us) in received.samples {
+        // A stamp not after its stream's newest is one the recorder must refuse (equal ones are
+        // allowed only for the landmarks of one image).
+        let in_order = newest
+            .get(&stream)
+            .is_none_or(|&n| us > n || (stream == Stream::Landmarks && us == n));
+        if !in_order {
+            refused += 1;
+            continue;
         }
-        report.samples_lost += want.saturating_sub(got);
+        newest.insert(stream, us);
+        let kept = recorded
+            .get(&stream)
+            .is_some_and(|v| v.binary_search(&us).is_ok());
+        if kept {
+            continue;
+        }
+        let within = |&(a, b): &(Time, Time)| us >= micros(a) && us <= micros(b);
+        if received.disk_full.iter().any(within) {
+            dropped += 1;
+        } else {
+            lost.push((stream, us as f64 * 1e-6));
+        }
     }
-    report.samples_recorded += recorded;
+    report.samples_dropped_disk_full += dropped;
+    report.samples_lost += lost.len() as u64;
+    if refused > delivered.misstamped_depth {
+        report.problems.push(format!(
+            "{name}: {refused} samples out of order reached the recorder, {} misstamped frames injected",
+            delivered.misstamped_depth
+        ));
+    }
+    if let Some(&(stream, t)) = lost.first() {
+        report.problems.push(format!(
+            "{name}: {} samples received are not in the recording, the first in {} at {t:.3} s",
+            lost.len(),
+            stream.file_name()
+        ));
+    }
+    if dropped > received.counted_drops {
+        report.problems.push(format!(
+            "{name}: {dropped} samples missing while the disk was full, {} drops counted",
+            received.counted_drops
+        ));
+    }
     match super::replay::replay(&dataset, config, calibration, &crate::progress::Silent) {
         Ok(replay) if replay.summary.frames == dataset.len(Stream::Depth) as u64 => {
             report.recordings_replayed += 1;
@@ -358,14 +494,34 @@ fn check_recording(
     }
 }
 
+/// The stream a sample is recorded in.
+fn stream_of(sample: &Sample) -> Stream {
+    match sample {
+        Sample::Encoder(_) => Stream::Encoders,
+        Sample::Velocity(_) => Stream::Velocity,
+        Sample::Accel(_) => Stream::Accelerometer,
+        Sample::Depth(_) => Stream::Depth,
+        Sample::Rgb(_) => Stream::Rgb,
+        Sample::Landmark(_) => Stream::Landmarks,
+        Sample::GroundTruth(_) => Stream::GroundTruth,
+    }
+}
+
 /// Each step: its frame's time, when it ran, and whether it was a normal one (the pipeline's own
 /// command sent, and no fault but the scene's).
 #[derive(Debug, Default)]
 struct StepLog {
     steps: Vec<(Time, Time, bool)>,
+    /// Every sample handed to the observers (and so to the recorder): stream and stamp in µs.
+    samples: Vec<(Stream, i64)>,
 }
 
 impl Observer for StepLog {
+    fn sample(&mut self, sample: &Sample) -> Flow {
+        self.samples.push((stream_of(sample), micros(sample.t())));
+        Flow::Continue
+    }
+
     fn step(&mut self, step: &StepView<'_>) -> Flow {
         // A blind step after a fault is the scene's (a walker that rolled up to a wall, nearer
         // than the Kinect's minimum range): the loop is acting on its frames again.
@@ -377,6 +533,14 @@ impl Observer for StepLog {
 }
 
 impl StepLog {
+    /// Steps of frames within `e` that did not run normally.
+    fn held_within(&self, e: &Episode) -> usize {
+        self.steps
+            .iter()
+            .filter(|(frame_t, _, normal)| !normal && *frame_t >= e.start && *frame_t <= e.end)
+            .count()
+    }
+
     /// When braking was back after `e`: the first normal step of a frame after the fault.
     fn outcome(&self, e: &Episode, walk_end: Time) -> Outcome {
         let back = self
@@ -419,6 +583,7 @@ fn tabulate(
         row.while_braking += e.braking_at_start as u64;
         let at = format!("{} at {:.2} s", e.kind.name(), e.start);
         match e.released_at {
+            _ if !e.kind.releases() => {}
             Some(t) => {
                 let latency = t - e.start;
                 row.worst_release_s = row.worst_release_s.max(latency);

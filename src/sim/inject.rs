@@ -1,12 +1,16 @@
 //! Faults injected between the simulated walker and the loop, for the fault soak: the Kinect
 //! stalls or sends a corrupt frame, a frame is stamped wrong, an encoder counter jumps or starts
-//! over, the board's link is cut, the board resets.
+//! over, the board's link is cut, the board resets, the recorder's disk fills up ([`DiskGate`]).
 //!
 //! [`Injector`] wraps a [`SimSource`] and stands in for the board as well: commands cross a link
 //! that can be cut, and the board's own watchdog releases both brakes when no command has reached
 //! it for its timeout (docs/PROTOCOL.md), all in simulated time. It keeps every fault it injected
 //! as an [`Episode`] with when the brakes were released, so a caller can check each against its
 //! bound, and counts every sample it handed on, so a caller can check the recording lost none.
+
+mod disk;
+
+pub use disk::DiskGate;
 
 use super::encoders::wrap_counter;
 use super::source::{SimSource, SLICE_S};
@@ -39,10 +43,12 @@ pub enum FaultKind {
     LinkCut,
     /// The board resets: brakes released at once, silent for a second, counters from 0.
     BoardReset,
+    /// The recorder's disk is full for 0.5-3 s (only with a [`DiskGate`]): braking goes on.
+    DiskFull,
 }
 
 impl FaultKind {
-    pub const ALL: [FaultKind; 9] = [
+    pub const ALL: [FaultKind; 10] = [
         FaultKind::KinectStall,
         FaultKind::NanFrame,
         FaultKind::Blind,
@@ -52,6 +58,7 @@ impl FaultKind {
         FaultKind::CounterReset,
         FaultKind::LinkCut,
         FaultKind::BoardReset,
+        FaultKind::DiskFull,
     ];
 
     pub fn name(self) -> &'static str {
@@ -65,7 +72,14 @@ impl FaultKind {
             FaultKind::CounterReset => "encoder counter reset",
             FaultKind::LinkCut => "board link cut",
             FaultKind::BoardReset => "board reset",
+            FaultKind::DiskFull => "recorder disk full",
         }
+    }
+
+    /// Whether the brakes must release for it (all but a full disk, which only the recorder
+    /// sees).
+    pub fn releases(self) -> bool {
+        self != FaultKind::DiskFull
     }
 
     /// Whether the fault spoils one depth frame (the next one after its onset).
@@ -200,6 +214,10 @@ pub struct Injector {
     last_encoder_delivered: Time,
     link_loss_reported: bool,
     last_depth_t: Option<Time>,
+    /// The sample read when a link loss was reported, handed on next.
+    held: Option<Sample>,
+    /// The recorder's disk, when the soak can fill it.
+    disk: Option<DiskGate>,
 }
 
 impl Injector {
@@ -232,8 +250,17 @@ impl Injector {
             last_encoder_delivered: 0.0,
             link_loss_reported: false,
             last_depth_t: None,
+            held: None,
+            disk: None,
             settings,
         }
+    }
+
+    /// Lets the injector fill `disk` (the recorder's) with [`FaultKind::DiskFull`] faults;
+    /// without it that kind is skipped.
+    pub fn with_disk(mut self, disk: DiskGate) -> Self {
+        self.disk = Some(disk);
+        self
     }
 
     pub fn simulator(&self) -> &super::simulator::Simulator {
@@ -322,6 +349,9 @@ impl Injector {
         }
         if let Some(a) = self.active {
             if a.until.is_some_and(|u| now >= u) {
+                if a.kind == FaultKind::DiskFull {
+                    self.set_disk_full(false);
+                }
                 self.active = None;
                 self.due_at = now + self.gap();
             }
@@ -338,10 +368,18 @@ impl Injector {
         self.schedule.rng.random_range(a..=b)
     }
 
+    fn set_disk_full(&self, full: bool) {
+        if let Some(d) = &self.disk {
+            d.set_full(full);
+        }
+    }
+
     fn next_kind(&mut self) -> FaultKind {
+        let has_disk = self.disk.is_some();
         let s = &mut self.schedule;
         if s.round.is_empty() {
             s.round = self.settings.kinds.clone();
+            s.round.retain(|&k| has_disk || k != FaultKind::DiskFull);
             s.round.shuffle(&mut s.rng);
         }
         s.round.pop().unwrap_or(FaultKind::KinectStall)
@@ -355,6 +393,10 @@ impl Injector {
             FaultKind::Blind => Some(now + self.schedule.rng.random_range(0.5..=2.0)),
             FaultKind::LinkCut => Some(now + self.schedule.rng.random_range(0.3..=3.0)),
             FaultKind::BoardReset => Some(now + self.settings.reboot_s),
+            FaultKind::DiskFull => {
+                self.set_disk_full(true);
+                Some(now + self.schedule.rng.random_range(0.5..=3.0))
+            }
             FaultKind::CounterReset => {
                 self.counter_offset = self.raw_counts;
                 Some(now)
@@ -470,6 +512,9 @@ impl Injector {
 
 impl SampleSource for Injector {
     fn next_sample(&mut self, timeout_s: f64) -> Result<Option<Sample>, SourceError> {
+        if let Some(s) = self.held.take() {
+            return Ok(Some(s));
+        }
         loop {
             let before = self.now();
             let next = self.inner.next_sample(timeout_s)?;
@@ -484,6 +529,11 @@ impl SampleSource for Injector {
                 && !self.link_loss_reported
             {
                 self.link_loss_reported = true;
+                // The sample read is not lost with the report: it comes next.
+                if let Some(s) = next.and_then(|s| self.spoil(s)) {
+                    self.count(&s);
+                    self.held = Some(s);
+                }
                 return Err(SourceError::LinkLost {
                     device: "board",
                     since_s: now - self.last_encoder_delivered,
@@ -504,7 +554,12 @@ impl SampleSource for Injector {
     }
 
     fn finished(&self) -> bool {
-        self.inner.finished()
+        let finished = self.held.is_none() && self.inner.finished();
+        if finished {
+            // A fault never outlasts its walk: the disk is cleared for the recorder's last writes.
+            self.set_disk_full(false);
+        }
+        finished
     }
 
     fn real_time(&self) -> bool {

@@ -11,12 +11,22 @@ struct Run {
     episodes: Vec<Episode>,
     /// (time, counts) of every encoder report handed on.
     encoders: Vec<(Time, i64, i64)>,
+    /// Stamps of every other sample handed on, by kind (depth, accelerometer, ground truth).
+    depth: Vec<Time>,
+    accel: Vec<Time>,
+    truth: Vec<Time>,
+    /// Whether the recorder's disk was full, after every slice.
+    disk_full: Vec<(Time, bool)>,
     link_losses: Vec<Time>,
     delivered: Delivered,
     bits: u32,
 }
 
 fn run(seed: u64, duration_s: f64) -> Run {
+    run_kinds(seed, duration_s, FaultKind::ALL.to_vec())
+}
+
+fn run_kinds(seed: u64, duration_s: f64, kinds: Vec<FaultKind>) -> Run {
     let loaded = LoadedConfig::builtin();
     let mut settings = SimSettings::new(
         "obstacle-course",
@@ -32,10 +42,16 @@ fn run(seed: u64, duration_s: f64) -> Run {
     let mut s = InjectorSettings::new(seed, bits, WATCHDOG_S);
     s.gap_s = (1.0, 2.0);
     s.wait_for_braking_s = 0.0;
-    let mut io = Injector::new(SimSource::new(sim), s);
+    s.kinds = kinds;
+    let disk = DiskGate::new();
+    let mut io = Injector::new(SimSource::new(sim), s).with_disk(disk.clone());
     let mut out = Run {
         episodes: Vec::new(),
         encoders: Vec::new(),
+        depth: Vec::new(),
+        accel: Vec::new(),
+        truth: Vec::new(),
+        disk_full: Vec::new(),
         link_losses: Vec::new(),
         delivered: Delivered::default(),
         bits,
@@ -43,9 +59,13 @@ fn run(seed: u64, duration_s: f64) -> Run {
     while !io.finished() {
         match io.next_sample(0.05) {
             Ok(Some(Sample::Encoder(r))) => out.encoders.push((r.t, r.left, r.right)),
+            Ok(Some(Sample::Depth(f))) => out.depth.push(f.t),
+            Ok(Some(Sample::Accel(a))) => out.accel.push(a.t),
+            Ok(Some(Sample::GroundTruth(g))) => out.truth.push(g.t),
             Ok(Some(_)) => {}
             Ok(None) => {
                 let now = io.now();
+                out.disk_full.push((now, disk.is_full()));
                 io.send_brakes(&BrakeCommand {
                     t: now,
                     left: 0.5,
@@ -141,5 +161,58 @@ fn spoiled_frames_are_counted_and_their_stamps_are_what_the_kind_says() {
         if e.kind.spoils_a_frame() || e.kind == FaultKind::EncoderJump {
             assert_eq!(e.start, e.end, "one sample: {e:?}");
         }
+    }
+}
+
+#[test]
+fn a_full_disk_is_full_while_its_fault_lasts_and_only_then() {
+    let r = run_kinds(8, 40.0, vec![FaultKind::DiskFull, FaultKind::NanFrame]);
+    let windows: Vec<_> = r
+        .episodes
+        .iter()
+        .filter(|e| e.kind == FaultKind::DiskFull)
+        .map(|e| (e.start, e.end))
+        .collect();
+    assert!(windows.len() >= 5, "{:?}", r.episodes);
+    for &(a, b) in &windows {
+        assert!((0.5..=3.0 + SLICE_S).contains(&(b - a)), "{a} {b}");
+    }
+    let mut full_slices = 0;
+    for &(t, full) in &r.disk_full {
+        // Cleared by the first slice at or after the window's end.
+        let within = windows.iter().any(|&(a, b)| t >= a && t < b);
+        let edge = windows.iter().any(|&(_, b)| t >= b && t < b + SLICE_S);
+        if !edge {
+            assert_eq!(full, within, "t {t}: {windows:?}");
+        }
+        full_slices += full as u32;
+    }
+    assert!(full_slices > 50, "{full_slices}");
+    // The disk is never left full once the walk is over.
+    assert!(!r.disk_full.last().unwrap().1 || r.episodes.last().unwrap().end >= 40.0);
+}
+
+#[test]
+fn a_link_loss_report_loses_none_of_the_samples_the_link_does_not_carry() {
+    // Only link cuts: the Kinect's depth and accelerometer and the simulator's truth go on
+    // through every one of them, so each stream must arrive without a gap. (The report comes
+    // with the first sample of a slice, an encoder report today, which the cut link drops anyway;
+    // the sample is held and handed on whatever its kind.)
+    let r = run_kinds(9, 60.0, vec![FaultKind::LinkCut]);
+    assert!(r.link_losses.len() >= 10, "{}", r.link_losses.len());
+    for (name, stamps) in [
+        ("depth", &r.depth),
+        ("accel", &r.accel),
+        ("truth", &r.truth),
+    ] {
+        assert!(stamps.len() > 100, "{name}");
+        let mut gaps: Vec<f64> = stamps.windows(2).map(|w| w[1] - w[0]).collect();
+        gaps.sort_by(f64::total_cmp);
+        let median = gaps[gaps.len() / 2];
+        let worst = *gaps.last().unwrap();
+        assert!(
+            worst < 1.5 * median,
+            "{name}: a gap of {worst} s against {median} s usually"
+        );
     }
 }
