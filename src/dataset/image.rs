@@ -185,9 +185,9 @@ pub fn decode_rgb(path: &Path, expected: Option<ImageSize>) -> Result<RgbImage, 
     })
 }
 
-/// Writes a PNG atomically (encoded in memory, written to a temporary name, then renamed) so
-/// that a crash or a full disk never leaves a half-written image under its final name; a failed
-/// write removes its temporary file.
+/// Writes a PNG atomically (a temporary file created, the image encoded in memory and written to
+/// it, then renamed) so that a crash or a full disk never leaves a half-written image under its
+/// final name; a failed write removes its temporary file.
 pub(crate) fn write_png(
     storage: &dyn Storage,
     path: &Path,
@@ -202,25 +202,30 @@ pub(crate) fn write_png(
         u32::try_from(width).map_err(|e| err(&e))?,
         u32::try_from(height).map_err(|e| err(&e))?,
     );
+    // The file first: a disk that refuses it costs no encoding.
+    let tmp = path.with_extension("png.part");
+    let mut file = storage.create(&tmp).map_err(|e| err(&e))?;
     let mut bytes = Vec::with_capacity(data.len() / 2);
-    {
+    let encoded = (|| -> Result<(), png::EncodingError> {
         let mut enc = png::Encoder::new(&mut bytes, w, h);
         enc.set_color(color);
         enc.set_depth(depth);
         enc.set_compression(png::Compression::Default);
         enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
-        let mut wr = enc.write_header().map_err(|e| err(&e))?;
-        wr.write_image_data(data).map_err(|e| err(&e))?;
-        wr.finish().map_err(|e| err(&e))?;
-    }
-    let tmp = path.with_extension("png.part");
-    let written = storage.create(&tmp).and_then(|mut f| {
-        f.write_all(&bytes)?;
-        f.flush()
+        let mut wr = enc.write_header()?;
+        wr.write_image_data(data)?;
+        wr.finish()
+    })()
+    .map_err(|e| err(&e));
+    let written = encoded.and_then(|()| {
+        file.write_all(&bytes)
+            .and_then(|()| file.flush())
+            .map_err(|e| err(&e))
     });
-    if let Err(e) = written.and_then(|()| std::fs::rename(&tmp, path)) {
+    drop(file);
+    if let Err(e) = written.and_then(|()| std::fs::rename(&tmp, path).map_err(|e| err(&e))) {
         let _ = std::fs::remove_file(&tmp);
-        return Err(err(&e));
+        return Err(e);
     }
     Ok(())
 }

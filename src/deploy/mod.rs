@@ -13,7 +13,7 @@ use crate::dataset::{DatasetError, DatasetWriter};
 use crate::pipeline::{
     drive, DriveOptions, DriveSummary, Flow, Observer, Pipeline, StepView, TagStage,
 };
-use crate::sensors::{BrakeCommand, Sample, WalkerIo};
+use crate::sensors::{BrakeCommand, Sample, Time, WalkerIo};
 use serde::Serialize;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
@@ -39,6 +39,8 @@ pub struct DeploySummary {
     pub record_stalls: u64,
     /// The last write error, if the recorder stalled.
     pub record_error: Option<String>,
+    /// Each run of samples dropped from the recording: the first and last stamp.
+    pub record_dropped_spans: Vec<(Time, Time)>,
 }
 
 /// How the loop runs.
@@ -63,6 +65,17 @@ pub const RECORD_QUEUE: usize = 512;
 enum Recorded {
     Sample(Sample),
     Brake(BrakeCommand),
+}
+
+impl Recorded {
+    /// A sample's stamp (a command's is its frame's, which may be older than the samples
+    /// around it).
+    fn sample_t(&self) -> Option<Time> {
+        match self {
+            Recorded::Sample(s) => Some(s.t()),
+            Recorded::Brake(_) => None,
+        }
+    }
 }
 
 /// Runs the walk until the walker is finished or a device fails (then `ended_by` says which);
@@ -104,6 +117,8 @@ pub fn run(
             real_time,
             stalled: &stalled,
             dropped: 0,
+            dropped_spans: Vec::new(),
+            dropping: false,
         };
         let mut line = StatusLine::new(status, &stalled);
         let mut observers: Vec<&mut dyn Observer> = vec![&mut line];
@@ -125,6 +140,7 @@ pub fn run(
         );
         walk_over.store(true, Ordering::SeqCst);
         let dropped = queue.dropped;
+        let dropped_spans = std::mem::take(&mut queue.dropped_spans);
         drop(queue);
         let tally = match handle {
             Some(h) => h
@@ -138,6 +154,7 @@ pub fn run(
             record_refused: tally.refused,
             record_stalls: tally.stalls,
             record_error: tally.last_error,
+            record_dropped_spans: dropped_spans,
         })
     })
 }
@@ -215,6 +232,10 @@ struct RecorderQueue<'a> {
     real_time: bool,
     stalled: &'a AtomicBool,
     dropped: u64,
+    /// Runs of dropped items: first and last stamp.
+    dropped_spans: Vec<(Time, Time)>,
+    /// The previous sample was dropped (the next drop extends its span).
+    dropping: bool,
 }
 
 impl RecorderQueue<'_> {
@@ -224,11 +245,25 @@ impl RecorderQueue<'_> {
         };
         let mut item = item;
         loop {
+            let t = item.sample_t();
             match tx.try_send(item) {
-                Ok(()) => return Flow::Continue,
+                Ok(()) => {
+                    self.dropping = false;
+                    return Flow::Continue;
+                }
                 Err(TrySendError::Full(back)) => {
                     if self.real_time || self.stalled.load(Ordering::SeqCst) {
                         self.dropped += 1;
+                        if let Some(t) = t {
+                            match self.dropped_spans.last_mut() {
+                                Some(span) if self.dropping => {
+                                    span.0 = span.0.min(t);
+                                    span.1 = span.1.max(t);
+                                }
+                                _ => self.dropped_spans.push((t, t)),
+                            }
+                            self.dropping = true;
+                        }
                         return Flow::Continue;
                     }
                     item = back;

@@ -350,11 +350,19 @@ fn a_full_disk_never_stops_the_braking_and_the_recording_keeps_before_and_after(
         .copied()
         .filter(|t| !recorded.iter().any(|r| (r - t).abs() < 1e-6))
         .collect();
+    // What is missing was dropped, in runs that began while the disk was full.
+    let spans = &s.record_dropped_spans;
     assert!(
         missing
             .iter()
-            .all(|&t| t >= full_from && t < full_until + 0.25),
-        "lost outside the full disk: {missing:?}"
+            .all(|&t| spans.iter().any(|&(a, b)| t >= a - 1e-9 && t <= b + 1e-9)),
+        "missing outside what was dropped: {missing:?} {spans:?}"
+    );
+    assert!(
+        spans
+            .iter()
+            .all(|&(a, b)| a >= full_from - 1e-9 && a < full_until && b < full_until + 1.0),
+        "{spans:?}"
     );
     assert!(missing.len() as u64 <= s.record_dropped, "{s:?}");
     assert!(recorded.iter().any(|&t| t > full_until + 1.0));

@@ -124,13 +124,13 @@ fn walk(jpeg: &[u8]) -> Option<()> {
             0xdb => {
                 let len = b.take(16) as i64;
                 if (len - 2) % 65 != 0 {
-                    return error_code(&components);
+                    return PJPEG_ERROR_CODE;
                 }
                 let mut off = 0;
                 while off < len - 2 {
                     let pq = b.take(8);
                     if pq & 0xf0 != 0 || pq & 0x0f >= 4 {
-                        return error_code(&components);
+                        return PJPEG_ERROR_CODE;
                     }
                     for _ in 0..64 {
                         b.take(8);
@@ -141,13 +141,13 @@ fn walk(jpeg: &[u8]) -> Option<()> {
             0xc0 => {
                 b.take(16);
                 if b.take(8) != 8 {
-                    return error_code(&components);
+                    return PJPEG_ERROR_CODE;
                 }
                 height = b.take(16);
                 width = b.take(16);
                 let n = b.take(8);
                 if !(1..=3).contains(&n) {
-                    return error_code(&components);
+                    return PJPEG_ERROR_CODE;
                 }
                 components = (0..n)
                     .map(|_| {
@@ -164,7 +164,7 @@ fn walk(jpeg: &[u8]) -> Option<()> {
                     })
                     .collect();
             }
-            0xc1..=0xc3 | 0xc5..=0xcb | 0xcd..=0xcf => return error_code(&components),
+            0xc1..=0xc3 | 0xc5..=0xcb | 0xcd..=0xcf => return PJPEG_ERROR_CODE,
             0xc4 => {
                 let mut len = (b.take(16) as u16).wrapping_sub(2);
                 while len > 0 {
@@ -172,7 +172,7 @@ fn walk(jpeg: &[u8]) -> Option<()> {
                     len = len.wrapping_sub(1);
                     let (tc, th) = (tcth >> 4, tcth & 0x0f);
                     if tc >= 2 || th >= 2 {
-                        return error_code(&components);
+                        return PJPEG_ERROR_CODE;
                     }
                     let mut counts = [0u32; 17];
                     for c in counts.iter_mut().skip(1) {
@@ -189,7 +189,7 @@ fn walk(jpeg: &[u8]) -> Option<()> {
                         for _ in 0..count {
                             let symbol = b.take(8) as u8;
                             if pos + fill > 0xffff {
-                                return error_code(&components);
+                                return PJPEG_ERROR_CODE;
                             }
                             for _ in 0..fill {
                                 table[pos as usize] = (nbits as u8, symbol);
@@ -207,14 +207,14 @@ fn walk(jpeg: &[u8]) -> Option<()> {
                     let id = b.take(8);
                     let j = components.iter().position(|c| c.id == id);
                     let Some(j) = j else {
-                        return error_code(&components);
+                        return PJPEG_ERROR_CODE;
                     };
                     components[j].tables = b.take(8);
                     scan.push(j);
                 }
                 let (ss, se, a) = (b.take(8), b.take(8), b.take(8));
                 if ss != 0 || se != 0x3f || a != 0 {
-                    return error_code(&components);
+                    return PJPEG_ERROR_CODE;
                 }
                 // pjpeg divides by the MCU size: no components, or one sampled 0 times.
                 let mcu_x = scan.iter().map(|&j| components[j].scale_x * 8).max()?;
@@ -250,14 +250,14 @@ fn walk(jpeg: &[u8]) -> Option<()> {
                         loop {
                             let v = b.take(8);
                             if b.pos > b.data.len() || b.made_up > 0 {
-                                return error_code(&components);
+                                return PJPEG_ERROR_CODE;
                             }
                             if v == 0xff {
                                 break;
                             }
                         }
                         if b.take(8) != 0xd0 + reset_next {
-                            return error_code(&components);
+                            return PJPEG_ERROR_CODE;
                         }
                         reset_count = 0;
                         reset_next = (reset_next + 1) & 7;
@@ -267,7 +267,7 @@ fn walk(jpeg: &[u8]) -> Option<()> {
                         let (dc, ac) = ((c.tables >> 4) as usize, (2 + (c.tables & 0x0f)) as usize);
                         for _ in 0..c.scale_x * c.scale_y {
                             if tables[dc].is_empty() || tables[ac].is_empty() {
-                                return error_code(&components);
+                                return PJPEG_ERROR_CODE;
                             }
                             let (n, symbol) = tables[dc][b.peek(16) as usize];
                             b.take(n as u32);
@@ -300,7 +300,7 @@ fn walk(jpeg: &[u8]) -> Option<()> {
             0xd9 => return ok_end(&components).filter(|&d| d).map(|_| ()),
             0xdd => {
                 if b.take(16) != 4 {
-                    return error_code(&components);
+                    return PJPEG_ERROR_CODE;
                 }
                 reset_interval = b.take(16);
             }
@@ -317,10 +317,8 @@ fn walk(jpeg: &[u8]) -> Option<()> {
     ok_end(&components).filter(|&d| d).map(|_| ())
 }
 
-/// pjpeg returns an error code here, which is safe (it frees what it made).
-fn error_code(_components: &[Component]) -> Option<()> {
-    Some(())
-}
+/// Where pjpeg returns an error code, which is safe (it frees what it made).
+const PJPEG_ERROR_CODE: Option<()> = Some(());
 
 #[cfg(test)]
 mod tests {

@@ -26,11 +26,6 @@ use std::path::PathBuf;
 /// Braking must be back this soon after a fault clears, s.
 pub const RESUME_BOUND_S: f64 = 1.0;
 
-/// Samples the recorder may drop after a full disk has cleared, s of simulated time: the
-/// recorder notices within [`crate::deploy::RECORD_RETRY_S`] of wall time, which the simulator
-/// may run through many times faster.
-pub const DISK_CATCH_UP_S: f64 = 0.25;
-
 /// The longest single walk of a soak, s (a walk also ends when its user arrives).
 pub const MAX_WALK_S: f64 = 600.0;
 
@@ -103,6 +98,10 @@ pub struct SoakReport {
     pub samples_dropped_disk_full: u64,
     /// Times the recorder's writes failed and it waited for its disk.
     pub record_stalls: u64,
+    /// The latest a recorder dropped a sample after its disk had cleared, s of simulated time
+    /// (the recorder notices within a millisecond of wall time, which the simulator runs through
+    /// several times faster, then writes its first held sample).
+    pub worst_record_drop_after_disk_s: f64,
     pub misstamped_frames: u64,
     pub recordings_valid: u64,
     pub recordings_replayed: u64,
@@ -153,7 +152,7 @@ impl SoakReport {
             );
         }
         s += &format!(
-            "\n{:.0} s simulated in {} walks, {} frames; samples received {}, recorded {}, lost {} ({} misstamped frames refused, as they must be; {} dropped and counted while the recorder's disk was full, in {} stalls); recordings valid {}/{}, replayed {}/{}; link losses {}, board watchdog releases {}, pipeline watchdog releases {}, commands lost on a cut link {}.\n",
+            "\n{:.0} s simulated in {} walks, {} frames; samples received {}, recorded {}, lost {} ({} misstamped frames refused, as they must be; {} dropped and counted while the recorder's disk was full, in {} stalls, the last at most {:.0} ms after the disk cleared); recordings valid {}/{}, replayed {}/{}; link losses {}, board watchdog releases {}, pipeline watchdog releases {}, commands lost on a cut link {}.\n",
             self.simulated_s,
             self.walks,
             self.frames,
@@ -163,6 +162,7 @@ impl SoakReport {
             self.misstamped_frames,
             self.samples_dropped_disk_full,
             self.record_stalls,
+            1e3 * self.worst_record_drop_after_disk_s,
             self.recordings_valid,
             self.walks,
             self.recordings_replayed,
@@ -312,7 +312,7 @@ fn soak_walk(
         .episodes()
         .iter()
         .filter(|e| e.kind == FaultKind::DiskFull)
-        .map(|e| (e.start, e.end + DISK_CATCH_UP_S))
+        .map(|e| (e.start, e.end))
         .collect();
     for e in io.episodes().iter().filter(|e| !e.kind.releases()) {
         let held = steps.held_within(e);
@@ -324,9 +324,10 @@ fn soak_walk(
             ));
         }
     }
+    check_drops(&name, &summary.record_dropped_spans, &disk_full, report);
     let received = Received {
         samples: &steps.samples,
-        disk_full: &disk_full,
+        dropped: &summary.record_dropped_spans,
         counted_drops: summary.record_dropped,
     };
     check_recording(
@@ -356,8 +357,8 @@ fn soak_walk(
 struct Received<'a> {
     /// Every sample the loop's observers were handed, in order: its stream and stamp.
     samples: &'a [(Stream, i64)],
-    /// Spans in which the recorder's disk was full (and it may have dropped samples).
-    disk_full: &'a [(Time, Time)],
+    /// The runs of samples the loop dropped from the recording (first and last stamp).
+    dropped: &'a [(Time, Time)],
     /// Samples and commands the loop counted as dropped from the recording.
     counted_drops: u64,
 }
@@ -452,7 +453,7 @@ fn check_recording(
             continue;
         }
         let within = |&(a, b): &(Time, Time)| us >= micros(a) && us <= micros(b);
-        if received.disk_full.iter().any(within) {
+        if received.dropped.iter().any(within) {
             dropped += 1;
         } else {
             lost.push((stream, us as f64 * 1e-6));
@@ -475,7 +476,7 @@ fn check_recording(
     }
     if dropped > received.counted_drops {
         report.problems.push(format!(
-            "{name}: {dropped} samples missing while the disk was full, {} drops counted",
+            "{name}: {dropped} samples missing where the loop dropped, {} drops counted",
             received.counted_drops
         ));
     }
@@ -491,6 +492,39 @@ fn check_recording(
         Err(e) => report
             .problems
             .push(format!("{name}: the recording does not replay: {e}")),
+    }
+}
+
+/// Every run of drops from the recording started while the recorder's disk was full (with its
+/// first sample stamped at most a simulator slice before the disk filled), and ended within
+/// [`RESUME_BOUND_S`] of it clearing.
+fn check_drops(
+    name: &str,
+    dropped: &[(Time, Time)],
+    disk_full: &[(Time, Time)],
+    report: &mut SoakReport,
+) {
+    // The simulator is read a slice at a time, and the fault strikes when a slice is read: the
+    // samples of that slice stamped before it are handed on after it.
+    let early = micros(SLICE_S);
+    for &(first, last) in dropped {
+        let Some(&(_, cleared)) = disk_full
+            .iter()
+            .find(|&&(a, b)| micros(first) >= micros(a) - early && micros(first) <= micros(b))
+        else {
+            report.problems.push(format!(
+                "{name}: samples from {first:.3} s to {last:.3} s dropped from the recording with the disk not full"
+            ));
+            continue;
+        };
+        let after = last - cleared;
+        report.worst_record_drop_after_disk_s = report.worst_record_drop_after_disk_s.max(after);
+        if after > RESUME_BOUND_S {
+            report.problems.push(format!(
+                "{name}: the recording dropped samples until {last:.3} s, {:.0} ms after the disk cleared",
+                1e3 * after
+            ));
+        }
     }
 }
 
