@@ -170,7 +170,7 @@ fn finish(args: &DeployArgs, writer: Option<DatasetWriter>, summary: &DeploySumm
     }
     if let Some(e) = &summary.record_error {
         println!(
-            "recording: writes failed {} times and were retried; the last error: {e}",
+            "recording: the disk failed {} times; the recorder retried until it took the writes again (last error: {e})",
             summary.record_stalls
         );
     }
