@@ -1,5 +1,7 @@
 //! Whole simulated runs: users on the obstacle course, reproducibility, and the recording.
 
+mod common;
+
 use rollator::config::Calibration;
 use rollator::dataset::Dataset;
 use rollator::sensors::Sample;
@@ -48,23 +50,15 @@ fn an_impaired_user_without_brakes_collides_sometimes() {
 }
 
 fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                out.push((
-                    p.strip_prefix(dir).unwrap().display().to_string(),
-                    std::fs::read(&p).unwrap(),
-                ));
-            }
-        }
-    }
-    out.sort();
-    out
+    common::files_under(dir)
+        .into_iter()
+        .map(|f| {
+            (
+                f.display().to_string(),
+                std::fs::read(dir.join(&f)).unwrap(),
+            )
+        })
+        .collect()
 }
 
 #[test]

@@ -47,26 +47,38 @@ fn course_walker(duration_s: f64) -> (SimSource, Pipeline) {
     (SimSource::new(sim), pipeline)
 }
 
-fn quiet() -> impl FnMut(&str) {
-    |_: &str| {}
+/// The walker's loop without tags or a status line.
+fn walk<'a>(
+    io: &mut dyn WalkerIo,
+    pipeline: &mut Pipeline,
+    brake: bool,
+    record: Option<&'a mut DatasetWriter>,
+    observers: Vec<&'a mut dyn Observer>,
+) -> DeploySummary {
+    let mut status = |_: &str| {};
+    // Reborrowed for this run: the options tie every borrow to the local status line.
+    let observers = observers
+        .into_iter()
+        .map(|o| -> &mut dyn Observer { o })
+        .collect();
+    run(
+        io,
+        pipeline,
+        DeployOptions {
+            brake,
+            record,
+            tags: None,
+            status: &mut status,
+            observers,
+        },
+    )
+    .unwrap()
 }
 
 #[test]
 fn a_simulated_walk_brakes_and_ends_released() {
     let (mut io, mut pipeline) = walker(Faults::default(), 12.0);
-    let mut status = quiet();
-    let s = run(
-        &mut io,
-        &mut pipeline,
-        DeployOptions {
-            brake: true,
-            record: None,
-            tags: None,
-            status: &mut status,
-            observers: Vec::new(),
-        },
-    )
-    .unwrap();
+    let s = walk(&mut io, &mut pipeline, true, None, Vec::new());
     assert!(s.walk.frames > 200, "{s:?}");
     assert!(
         s.walk.braking_frames > 10,
@@ -86,19 +98,7 @@ fn record_only_never_brakes_and_records_every_frame() {
     let dir = tempfile::tempdir().unwrap();
     let mut rec =
         DatasetWriter::create(dir.path(), &crate::dataset::DatasetConfig::default()).unwrap();
-    let mut status = quiet();
-    let s = run(
-        &mut io,
-        &mut pipeline,
-        DeployOptions {
-            brake: false,
-            record: Some(&mut rec),
-            tags: None,
-            status: &mut status,
-            observers: Vec::new(),
-        },
-    )
-    .unwrap();
+    let s = walk(&mut io, &mut pipeline, false, Some(&mut rec), Vec::new());
     let stats = rec.finish().unwrap();
     assert_eq!(s.walk.braking_frames, 0);
     assert_eq!(stats.depth as u64, s.walk.frames, "{stats:?}");
@@ -168,19 +168,7 @@ fn a_device_that_disappears_ends_the_walk_with_the_error_and_the_brakes_released
         },
         8.0,
     );
-    let mut status = quiet();
-    let s = run(
-        &mut io,
-        &mut pipeline,
-        DeployOptions {
-            brake: true,
-            record: None,
-            tags: None,
-            status: &mut status,
-            observers: Vec::new(),
-        },
-    )
-    .unwrap();
+    let s = walk(&mut io, &mut pipeline, true, None, Vec::new());
     let e = s.walk.ended_by.expect("the walk says why it ended");
     assert!(e.contains("board is gone"), "{e}");
     // The release could not reach a board that is gone; the simulated brakes keep the last
@@ -225,19 +213,7 @@ fn a_lost_board_link_releases_the_brakes_and_braking_resumes_when_it_is_back() {
         }
     }
     let mut steps = Steps(Vec::new());
-    let mut status = quiet();
-    let summary = run(
-        &mut io,
-        &mut pipeline,
-        DeployOptions {
-            brake: true,
-            record: None,
-            tags: None,
-            status: &mut status,
-            observers: vec![&mut steps],
-        },
-    )
-    .unwrap();
+    let summary = walk(&mut io, &mut pipeline, true, None, vec![&mut steps]);
     assert!(summary.walk.ended_by.is_none(), "{summary:?}");
     let episodes = io.episodes();
     let braking = episodes.iter().filter(|e| e.braking_at_start).count();
@@ -315,19 +291,13 @@ fn a_full_disk_never_stops_the_braking_and_the_recording_keeps_before_and_after(
         encoders: Vec::new(),
         braking_while_full: 0,
     };
-    let mut status = quiet();
-    let s = run(
+    let s = walk(
         &mut io,
         &mut pipeline,
-        DeployOptions {
-            brake: true,
-            record: Some(&mut rec),
-            tags: None,
-            status: &mut status,
-            observers: vec![&mut filler],
-        },
-    )
-    .unwrap();
+        true,
+        Some(&mut rec),
+        vec![&mut filler],
+    );
     rec.finish().unwrap();
     assert!(s.walk.ended_by.is_none(), "{s:?}");
     assert!(s.record_stalls >= 1, "{s:?}");
