@@ -61,6 +61,17 @@ fn a_short_sweep_writes_a_table_that_agrees_with_its_json() {
         &std::fs::read_to_string(dir.path().join("localization.json")).unwrap(),
     )
     .unwrap();
+    // What it cost is apart, so that the results are the same bits on every run.
+    assert!(!md.contains("wall") && !md.contains("time median"), "{md}");
+    let text = std::fs::read_to_string(dir.path().join("localization.json")).unwrap();
+    assert!(!text.contains("wall_s") && !text.contains("localizer_s"));
+    let timing: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("localization.timing.json")).unwrap(),
+    )
+    .unwrap();
+    assert!(timing["cases"][0]["walks"][0]["wall_s"].as_f64().unwrap() > 0.0);
+    let cost = std::fs::read_to_string(dir.path().join("localization.timing.md")).unwrap();
+    assert!(cost.contains("| fastslam2 |"), "{cost}");
     let cases = json["cases"].as_array().unwrap();
     assert_eq!(cases.len(), 1);
     let case = &cases[0];
@@ -125,7 +136,7 @@ fn a_short_sweep_writes_a_table_that_agrees_with_its_json() {
             assert!(line.contains(&format!("{a:.3} (x")), "{line}");
         }
         // The targets: dead reckoning has none, the others theirs, as a column.
-        let targets = &row[11];
+        let targets = &row[10];
         match name {
             "dead-reckoning" => assert_eq!(targets, "-"),
             "fastslam2" => assert!(targets.contains("ATE <= DR/3 every seed"), "{targets}"),

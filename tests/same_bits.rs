@@ -145,7 +145,8 @@ fn a_run_with_the_tag_detector_on_its_thread_is_reproducible() {
     }
 }
 
-/// Every file under `dir` (relative path and bytes), but the wall-clock files (`*.timing.json`):
+/// Every file under `dir` (relative path and bytes), but the wall-clock files (`*.timing.json`,
+/// `*.timing.md`):
 /// what a run measured about this machine is never the same twice.
 fn results_under(dir: &Path) -> Vec<(String, Vec<u8>)> {
     fn walk(root: &Path, dir: &Path, out: &mut Vec<(String, Vec<u8>)>) {
@@ -157,7 +158,7 @@ fn results_under(dir: &Path) -> Vec<(String, Vec<u8>)> {
         for p in entries {
             if p.is_dir() {
                 walk(root, &p, out);
-            } else if !p.to_string_lossy().ends_with(".timing.json") {
+            } else if !p.to_string_lossy().contains(".timing.") {
                 let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
                 out.push((rel, std::fs::read(&p).unwrap()));
             }
@@ -295,5 +296,26 @@ fn the_course_experiment_writes_the_same_bits_on_one_thread_and_two() {
         &["--threads", "1"],
         &["--threads", "2"],
         &["course-thesis.md", "course-thesis.json"],
+    );
+}
+
+#[test]
+fn the_localization_experiment_writes_the_same_bits_on_one_thread_and_two() {
+    same_bits_twice(
+        &[
+            "experiment",
+            "localization",
+            "--sweep",
+            "b",
+            "--seeds",
+            "2",
+            "--duration",
+            "8",
+            "--localizers",
+            "fastslam2,scan-matching",
+        ],
+        &["--threads", "1"],
+        &["--threads", "2"],
+        &["localization.md", "localization.json"],
     );
 }

@@ -70,7 +70,8 @@ pub enum Which {
     /// The localization sweeps (issue 14): every localizer on seeded walks of the obstacle course
     /// in mapping mode, dead reckoning driving and the others as shadows on the same frames.
     /// Writes localization.md (median, worst and every seed, the targets checked),
-    /// localization.json and the worst seed's maps side by side.
+    /// localization.json, what it cost (localization.timing.md, .timing.json) and the worst
+    /// seed's maps side by side.
     Localization {
         /// Which sweep: a (no braking, clean and dusty floors, 90 s), b (open-loop braking on
         /// dead reckoning, dusty floor, 180 s) or both.
@@ -303,7 +304,7 @@ fn run_localization(
     bar.finish_and_clear();
     print!("{}", std::fs::read_to_string(out.join("localization.md"))?);
     println!(
-        "wrote {}: localization.md, localization.json, {}",
+        "wrote {}: localization.md, localization.json, localization.timing.md (what it cost), {}",
         out.display(),
         report
             .cases

@@ -393,9 +393,19 @@ pub fn run(
         })
     };
     write("localization.md", &md)?;
-    let json =
-        serde_json::to_string_pretty(&report).map_err(|e| ExperimentError::Other(e.to_string()))?;
-    write("localization.json", &(json + "\n"))?;
+    write("localization.timing.md", &timing_markdown(&report))?;
+    // The results apart from what they cost on this machine (the same bits on every run).
+    let json_err = |e: serde_json::Error| ExperimentError::Other(e.to_string());
+    let value = serde_json::to_value(&report).map_err(json_err)?;
+    let (results, timing) = crate::runs::wall_clock::split(value);
+    write(
+        "localization.json",
+        &(serde_json::to_string_pretty(&results).map_err(json_err)? + "\n"),
+    )?;
+    write(
+        "localization.timing.json",
+        &(serde_json::to_string_pretty(&timing).map_err(json_err)? + "\n"),
+    )?;
     Ok(report)
 }
 
@@ -748,10 +758,9 @@ pub fn markdown(report: &Report) -> String {
     let mut md = String::new();
     for case in &report.cases {
         let seeds: Vec<u64> = case.walks.iter().map(|w| w.seed).collect();
-        let wall: Vec<f64> = case.walks.iter().map(|w| w.wall_s).collect();
         let _ = writeln!(
             md,
-            "## Sweep {}, {} floor\n\n{} (dead reckoning drives), {} s, {} user on {}, seeds {}-{}, every localizer mapping (no surveyed tags). Wall time per walk: median {:.0} s, longest {:.0} s.\n",
+            "## Sweep {}, {} floor\n\n{} (dead reckoning drives), {} s, {} user on {}, seeds {}-{}, every localizer mapping (no surveyed tags). What it cost: localization.timing.md.\n",
             case.sweep.name(),
             case.floor,
             if case.controller == "none" {
@@ -764,12 +773,10 @@ pub fn markdown(report: &Report) -> String {
             report.world,
             seeds.first().unwrap_or(&0),
             seeds.last().unwrap_or(&0),
-            median(&wall),
-            worst(&wall),
         );
         let _ = writeln!(
             md,
-            "| localizer | ATE median [m] | ATE worst [m] | x DR median | x DR worst | final error median [m] | final error worst [m] | dragged median [%] | dragged worst [%] | recoveries | localizer time median [s] | targets |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
+            "| localizer | ATE median [m] | ATE worst [m] | x DR median | x DR worst | final error median [m] | final error worst [m] | dragged median [%] | dragged worst [%] | recoveries | targets |\n|---|---|---|---|---|---|---|---|---|---|---|"
         );
         for s in &case.summaries {
             let targets = if s.checks.is_empty() {
@@ -799,7 +806,7 @@ pub fn markdown(report: &Report) -> String {
             };
             let _ = writeln!(
                 md,
-                "| {} | {:.3} | {:.3} | {:.2} | {:.2} | {:.3} | {:.3} | {:.1} | {:.1} | {} | {:.2} | {} |",
+                "| {} | {:.3} | {:.3} | {:.2} | {:.2} | {:.3} | {:.3} | {:.1} | {:.1} | {} | {} |",
                 s.localizer,
                 s.ate_median_m,
                 s.ate_worst_m,
@@ -810,7 +817,6 @@ pub fn markdown(report: &Report) -> String {
                 100.0 * s.dragged_median,
                 100.0 * s.dragged_worst,
                 s.recoveries,
-                s.localizer_s_median,
                 targets
             );
         }
@@ -821,7 +827,7 @@ pub fn markdown(report: &Report) -> String {
             .collect();
         let _ = writeln!(
             md,
-            "\nEvery seed: ATE [m] (x DR), dragged [%]; recoveries where any.\n\n| seed | distance [m] | braking frames | wall [s] | {} |\n|---|---|---|---|{}",
+            "\nEvery seed: ATE [m] (x DR), dragged [%]; recoveries where any.\n\n| seed | distance [m] | braking frames | {} |\n|---|---|---|{}",
             names.join(" | "),
             "---|".repeat(names.len())
         );
@@ -845,11 +851,10 @@ pub fn markdown(report: &Report) -> String {
                 .collect();
             let _ = writeln!(
                 md,
-                "| {} | {:.1} | {} | {:.0} | {} |",
+                "| {} | {:.1} | {} | {} |",
                 w.seed,
                 w.distance_m,
                 w.braking_frames,
-                w.wall_s,
                 cells.join(" | ")
             );
         }
@@ -858,6 +863,27 @@ pub fn markdown(report: &Report) -> String {
             "\nMaps of seed {} (the worst ratio to dead reckoning) side by side: `{}`.\n",
             case.worst_seed, case.picture
         );
+    }
+    md
+}
+
+/// What the sweeps cost on this machine (wall clock, never the same twice): per case the walks'
+/// wall time, per localizer its own time.
+pub fn timing_markdown(report: &Report) -> String {
+    let mut md = String::from("# What the localization sweeps cost (wall clock, this machine)\n");
+    for case in &report.cases {
+        let wall: Vec<f64> = case.walks.iter().map(|w| w.wall_s).collect();
+        let _ = writeln!(
+            md,
+            "\n## Sweep {}, {} floor\n\nWall time per walk: median {:.0} s, longest {:.0} s.\n\n| localizer | its own time per walk, median [s] |\n|---|---|",
+            case.sweep.name(),
+            case.floor,
+            median(&wall),
+            worst(&wall),
+        );
+        for s in &case.summaries {
+            let _ = writeln!(md, "| {} | {:.2} |", s.localizer, s.localizer_s_median);
+        }
     }
     md
 }

@@ -10,5 +10,6 @@ mod picture;
 pub mod record;
 pub mod replay;
 pub mod soak;
+pub mod wall_clock;
 
 pub use picture::{write_dragged_picture, write_map_picture, DraggedScene, MapScene};
