@@ -48,10 +48,13 @@ impl From<FloorArg> for Floor {
 /// default with `#[command(mut_arg("world", |a| a.default_value(...)))]`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct WalkArgs {
-    /// A built-in world (corner, corner-push, obstacle-course, hallway) or a world TOML file.
+    /// A built-in world (corner, corner-push, obstacle-course, thesis-course, hallway) or a world
+    /// TOML file.
     #[arg(long, default_value = "obstacle-course")]
     pub world: String,
-    /// A built-in user (sighted, impaired, blind, tester) or a user TOML file with the same keys.
+    /// A built-in user (sighted, impaired, blind, tester), goggles-CLASS-SEED (the person of that
+    /// seed in the goggles population, CLASS low, middle or high brake compliance) or a user TOML
+    /// file with the same keys.
     #[arg(long, default_value = "impaired")]
     pub user: String,
     #[arg(long, value_enum, default_value = "clean")]
@@ -86,13 +89,28 @@ pub fn user_profile(spec: &str) -> Result<UserProfile> {
     if let Some(p) = UserProfile::builtin(spec) {
         return Ok(p);
     }
+    if let Some(p) = population_member(spec) {
+        return Ok(p);
+    }
     let path = Path::new(spec);
     if !path.exists() {
         bail!(
-            "unknown user `{spec}`: expected sighted, impaired, blind, tester, or a user TOML file"
+            "unknown user `{spec}`: expected sighted, impaired, blind, tester, goggles-CLASS-SEED (a person of the goggles population: CLASS low, middle or high compliance), or a user TOML file"
         );
     }
     Ok(rollator::config::load_toml::<UserProfile>(path)?)
+}
+
+/// `goggles-CLASS-SEED`: the person `experiment course --population CLASS` walks in the trial of
+/// that seed.
+fn population_member(spec: &str) -> Option<UserProfile> {
+    use rollator::sim::population::{ComplianceClass, Population};
+    let rest = spec.strip_prefix("goggles-")?;
+    let (class, seed) = rest.split_once('-')?;
+    let class = ComplianceClass::ALL
+        .into_iter()
+        .find(|c| c.name() == class)?;
+    Some(Population::goggles(class).draw(seed.parse().ok()?))
 }
 
 /// `--tags surveyed|FILE`: FastSLAM localizes on a known tag map, the world's surveyed tags

@@ -3,7 +3,8 @@
 use crate::cli::args::{named, use_known_tags, ConfigArg, FloorArg};
 use anyhow::{Context, Result};
 use rollator::config::{LoadedConfig, LocalizerKind};
-use rollator::experiment::course::Mode;
+use rollator::experiment::course::{Mode, Walkers};
+use rollator::sim::population::ComplianceClass;
 use rollator::sim::simulator::Floor;
 use std::path::PathBuf;
 
@@ -48,9 +49,18 @@ pub enum Which {
         #[arg(long, default_value = "thesis")]
         label: String,
         /// The users' brake compliance (0 = keep steering for the route while braked, 1 = let
-        /// the brakes steer); the impaired profile's 0.8 when not given.
+        /// the brakes steer); the impaired profile's 0.8 when not given, or the population's.
         #[arg(long)]
         compliance: Option<f64>,
+        /// A new person every trial, drawn from the goggles population (the thesis's subjects)
+        /// with this brake compliance class: low Beta(2, 6), middle Beta(6, 6), high Beta(6, 2).
+        /// Without it, the three fixed users impaired-A/B/C.
+        #[arg(long, value_enum)]
+        population: Option<ComplianceClass>,
+        /// The course: obstacle-course (passages of 1.2 m and more) or thesis-course (pinches of
+        /// the thesis's 0.9 m on straight stretches).
+        #[arg(long, default_value = "obstacle-course", value_parser = ["obstacle-course", "thesis-course"])]
+        world: String,
         /// The floor (dusty: braked wheels slip more, and dead reckoning drifts).
         #[arg(long, value_enum, default_value = "clean")]
         floor: FloorArg,
@@ -171,6 +181,8 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
             first_seed,
             label,
             compliance,
+            population,
+            world,
             floor,
             localizer,
             modes,
@@ -189,7 +201,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
             base.localizer.kind = kind;
             let mut calibration = loaded.calibration.clone();
             if let Some(t) = tags {
-                use_known_tags(t, "obstacle-course", &mut base, &mut calibration)?;
+                use_known_tags(t, world, &mut base, &mut calibration)?;
             }
             std::fs::create_dir_all(out)
                 .with_context(|| format!("{}: cannot create", out.display()))?;
@@ -201,8 +213,11 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
                 );
             }
             let floor = Floor::from(*floor);
+            let walkers = population.map_or(Walkers::Fixed, Walkers::Population);
             let protocol = rollator::experiment::course::Protocol {
                 label: label.clone(),
+                world: world.clone(),
+                walkers,
                 trials_per_mode: *trials,
                 first_seed: *first_seed,
                 compliance: *compliance,
@@ -219,12 +234,18 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
             )?;
             bar.finish_and_clear();
             let text = format!(
-                "# Obstacle course, {label} protocol\n\nCommand: `rollator experiment course --trials {trials} --first-seed {first_seed} --label {label}{}{}{}{}{flag}` (users impaired-A/B/C, brake compliance {}, trial i: user i % 3, seed {first_seed} + i, {} floor, {}, 150 s limit{used}).\n\n{md}",
+                "# Obstacle course, {label} protocol\n\nCommand: `rollator experiment course --trials {trials} --first-seed {first_seed} --label {label}{}{}{}{}{}{}{flag}` ({world}, {}; brake compliance {}; trial i: seed {first_seed} + i, {} floor, {}, 150 s limit{used}).\n\n{md}",
+                if world == "obstacle-course" { String::new() } else { format!(" --world {world}") },
+                population.map_or(String::new(), |c| format!(" --population {}", c.name())),
                 compliance.map_or(String::new(), |c| format!(" --compliance {c}")),
                 if floor == Floor::Dusty { " --floor dusty" } else { "" },
                 if kind == LocalizerKind::DeadReckoning { String::new() } else { format!(" --localizer {}{}", kind.name(), tags.as_ref().map_or(String::new(), |t| format!(" --tags {t}"))) },
                 if modes.len() + 1 == Mode::ALL.len() { String::new() } else { format!(" --modes {}", modes.iter().map(|m| m.file_name()).collect::<Vec<_>>().join(",")) },
-                compliance.map_or("0.8 (the profile's)".to_string(), |c| c.to_string()),
+                walkers.describe(),
+                compliance.map_or(
+                    if population.is_some() { "drawn per person".to_string() } else { "0.8 (the profile's)".to_string() },
+                    |c| c.to_string()
+                ),
                 if floor == Floor::Dusty { "dusty" } else { "clean" },
                 kind.name(),
             );

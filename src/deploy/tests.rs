@@ -228,7 +228,12 @@ fn a_lost_board_link_releases_the_brakes_and_braking_resumes_when_it_is_back() {
             .iter()
             .find(|(t, normal)| *normal && *t > e.end)
             .map(|(t, _)| t - e.end);
-        assert!(back.is_some_and(|b| b < 0.2), "{e:?}: back after {back:?}");
+        // Back within 0.2 s, unless the walk was over by then (the user arrived).
+        let last = steps.0.last().map_or(0.0, |s| s.0);
+        assert!(
+            back.is_some_and(|b| b < 0.2) || (back.is_none() && e.end + 0.2 > last),
+            "{e:?}: back after {back:?} (last frame {last})"
+        );
         // Nothing the loop commanded while the link was down counts as applied.
         assert!(
             !steps

@@ -6,6 +6,7 @@ use super::stats::{poisson_interval, poisson_rate_test};
 use super::{individual, run_trials, Trial, TrialResult};
 use crate::config::{Calibration, ControllerKind, RunConfig};
 use crate::plot::{plot_map, Marker, PlotError, Series, PALETTE};
+use crate::sim::population::{ComplianceClass, Population};
 use crate::sim::simulator::Floor;
 use crate::sim::user::UserProfile;
 use crate::sim::world::World;
@@ -122,10 +123,48 @@ pub fn users() -> [UserProfile; 3] {
     ]
 }
 
+/// Who walks the trials.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Walkers {
+    /// The three fixed individuals of [`users`], trial i by user i % 3.
+    Fixed,
+    /// A new person every trial, trial i the individual of its seed in
+    /// [`Population::goggles`] with this compliance class.
+    Population(ComplianceClass),
+}
+
+impl Walkers {
+    /// Who walks the trial with `seed`, the `index`th of its mode.
+    pub fn user(self, index: usize, seed: u64) -> UserProfile {
+        match self {
+            Walkers::Fixed => users()[index % 3].clone(),
+            Walkers::Population(class) => Population::goggles(class).draw(seed),
+        }
+    }
+
+    /// For tables and headers.
+    pub fn describe(self) -> String {
+        match self {
+            Walkers::Fixed => "users impaired-A/B/C, trial i by user i % 3".into(),
+            Walkers::Population(c) => {
+                let (a, b) = c.beta();
+                format!(
+                    "a new person every trial, drawn from the goggles population by the trial's seed, {} compliance (Beta({a}, {b}))",
+                    c.name()
+                )
+            }
+        }
+    }
+}
+
 /// How many trials, from which seed, under which name.
 #[derive(Debug, Clone)]
 pub struct Protocol {
     pub label: String,
+    /// The built-in world walked: `obstacle-course` (passages of 1.2 m and more) or
+    /// `thesis-course` (pinches of the thesis's 0.9 m).
+    pub world: String,
+    pub walkers: Walkers,
     pub trials_per_mode: usize,
     pub first_seed: u64,
     /// Overrides the users' brake compliance (0 = keeps steering for the route while braked,
@@ -141,6 +180,8 @@ impl Protocol {
     pub fn thesis() -> Self {
         Protocol {
             label: "thesis".into(),
+            world: "obstacle-course".into(),
+            walkers: Walkers::Fixed,
             trials_per_mode: 10,
             first_seed: 1,
             compliance: None,
@@ -172,23 +213,22 @@ pub fn run(
         protocol.first_seed,
         protocol.label.as_str(),
     );
-    let mut users = users();
-    if let Some(c) = protocol.compliance {
-        for u in &mut users {
-            u.brake_compliance = c.clamp(0.0, 1.0);
-        }
-    }
     let modes = protocol.all_modes();
     let mut all = Vec::new();
     for &mode in &modes {
         for i in 0..trials {
             let mut config = base.clone();
             mode.configure(&mut config);
+            let seed = first_seed + i as u64;
+            let mut user = protocol.walkers.user(i, seed);
+            if let Some(c) = protocol.compliance {
+                user.brake_compliance = c.clamp(0.0, 1.0);
+            }
             all.push(Trial {
-                world: "obstacle-course".into(),
-                user: users[i % 3].clone(),
+                world: protocol.world.clone(),
+                user,
                 floor: protocol.floor,
-                seed: first_seed + i as u64,
+                seed,
                 duration_s: 150.0,
                 config,
             });
@@ -220,6 +260,7 @@ pub fn run(
         });
         plot_mode(
             &out.join(format!("course-{label}-{}.png", mode.file_name())),
+            &protocol.world,
             mode.name(),
             rs,
         )?;
@@ -271,8 +312,13 @@ pub fn run(
 }
 
 /// All of a mode's paths over the room, collisions as crosses (red wheel, orange side, purple front).
-fn plot_mode(file: &Path, mode: &str, rs: &[TrialResult]) -> Result<(), PlotError> {
-    let world = World::builtin("obstacle-course").map_err(|e| PlotError {
+fn plot_mode(
+    file: &Path,
+    world_name: &str,
+    mode: &str,
+    rs: &[TrialResult],
+) -> Result<(), PlotError> {
+    let world = World::builtin(world_name).map_err(|e| PlotError {
         file: file.display().to_string(),
         message: e.to_string(),
     })?;
@@ -301,7 +347,7 @@ fn plot_mode(file: &Path, mode: &str, rs: &[TrialResult]) -> Result<(), PlotErro
         .collect();
     let total: usize = rs.iter().map(|r| r.summary.collisions()).sum();
     let title = format!(
-        "obstacle course, {mode}: {} trials, {total} collision events",
+        "{world_name}, {mode}: {} trials, {total} collision events",
         rs.len()
     );
     plot_map(file, &title, &occupied, truth.cell_m, &series, &markers)

@@ -438,7 +438,10 @@ impl CollisionTracker {
             c.speed_change = c
                 .speed_change
                 .min(dir * motion.speed - c.speed_before.abs());
-            let turned = motion.heading - c.heading_before - c.yaw_rate_before * (t - c.t);
+            // The turn it was making, carried on over the window at most (a contact held for
+            // minutes must not extrapolate it for minutes), and compared as an angle.
+            let expected = c.heading_before + c.yaw_rate_before * (t - c.t).min(rules.window_s);
+            let turned = crate::geometry::angle_diff(motion.heading, expected);
             if turned.abs() > c.heading_change.abs() {
                 c.heading_change = turned;
             }
@@ -717,6 +720,37 @@ mod tests {
         // 1 s apart, but the second 1.2 m along the obstacle: two.
         assert_eq!(stop_at(&[1.0, 2.0], |t| 1.2 * t).tally().events(), 2);
         assert_eq!(stop_at(&[1.0, 2.0], |t| 0.5 * t).tally().events(), 1);
+    }
+
+    #[test]
+    fn a_long_contact_measures_its_turn_over_the_window_only() {
+        // Turning at 0.7 rad/s into a wall that then holds the walker still for 10 s: the turn it
+        // was making is carried on for the 0.5 s window, not for the 10 s (that read 7 rad).
+        let held = drive(12.0, |t| {
+            let h = 0.7 * t.min(1.0);
+            let speed = if t < 1.0 { 0.5 } else { 0.0 };
+            (
+                (0.5 * t.min(1.0), 0.0),
+                moving(speed, h, if t < 1.0 { 0.7 } else { 0.0 }),
+                (1.0..11.0).contains(&t).then(|| touch(FRONT, 0)),
+            )
+        });
+        let c = &held.contacts()[0];
+        assert!(
+            (c.heading_change + 0.7 * EFFECT_WINDOW_S).abs() < 0.02,
+            "{}",
+            c.heading_change
+        );
+        // Headings either side of +-pi are a small turn, not a whole one.
+        let across = drive(2.0, |t| {
+            let h = std::f64::consts::PI - 0.05 + if t > 1.05 { 0.1 } else { 0.0 };
+            (
+                (0.5 * t, 0.0),
+                moving(0.5, crate::geometry::wrap_angle(h), 0.0),
+                (1.0..1.1).contains(&t).then(|| touch(FRONT, 0)),
+            )
+        });
+        assert!((across.contacts()[0].heading_change - 0.1).abs() < 1e-6);
     }
 
     #[test]

@@ -15,6 +15,7 @@ pub mod floor;
 pub mod inject;
 pub mod kinect;
 pub mod kinematic;
+pub mod population;
 pub mod scene;
 pub mod simulator;
 pub mod source;

@@ -201,6 +201,8 @@ pub struct Simulator {
     encoder_buf: Vec<EncoderReading>,
     contacts: Vec<world::Contact>,
     touches: Vec<Touch>,
+    /// Where the walker last touched something (walker frame, the mean of that step's touches).
+    last_touch: Option<Vector2<f64>>,
 }
 
 impl Simulator {
@@ -319,6 +321,7 @@ impl Simulator {
             encoder_buf: Vec::new(),
             contacts: Vec::new(),
             touches: Vec::new(),
+            last_touch: None,
         })
     }
 
@@ -401,6 +404,7 @@ impl Simulator {
             brake_left: self.brakes.left,
             brake_right: self.brakes.right,
             in_contact: self.tracker.in_contact(),
+            contact_at: self.last_touch.filter(|_| self.tracker.in_contact()),
         };
         let push = self.user.push(&feel, &Sight(&self.world));
         self.walker.step(
@@ -423,6 +427,8 @@ impl Simulator {
             });
         }
         if !self.touches.is_empty() {
+            let n = self.touches.len() as f64;
+            self.last_touch = Some(self.touches.iter().map(|t| t.point).sum::<Vector2<f64>>() / n);
             let keep_t = self.walker.state().t;
             *self.walker.state_mut() = WalkerState {
                 t: keep_t,

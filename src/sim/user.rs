@@ -47,6 +47,25 @@ pub struct UserProfile {
     /// How far, sideways, the route the user remembers strays from the real one (amplitude of a
     /// smooth random offset along the path). Sight corrects it; without sight it stays.
     pub route_memory_error_m: f64,
+    /// Half the width of the corridor ahead the user checks for things in the way. The default,
+    /// 0.15 m, is well inside the walker's front (0.69 m): keeping clear of what is beside the path
+    /// is left to route following. The goggles population guards the frame's width, 0.3 m; no one
+    /// guards the rear wheels, which stick out 6.5 cm beyond it, behind the user's hands.
+    #[serde(default = "default_guard_half_width_m")]
+    pub guard_half_width_m: f64,
+    /// The shorter wavelength of the remembered route's sideways error (the longer is 4 m). The
+    /// default, 1.7 m, swings the heading by about 10 degrees at 0.12 m of error; a person who
+    /// misremembers where a passage is drifts more slowly.
+    #[serde(default = "default_route_memory_wavelength_m")]
+    pub route_memory_wavelength_m: f64,
+}
+
+fn default_route_memory_wavelength_m() -> f64 {
+    1.7
+}
+
+fn default_guard_half_width_m() -> f64 {
+    0.15
 }
 
 impl UserProfile {
@@ -68,6 +87,8 @@ impl UserProfile {
             steer_damping_n_s_per_rad: 30.0,
             lookahead_m: 0.7,
             route_memory_error_m: 0.0,
+            guard_half_width_m: default_guard_half_width_m(),
+            route_memory_wavelength_m: default_route_memory_wavelength_m(),
         }
     }
 
@@ -163,6 +184,13 @@ impl Validate for UserProfile {
         v.non_negative("steer_damping_n_s_per_rad", self.steer_damping_n_s_per_rad);
         v.within("lookahead_m", self.lookahead_m, 0.1, 5.0);
         v.within("route_memory_error_m", self.route_memory_error_m, 0.0, 1.0);
+        v.within("guard_half_width_m", self.guard_half_width_m, 0.0, 1.0);
+        v.within(
+            "route_memory_wavelength_m",
+            self.route_memory_wavelength_m,
+            0.5,
+            50.0,
+        );
     }
 }
 
@@ -193,14 +221,19 @@ pub struct UserFeel {
     pub brake_right: f64,
     /// The walker is touching something.
     pub in_contact: bool,
+    /// Where the walker last touched something, walker frame (x forward from the rear axle, y
+    /// left): a person feels which side they bumped.
+    pub contact_at: Option<Vector2<f64>>,
 }
 
 /// Where the user is in their walk.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum UserPhase {
     Walking,
-    /// Backing off after bumping into something.
+    /// Backing off after bumping into something, turning away from it.
     BackingOff,
+    /// Turning, nearly on the spot, back toward the route before walking on.
+    Reorienting,
     /// The last waypoint is reached.
     Arrived,
 }
@@ -213,8 +246,17 @@ pub struct SimUser {
     /// Index of the route segment being walked (from waypoint k to k + 1).
     segment: usize,
     phase: UserPhase,
+    back_off_started: f64,
     back_off_until: f64,
     back_off_turn: f64,
+    /// Backing off would not move the walker: it is pushed on, out of the contact.
+    push_out: bool,
+    reorient_until: f64,
+    /// Room given to what was bumped: the aim is moved this far to the side away from it (m, left
+    /// positive), less and less over `GIVE_ROOM_FOR_M` of walking.
+    room: f64,
+    room_left_m: f64,
+    last_pos: Option<Vector2<f64>>,
     /// Perceived avoidance headings, delayed by the reaction time.
     seen: VecDeque<(f64, f64)>,
     rng: ChaCha8Rng,
@@ -240,17 +282,29 @@ const LOOK_PERIOD_S: f64 = 0.05;
 /// Candidate directions per look, spread over +-`MAX_OFFSET_RAD` about the route's direction.
 const CANDIDATES: usize = 13;
 const MAX_OFFSET_RAD: f64 = 1.0;
-/// Half the corridor the user checks for things in the way (inside the walker's outline: keeping
-/// clear of what is beside the path is the route following's job).
-const CORRIDOR_HALF_WIDTH_M: f64 = 0.15;
 /// How far ahead a direction must look clear.
 const NEEDED_CLEARANCE_M: f64 = 0.8;
+/// After a bump: how long the user pulls the walker back (about 0.15-0.25 m at their push), the
+/// longest they then turn toward the route before walking on, how far they then keep to the side
+/// away from what they bumped, and by how much more with every bump on that side (at most
+/// `GIVE_ROOM_MAX_M`): a person who bumped a thing knows it is there.
+const BACK_OFF_S: f64 = 0.8;
+/// Backing off that has not moved the walker this long, in contact, means it is pinned.
+const PINNED_S: f64 = 0.3;
+const REORIENT_MAX_S: f64 = 2.0;
+const REORIENTED_RAD: f64 = 0.15;
+const GIVE_ROOM_FOR_M: f64 = 2.0;
+const GIVE_ROOM_M: f64 = 0.08;
+const GIVE_ROOM_MAX_M: f64 = 0.3;
+/// A touch this far off the centre line is on a side; nearer, it is ahead.
+const SIDE_TOUCH_M: f64 = 0.1;
 
 /// The route as a user remembers it: each point moved sideways by a smooth random offset along
-/// the path (two sinusoids of random phase, wavelengths 4 m and 1.7 m).
+/// the path (two sinusoids of random phase, wavelengths 4 m and `short_wavelength` m).
 fn remembered_route(
     route: &[Vector2<f64>],
     amplitude: f64,
+    short_wavelength: f64,
     rng: &mut ChaCha8Rng,
 ) -> Vec<Vector2<f64>> {
     let phases: [f64; 2] = [
@@ -283,7 +337,7 @@ fn remembered_route(
         let offset = amplitude
             * fade
             * (0.6 * (2.0 * PI * s / 4.0 + phases[0]).sin()
-                + 0.4 * (2.0 * PI * s / 1.7 + phases[1]).sin());
+                + 0.4 * (2.0 * PI * s / short_wavelength + phases[1]).sin());
         out.push(route[i] + offset * normal);
     }
     out
@@ -294,14 +348,25 @@ impl SimUser {
     pub fn new(profile: UserProfile, route: Vec<Vector2<f64>>, seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let profile = profile.individual(&mut rng);
-        let route = remembered_route(&route, profile.route_memory_error_m, &mut rng);
+        let route = remembered_route(
+            &route,
+            profile.route_memory_error_m,
+            profile.route_memory_wavelength_m,
+            &mut rng,
+        );
         SimUser {
             profile,
             route,
             segment: 0,
             phase: UserPhase::Walking,
+            back_off_started: 0.0,
             back_off_until: 0.0,
             back_off_turn: 0.0,
+            push_out: false,
+            reorient_until: 0.0,
+            room: 0.0,
+            room_left_m: 0.0,
+            last_pos: None,
             seen: VecDeque::new(),
             rng,
             noise: Normal::new(0.0, 1.0).expect("unit normal"),
@@ -446,7 +511,8 @@ impl SimUser {
             let dir = Vector2::new(heading.cos(), heading.sin());
             let side = Vector2::new(-dir.y, dir.x);
             let mut free = range;
-            for lateral in [-CORRIDOR_HALF_WIDTH_M, 0.0, CORRIDOR_HALF_WIDTH_M] {
+            let half = self.profile.guard_half_width_m;
+            for lateral in [-half, -0.5 * half, 0.0, 0.5 * half, half] {
                 if let Some(d) = world.free_distance(eyes + lateral * side, dir, range) {
                     let seen = d
                         * (1.0 + self.profile.perception_noise * self.noise.sample(&mut self.rng));
@@ -474,28 +540,80 @@ impl SimUser {
         }
     }
 
+    /// A bump: pull back and turn away from where it was felt (a touch ahead: toward the route, or
+    /// either way if the route is straight on), then give it room.
+    fn start_back_off(&mut self, feel: &UserFeel) {
+        self.phase = UserPhase::BackingOff;
+        self.back_off_started = feel.t;
+        self.back_off_until = feel.t + BACK_OFF_S;
+        self.push_out = false;
+        let side = feel.contact_at.map_or(0.0, |c| c.y);
+        self.back_off_turn = if side.abs() >= SIDE_TOUCH_M {
+            // A positive turn yaws the walker left: away from a touch on the right.
+            -side.signum()
+        } else {
+            let here = feel.pose.translation();
+            let aim = self.point_along(here, self.profile.lookahead_m) - here;
+            let towards = angle_diff(aim.y.atan2(aim.x), feel.pose.heading);
+            if towards.abs() > 0.05 {
+                towards.signum()
+            } else if self.rng.random_bool(0.5) {
+                1.0
+            } else {
+                -1.0
+            }
+        };
+        if side.abs() >= SIDE_TOUCH_M {
+            let away = -side.signum();
+            let before = if self.room_left_m > 0.0 && self.room * away > 0.0 {
+                self.room.abs() * self.room_left_m / GIVE_ROOM_FOR_M
+            } else {
+                0.0
+            };
+            self.room = away * (before + GIVE_ROOM_M).min(GIVE_ROOM_MAX_M);
+            self.room_left_m = GIVE_ROOM_FOR_M;
+        }
+    }
+
     /// The user's handle forces at this instant.
     pub fn push(&mut self, feel: &UserFeel, world: &dyn ObstacleSense) -> UserPush {
-        if feel.in_contact && self.phase == UserPhase::Walking {
-            // Bumped into something: back off and turn away, as a person does.
-            self.phase = UserPhase::BackingOff;
-            self.back_off_until = feel.t + 0.8;
-            self.back_off_turn = if self.rng.random_bool(0.5) { 1.0 } else { -1.0 };
+        let here = feel.pose.translation();
+        if let Some(last) = self.last_pos.replace(here) {
+            self.room_left_m = (self.room_left_m - (here - last).norm()).max(0.0);
+        }
+        if feel.in_contact && matches!(self.phase, UserPhase::Walking | UserPhase::Reorienting) {
+            self.start_back_off(feel);
         }
         if self.phase == UserPhase::BackingOff {
             if feel.t >= self.back_off_until {
-                self.phase = UserPhase::Walking;
+                self.phase = UserPhase::Reorienting;
+                self.reorient_until = feel.t + REORIENT_MAX_S;
             } else {
+                // Pinned: pulling back only presses the walker on (a rear wheel caught on what it
+                // was passing); push on instead, steering away from it.
+                if feel.in_contact
+                    && feel.speed.abs() < 0.02
+                    && feel.t - self.back_off_started >= PINNED_S
+                {
+                    self.push_out = true;
+                }
                 let p = &self.profile;
-                let back = -0.3 * p.max_push_n;
-                let turn = 0.3 * p.steer_gain_n_per_rad * self.back_off_turn;
+                let (back, turn) = if self.push_out {
+                    (
+                        0.3 * p.max_push_n,
+                        0.3 * p.steer_gain_n_per_rad * self.back_off_turn,
+                    )
+                } else {
+                    // Backing straight: a turn while backing swings the front, in a tight place,
+                    // into what is on the other side, and the wheels into what they touch.
+                    (-0.3 * p.max_push_n, 0.0)
+                };
                 return UserPush {
                     left_n: 0.5 * (back - turn),
                     right_n: 0.5 * (back + turn),
                 };
             }
         }
-        let here = feel.pose.translation();
         if !self.advance_route(here) {
             self.phase = UserPhase::Arrived;
             // Hold the walker back to a stop.
@@ -506,7 +624,12 @@ impl SimUser {
                 right_n: 0.5 * f,
             };
         }
-        let aim = self.point_along(here, self.profile.lookahead_m);
+        let mut aim = self.point_along(here, self.profile.lookahead_m);
+        if self.room_left_m > 0.0 {
+            // Keep to the side away from what was bumped, less and less as the walk goes on.
+            let left = Vector2::new(-feel.pose.heading.sin(), feel.pose.heading.cos());
+            aim += left * (self.room * self.room_left_m / GIVE_ROOM_FOR_M);
+        }
         let to_aim = aim - here;
         let route_heading = to_aim.y.atan2(to_aim.x);
         if feel.t - self.last_look >= LOOK_PERIOD_S {
@@ -537,10 +660,18 @@ impl SimUser {
             * (p.steer_gain_n_per_rad * error + p.steer_damping_n_s_per_rad * yaw_rate_wanted)
             - p.steer_damping_n_s_per_rad * feel.yaw_rate;
         // Slow down for turns ahead and for what is seen in the way.
-        let target = p.preferred_speed_m_per_s
+        let mut target = p.preferred_speed_m_per_s
             * (1.0 - 0.6 * (turn_ahead / (PI / 2.0)).min(1.0))
             * (1.0 - 0.5 * (error.abs() / (PI / 2.0)).min(1.0))
             * (1.0 - 0.5 * avoid.abs().min(1.0));
+        if self.phase == UserPhase::Reorienting {
+            if error.abs() < REORIENTED_RAD || feel.t >= self.reorient_until {
+                self.phase = UserPhase::Walking;
+            } else {
+                // Nearly on the spot: a creep while the heading comes round.
+                target = target.min(0.15);
+            }
+        }
         // Proportional push plus what the user has learned it takes to keep going (integral action,
         // limited to what they can give), so the walker's friction is overcome without a model of it.
         let dt = if self.last_t.is_finite() {
@@ -601,6 +732,7 @@ mod tests {
             brake_left: 0.0,
             brake_right: 0.0,
             in_contact: false,
+            contact_at: None,
         }
     }
 
@@ -668,6 +800,97 @@ mod tests {
         u.push(&f, &Empty);
         assert_eq!(u.phase(), UserPhase::Arrived);
         assert_eq!(u.progress(), 1.0);
+    }
+
+    #[test]
+    fn after_a_bump_the_user_backs_off_straight_turns_back_and_gives_it_room() {
+        for (side, away) in [(0.4, -1.0), (-0.4, 1.0)] {
+            let mut u = SimUser::new(UserProfile::sighted(), straight_route(), 1);
+            let pose = Pose2::new(3.0, 0.0, 0.0);
+            let mut f = feel(0.0, pose);
+            f.in_contact = true;
+            f.contact_at = Some(Vector2::new(0.0, side));
+            let back = u.push(&f, &Empty);
+            assert_eq!(u.phase(), UserPhase::BackingOff);
+            assert!(back.left_n + back.right_n < 0.0, "pulls back: {back:?}");
+            // Straight back: a turn would swing the wheels into what they touch.
+            assert!((back.right_n - back.left_n).abs() < 1e-9, "{back:?}");
+            // Backed off, out of contact, turned a little: it turns back toward the route (the
+            // yaw torque, right handle minus left, toward the route).
+            let turned = Pose2::new(2.8, 0.0, -0.4 * side.signum());
+            u.push(&feel(0.5, turned), &Empty);
+            assert_eq!(u.phase(), UserPhase::BackingOff);
+            let mut creep = feel(BACK_OFF_S + 0.01, turned);
+            creep.speed = 0.0;
+            let f = u.push(&creep, &Empty);
+            assert_eq!(u.phase(), UserPhase::Reorienting);
+            assert!(
+                (f.right_n - f.left_n) * side > 0.0,
+                "steers back toward the route: {f:?}"
+            );
+            // Heading back on the route: walking on, aiming to the side away from the bump.
+            let on = feel(BACK_OFF_S + 0.5, Pose2::new(2.8, 0.0, 0.0));
+            let f = u.push(&on, &Empty);
+            assert_eq!(u.phase(), UserPhase::Walking);
+            assert!((f.right_n - f.left_n) * away > 0.0, "gives room: {f:?}");
+            // 2 m on, the room given is gone: on the route, straight on.
+            let later = feel(BACK_OFF_S + 3.0, Pose2::new(4.9, 0.0, 0.0));
+            let f = u.push(&later, &Empty);
+            assert!((f.right_n - f.left_n).abs() < 1e-9, "{f:?}");
+        }
+    }
+
+    #[test]
+    fn a_pinned_walker_is_pushed_on_steering_away_and_bumps_add_up_to_more_room() {
+        let mut u = SimUser::new(UserProfile::sighted(), straight_route(), 1);
+        let pose = Pose2::new(3.0, 0.0, 0.0);
+        let mut f = feel(0.0, pose);
+        f.in_contact = true;
+        f.contact_at = Some(Vector2::new(0.0, 0.4));
+        f.speed = 0.0;
+        u.push(&f, &Empty);
+        // Still touching and not moving after PINNED_S of pulling back: push on, turning right
+        // (away from the touch on the left).
+        f.t = PINNED_S + 0.01;
+        let out = u.push(&f, &Empty);
+        assert!(out.left_n + out.right_n > 0.0, "{out:?}");
+        assert!(out.right_n < out.left_n, "{out:?}");
+        let room_after_one = u.room;
+        // A second bump on the same side, soon after: more room, up to the limit.
+        for k in 0..6 {
+            let mut again = feel(2.0 + 2.0 * k as f64, pose);
+            again.in_contact = true;
+            again.contact_at = Some(Vector2::new(0.1, 0.39));
+            u.phase = UserPhase::Walking;
+            u.push(&again, &Empty);
+        }
+        assert!(
+            room_after_one < 0.0 && u.room < room_after_one,
+            "{room_after_one} {}",
+            u.room
+        );
+        assert!((u.room + GIVE_ROOM_MAX_M).abs() < 1e-12, "{}", u.room);
+    }
+
+    #[test]
+    fn a_bump_straight_ahead_turns_the_user_toward_the_route_once_backed_off() {
+        let route = vec![
+            Vector2::new(0.0, 0.0),
+            Vector2::new(3.0, 0.0),
+            Vector2::new(3.0, 5.0),
+        ];
+        let mut u = SimUser::new(UserProfile::sighted(), route, 2);
+        // Facing the wall past the corner, the route going left.
+        let at = Pose2::new(2.9, 0.0, 0.0);
+        let mut f = feel(0.0, at);
+        f.in_contact = true;
+        f.contact_at = Some(Vector2::new(0.69, 0.0));
+        u.push(&f, &Empty);
+        let mut creep = feel(BACK_OFF_S + 0.01, Pose2::new(2.7, 0.0, 0.0));
+        creep.speed = 0.0;
+        let turn = u.push(&creep, &Empty);
+        assert_eq!(u.phase(), UserPhase::Reorienting);
+        assert!(turn.right_n > turn.left_n, "turns left: {turn:?}");
     }
 
     #[test]

@@ -89,7 +89,13 @@ pub enum WorldError {
 }
 
 /// Names of the built-in worlds.
-pub const BUILTIN_NAMES: [&str; 4] = ["corner", "obstacle-course", "hallway", "corner-push"];
+pub const BUILTIN_NAMES: [&str; 5] = [
+    "corner",
+    "obstacle-course",
+    "thesis-course",
+    "hallway",
+    "corner-push",
+];
 
 fn builtin_text(name: &str) -> Option<&'static str> {
     match name {
@@ -97,6 +103,7 @@ fn builtin_text(name: &str) -> Option<&'static str> {
         "obstacle-course" => Some(include_str!(
             "../../../datasets/worlds/obstacle-course.toml"
         )),
+        "thesis-course" => Some(include_str!("../../../datasets/worlds/thesis-course.toml")),
         "hallway" => Some(include_str!("../../../datasets/worlds/hallway.toml")),
         "corner-push" => Some(include_str!("../../../datasets/worlds/corner-push.toml")),
         _ => None,

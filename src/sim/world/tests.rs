@@ -881,7 +881,7 @@ fn load_takes_a_file_or_a_builtin_name() {
     assert_eq!(World::load(p.to_str().unwrap()).unwrap().name(), "t");
     assert_eq!(World::load("hallway").unwrap().name(), "hallway");
     let e = World::load("no-such-world").unwrap_err().to_string();
-    assert!(e.contains("corner, obstacle-course, hallway"), "{e}");
+    assert!(e.contains(&BUILTIN_NAMES.join(", ")), "{e}");
 }
 
 // ---- built-in worlds ----
@@ -981,6 +981,61 @@ fn builtin_worlds_have_their_documented_shape() {
     assert!(close(ahead.unwrap(), 5.0, 1e-12));
     let left = corner.first_obstacle_along(Vector2::zeros(), Vector2::y(), (0.05, 2.0), 10.0);
     assert!(left.is_none(), "the open side");
+}
+
+/// The width of the passage across the route at each pose of its straight legs: the free
+/// distances to the left and to the right of the rear-axle midpoint, at the walker's heights.
+fn passage_widths(w: &World) -> Vec<(Pose2, f64, f64)> {
+    w.route()
+        .sample_poses(0.05, 0.5)
+        .into_iter()
+        .filter(|p| (p.heading / FRAC_PI_2 - (p.heading / FRAC_PI_2).round()).abs() < 1e-6)
+        .map(|p| {
+            let left = Vector2::new(-p.heading.sin(), p.heading.cos());
+            let free = |d: Vector2<f64>| {
+                w.first_obstacle_along(p.translation(), d, (0.02, 1.0), 3.0)
+                    .unwrap_or(3.0)
+            };
+            (p, free(left), free(-left))
+        })
+        .collect()
+}
+
+#[test]
+fn the_thesis_course_has_pinches_of_the_thesis_width_and_the_obstacle_course_none() {
+    // The thesis: "a path at least 90 cm wide" everywhere.
+    let thesis = passage_widths(&World::builtin("thesis-course").unwrap());
+    let narrowest = thesis
+        .iter()
+        .map(|(_, l, r)| l + r)
+        .fold(f64::INFINITY, f64::min);
+    assert!((0.9..0.93).contains(&narrowest), "{narrowest}");
+    // Stretches narrower than 1 m, and the route holds the middle of each within 2 cm.
+    let mut pinches = 0;
+    let mut inside = false;
+    for (p, l, r) in &thesis {
+        let narrow = l + r < 1.0;
+        if narrow {
+            assert!(
+                (l - r).abs() < 0.04,
+                "off centre at ({:.2}, {:.2}): {l:.3} / {r:.3}",
+                p.x,
+                p.y
+            );
+        }
+        if narrow && !inside {
+            pinches += 1;
+        }
+        inside = narrow;
+    }
+    // Six pinches, four of them passed out and back.
+    assert_eq!(pinches, 10);
+    let course = passage_widths(&World::builtin("obstacle-course").unwrap());
+    let narrowest = course
+        .iter()
+        .map(|(_, l, r)| l + r)
+        .fold(f64::INFINITY, f64::min);
+    assert!(narrowest >= 1.2, "{narrowest}");
 }
 
 #[test]
