@@ -56,13 +56,15 @@ fn a_seeded_closed_loop_run_writes_the_recorded_commands_and_collisions() {
     ]);
     assert_eq!(
         sha256(&out.join("brakes.txt")),
-        "8235def2000ef51236edcff1418ad4759995cd78354e8399a4c4fccc8fc72e46"
+        "c8dd4268936fb4c5dded7623622487d8b40bb4f2837406d92aeee6ff4ba29a99"
     );
-    // collisions.txt has since gained columns (issue 15: what each contact counted as); its raw
-    // contacts are the same, so their first four columns under the old header hash as recorded.
+    // The walk, and so both files, changed on 2026-12-23 when users began to back off straight
+    // and give room after a bump (issue 15 item 1); the hashes are of that walk, identical in the
+    // test and release profiles. collisions.txt has gained columns (issue 15: what each contact
+    // counted as): its first four columns under the old header are what is hashed.
     assert_eq!(
         sha256_bytes(old_collisions_format(&out.join("collisions.txt")).as_bytes()),
-        "aa2779978b385600d5cb206e84540a61efdf8b7bcf5cbb07025126d19b0e1f51"
+        "293a3e932680ca77ae58dea8c3119e4d3cfbf47167339c6e5342446dd4f6846b"
     );
 }
 

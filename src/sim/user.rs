@@ -51,12 +51,18 @@ pub struct UserProfile {
     /// 0.15 m, is well inside the walker's front (0.69 m): keeping clear of what is beside the path
     /// is left to route following. The goggles population guards the frame's width, 0.3 m; no one
     /// guards the rear wheels, which stick out 6.5 cm beyond it, behind the user's hands.
-    #[serde(default = "default_guard_half_width_m")]
+    #[serde(
+        default = "default_guard_half_width_m",
+        skip_serializing_if = "is_default_guard_half_width_m"
+    )]
     pub guard_half_width_m: f64,
     /// The shorter wavelength of the remembered route's sideways error (the longer is 4 m). The
     /// default, 1.7 m, swings the heading by about 10 degrees at 0.12 m of error; a person who
     /// misremembers where a passage is drifts more slowly.
-    #[serde(default = "default_route_memory_wavelength_m")]
+    #[serde(
+        default = "default_route_memory_wavelength_m",
+        skip_serializing_if = "is_default_route_memory_wavelength_m"
+    )]
     pub route_memory_wavelength_m: f64,
 }
 
@@ -66,6 +72,16 @@ fn default_route_memory_wavelength_m() -> f64 {
 
 fn default_guard_half_width_m() -> f64 {
     0.15
+}
+
+// Keys at their defaults are not written, so recordings of the profiles made before the keys
+// existed read and reproduce byte for byte.
+fn is_default_guard_half_width_m(v: &f64) -> bool {
+    *v == default_guard_half_width_m()
+}
+
+fn is_default_route_memory_wavelength_m(v: &f64) -> bool {
+    *v == default_route_memory_wavelength_m()
 }
 
 impl UserProfile {
@@ -512,7 +528,7 @@ impl SimUser {
             let side = Vector2::new(-dir.y, dir.x);
             let mut free = range;
             let half = self.profile.guard_half_width_m;
-            for lateral in [-half, -0.5 * half, 0.0, 0.5 * half, half] {
+            for lateral in [-half, 0.0, half] {
                 if let Some(d) = world.free_distance(eyes + lateral * side, dir, range) {
                     let seen = d
                         * (1.0 + self.profile.perception_noise * self.noise.sample(&mut self.rng));
