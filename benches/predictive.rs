@@ -1,6 +1,6 @@
 //! One decision of the predictive law (`controller = "predictive"`): the map's and the side
 //! memory's cells near the walker gathered, the user's path and, when it is not clear, the
-//! candidate brake pairs predicted over 1.5 s and their swept footprints tested. Three rooms: a
+//! candidate brake pairs predicted over the horizon and their swept footprints tested. Three rooms: a
 //! clear walk (one prediction), a post ahead to one side (a turn clears it), and a wall right
 //! ahead in a 0.9 m passage (nothing clears: every candidate is predicted).
 
@@ -56,7 +56,7 @@ fn bench(c: &mut Criterion) {
         right: 0.0,
     };
     let mut path = Vec::new();
-    c.bench_function("predictive: one 1.5 s prediction", |b| {
+    c.bench_function("predictive: one prediction over the horizon", |b| {
         b.iter(|| law.predict(&motion, hands, &BrakeDuties::RELEASED, &duties, &mut path))
     });
     for (name, points) in [

@@ -162,8 +162,8 @@ fn predictive_settings_out_of_range_are_named() {
         ("horizon_s", "-1.5", "[0.1, 5]"),
         // 1.5 m/s over 3 s is 4.5 m, with the footprint past half the 10 m window.
         ("horizon_s", "3.0", "fits in half of [map] window_m (5 m)"),
-        ("time_step_s", "0.0", "[0.005, horizon_s (1.5 s)]"),
-        ("time_step_s", "2.0", "[0.005, horizon_s (1.5 s)]"),
+        ("time_step_s", "0.0", "[0.005, horizon_s (1 s)]"),
+        ("time_step_s", "2.0", "[0.005, horizon_s (1 s)]"),
         ("brake_levels", "[]", "1 to 12 duties, each in [0, 1]"),
         (
             "brake_levels",

@@ -224,7 +224,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
                 floor,
                 modes: modes.clone(),
             };
-            let (rows, md) = rollator::experiment::course::run(
+            let report = rollator::experiment::course::run(
                 &base,
                 &calibration,
                 &protocol,
@@ -233,6 +233,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
                 &crate::cli::Bar(bar.clone()),
             )?;
             bar.finish_and_clear();
+            let md = &report.markdown;
             let text = format!(
                 "# Obstacle course, {label} protocol\n\nCommand: `rollator experiment course --trials {trials} --first-seed {first_seed} --label {label}{}{}{}{}{}{}{flag}` ({world}, {}; brake compliance {}; trial i: seed {first_seed} + i, {} floor, {}, 150 s limit{used}).\n\n{md}",
                 if world == "obstacle-course" { String::new() } else { format!(" --world {world}") },
@@ -250,10 +251,17 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
                 kind.name(),
             );
             std::fs::write(out.join(format!("course-{label}.md")), &text)?;
-            crate::cli::timing::write_json(&out.join(format!("course-{label}.json")), &rows)?;
+            crate::cli::timing::write_json(
+                &out.join(format!("course-{label}.json")),
+                &report.rows,
+            )?;
+            std::fs::write(
+                out.join(format!("course-{label}.trials.csv")),
+                &report.per_trial_csv,
+            )?;
             println!("{text}");
             println!(
-                "wrote {}: course-{label}.md, .json, course-{label}-<mode>.png",
+                "wrote {}: course-{label}.md, .json, .trials.csv (a line per trial), course-{label}-<mode>.png",
                 out.display()
             );
             Ok(())

@@ -195,7 +195,7 @@ pub struct PredictiveConfig {
 impl Default for PredictiveConfig {
     fn default() -> Self {
         PredictiveConfig {
-            horizon_s: 1.5,
+            horizon_s: 1.0,
             time_step_s: 0.05,
             brake_levels: vec![0.0, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0],
             footprint_margin_m: 0.05,

@@ -207,7 +207,7 @@ pub fn run(
     threads: usize,
     out: &Path,
     progress: &dyn crate::progress::Progress,
-) -> Result<(Vec<ModeRow>, String), super::ExperimentError> {
+) -> Result<CourseReport, super::ExperimentError> {
     let (trials, first_seed, label) = (
         protocol.trials_per_mode,
         protocol.first_seed,
@@ -238,8 +238,31 @@ pub fn run(
         .into_iter()
         .collect::<Result<_, _>>()?;
     let mut rows: Vec<ModeRow> = Vec::new();
+    let mut per_trial = String::from(
+        "mode,seed,user,brake_compliance,front,side,rear_wheel,events,scrapes,contacts,route_completed,duration_s,braking_fraction\n",
+    );
     for (m, mode) in modes.iter().enumerate() {
         let rs = &results[m * trials..(m + 1) * trials];
+        for (r, t) in rs.iter().zip(&all[m * trials..(m + 1) * trials]) {
+            let s = &r.summary;
+            let _ = writeln!(
+                per_trial,
+                "{},{},{},{:.3},{},{},{},{},{},{},{},{:.2},{:.3}",
+                mode.file_name(),
+                s.seed,
+                s.user,
+                t.user.brake_compliance,
+                s.collisions_front,
+                s.collisions_side,
+                s.collisions_wheel,
+                s.collisions(),
+                s.scrapes,
+                s.contacts,
+                s.route_completed,
+                s.duration_s,
+                s.braking_steps as f64 / s.steps.max(1) as f64
+            );
+        }
         let sum = |f: fn(&TrialResult) -> usize| rs.iter().map(f).sum::<usize>();
         let total = sum(|r| r.summary.collisions());
         rows.push(ModeRow {
@@ -308,7 +331,20 @@ pub fn run(
             r.mean_duration_s
         );
     }
-    Ok((rows, md))
+    Ok(CourseReport {
+        rows,
+        markdown: md,
+        per_trial_csv: per_trial,
+    })
+}
+
+/// What [`run`] measured: a row per mode, their table, and a CSV line per trial (the paired
+/// design: the same seed is the same person in every mode).
+#[derive(Debug, Clone)]
+pub struct CourseReport {
+    pub rows: Vec<ModeRow>,
+    pub markdown: String,
+    pub per_trial_csv: String,
 }
 
 /// All of a mode's paths over the room, collisions as crosses (red wheel, orange side, purple front).

@@ -52,6 +52,9 @@ use nalgebra::Vector2;
 /// Duties differing by less than this count as symmetric (no brake turns the walker).
 const SYMMETRIC_DUTY: f64 = 0.02;
 
+/// A predicted walker this slow has stopped: its path ends there.
+const STOPPED_M_PER_S: f64 = 0.02;
+
 /// One predicted instant: the walker's pose relative to where it is now (`now_from_walker`)
 /// and its forward speed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -67,11 +70,11 @@ pub struct Outcome {
     pub duties: BrakeDuties,
     /// True when the footprint keeps the required clearance over the whole horizon.
     pub clear: bool,
-    /// The least clearance met (up to the first intrusion, if any) among obstacles within the
-    /// required clearance of the footprint's circle, m; infinite with none that near.
+    /// The least clearance met (up to the first contact, if any) among obstacles within the
+    /// required clearance of the footprint, m; infinite with none that near.
     pub min_clearance_m: f64,
-    /// When the footprint first came closer than required, s from now.
-    pub first_intrusion_s: Option<f64>,
+    /// When the footprint first touched something, s from now.
+    pub first_contact_s: Option<f64>,
 }
 
 /// Why the law chose what it chose.
@@ -85,9 +88,14 @@ pub enum Reason {
     Invalid,
     /// The user's own path (brakes released) keeps clear.
     UserPathClear,
-    /// The least braking that keeps the footprint clear.
+    /// The least braking that keeps the footprint clear, or, where no candidate keeps the margin
+    /// (a passage narrower than the walker and two margins), within half a cell of the clearance
+    /// the best one keeps.
     Clearing,
-    /// Nothing keeps clear: the candidate that meets something latest.
+    /// The user's own path touches nothing and keeps within half a cell of the best clearance
+    /// any braking would: braking would not buy enough room to be worth it.
+    NoBetter,
+    /// Every candidate touches something: the one that touches latest.
     Unavoidable,
 }
 
@@ -186,6 +194,7 @@ pub struct Predictive {
     obstacles: Vec<Vector2<f64>>,
     path: Vec<PredictedState>,
     best_path: Vec<PredictedState>,
+    paths: Vec<Vec<PredictedState>>,
 }
 
 impl Predictive {
@@ -220,6 +229,7 @@ impl Predictive {
             obstacles: Vec::new(),
             path: Vec::new(),
             best_path: Vec::new(),
+            paths: Vec::new(),
         })
     }
 
@@ -273,6 +283,22 @@ impl Predictive {
         duties: &BrakeDuties,
         out: &mut Vec<PredictedState>,
     ) {
+        self.predict_over(motion, hands, applied, duties, 0.0, out);
+    }
+
+    /// [`Predictive::predict`], continued past the horizon until the walker has covered
+    /// `distance_m` or stopped (at most three horizons): a braked candidate is tested over the
+    /// floor the user's own path covers, so slowing down counts only where it stops the walker
+    /// short of something, not because it puts the meeting beyond the horizon.
+    pub fn predict_over(
+        &self,
+        motion: &Motion,
+        hands: AppliedHandleForces,
+        applied: &BrakeDuties,
+        duties: &BrakeDuties,
+        distance_m: f64,
+        out: &mut Vec<PredictedState>,
+    ) {
         out.clear();
         let mut sim = self.template.clone();
         sim.settle_brakes(&BrakeCommand {
@@ -288,11 +314,16 @@ impl Predictive {
         };
         let dt = self.settings.time_step_s;
         let n = (self.settings.horizon_s / dt).round().max(1.0) as usize;
-        for k in 1..=n {
+        let mut covered = 0.0;
+        for k in 1..=3 * n {
+            if k > n && (covered >= distance_m || sim.state().v_m_per_s <= STOPPED_M_PER_S) {
+                break;
+            }
             if sim.step(dt, hands, &cmd).is_err() {
                 break;
             }
             let s = sim.state();
+            covered += s.v_m_per_s.abs() * dt;
             out.push(PredictedState {
                 t_s: k as f64 * dt,
                 now_from_walker: Pose2::new(s.x_m, s.y_m, s.heading_rad),
@@ -301,8 +332,9 @@ impl Predictive {
         }
     }
 
-    /// How the footprint along `path` fares against `obstacles` (walker frame now): clear when
-    /// its distance to every obstacle stays at or above `required_m`.
+    /// How the footprint along `path` fares against `obstacles` (walker frame now): its least
+    /// clearance over the horizon (obstacles farther than `required_m` from it are not measured),
+    /// clear when that stays at or above `required_m`, and when it first touches something.
     pub fn evaluate(
         &self,
         duties: &BrakeDuties,
@@ -331,20 +363,20 @@ impl Predictive {
                 }
             }
             min = min.min(step_min);
-            if step_min < required_m {
+            if step_min <= 0.0 {
                 return Outcome {
                     duties: *duties,
                     clear: false,
                     min_clearance_m: min,
-                    first_intrusion_s: Some(s.t_s),
+                    first_contact_s: Some(s.t_s),
                 };
             }
         }
         Outcome {
             duties: *duties,
-            clear: true,
+            clear: min >= required_m,
             min_clearance_m: min,
-            first_intrusion_s: None,
+            first_contact_s: None,
         }
     }
 
@@ -438,35 +470,32 @@ impl Predictive {
         let sum = hands.left_n + hands.right_n;
         hands = AppliedHandleForces::new(0.5 * (sum - intent), 0.5 * (sum + intent));
         let obstacles = std::mem::take(&mut self.obstacles);
-        // Already inside the margin (a narrow passage): do not come closer than now by more
-        // than half a cell, the map's own uncertainty.
-        let now_clearance = obstacles
-            .iter()
-            .map(|&p| self.footprint.clearance(p))
-            .fold(f64::INFINITY, f64::min);
-        let required = self
-            .settings
-            .footprint_margin_m
-            .min(now_clearance - 0.5 * grid.cell_m());
+        let margin = self.settings.footprint_margin_m;
+        // What the map can tell apart: clearances closer than this are one.
+        let tolerance = 0.5 * grid.cell_m();
         let mut path = std::mem::take(&mut self.path);
         let mut best_path = std::mem::take(&mut self.best_path);
         self.predict(motion, hands, applied, &BrakeDuties::RELEASED, &mut path);
-        let user = self.evaluate(&BrakeDuties::RELEASED, &path, &obstacles, required);
+        let user = self.evaluate(&BrakeDuties::RELEASED, &path, &obstacles, margin);
+        let dt = self.settings.time_step_s;
+        let user_distance: f64 = path.iter().map(|s| s.speed_m_per_s.abs() * dt).sum();
         let mut plan = Plan {
             duties: BrakeDuties::RELEASED,
             reason: Reason::UserPathClear,
             user_path: Some(user),
             chosen: Some(user),
             obstacles: obstacles.len(),
-            required_clearance_m: required,
+            required_clearance_m: margin,
         };
         if user.clear {
             std::mem::swap(&mut path, &mut best_path);
         } else {
-            // Least total duty first; among equal totals the one nearest the present duties.
-            let mut best: Option<Outcome> = None;
-            let mut fallback = user;
-            best_path.clone_from(&path);
+            // Candidates by total duty, least first, until one keeps the margin (none with less
+            // braking can then be chosen over it); each with its predicted path.
+            let mut tried: Vec<Outcome> = vec![user];
+            let mut paths = std::mem::take(&mut self.paths);
+            paths.resize_with(1, Vec::new);
+            paths[0].clone_from(&path);
             let mut i = 0;
             while i < self.candidates.len() {
                 let total = self.candidates[i].left + self.candidates[i].right;
@@ -476,38 +505,33 @@ impl Predictive {
                 {
                     j += 1;
                 }
+                let mut any_clear = false;
                 for c in i..j {
                     let duties = self.candidates[c];
                     if duties == BrakeDuties::RELEASED {
                         continue;
                     }
-                    self.predict(motion, hands, applied, &duties, &mut path);
-                    let o = self.evaluate(&duties, &path, &obstacles, required);
-                    if o.clear {
-                        let nearer = best.is_none_or(|b| {
-                            distance(&duties, applied) < distance(&b.duties, applied)
-                        });
-                        if nearer {
-                            best = Some(o);
-                            best_path.clone_from(&path);
-                        }
-                    } else if best.is_none() && later(&o, &fallback) {
-                        fallback = o;
-                        best_path.clone_from(&path);
+                    self.predict_over(motion, hands, applied, &duties, user_distance, &mut path);
+                    let o = self.evaluate(&duties, &path, &obstacles, margin);
+                    any_clear |= o.clear;
+                    if paths.len() <= tried.len() {
+                        paths.push(Vec::new());
                     }
+                    paths[tried.len()].clone_from(&path);
+                    tried.push(o);
                 }
-                if best.is_some() {
+                if any_clear {
                     break;
                 }
                 i = j;
             }
-            let (chosen, reason) = match best {
-                Some(b) => (b, Reason::Clearing),
-                None => (fallback, Reason::Unavoidable),
-            };
-            plan.duties = chosen.duties;
+            let (chosen, reason) = choose(&tried, applied, margin, tolerance);
+            best_path.clone_from(&paths[chosen]);
+            self.paths = paths;
+            let o = tried[chosen];
+            plan.duties = o.duties;
             plan.reason = reason;
-            plan.chosen = Some(chosen);
+            plan.chosen = Some(o);
         }
         self.obstacles = obstacles;
         self.path = path;
@@ -517,10 +541,56 @@ impl Predictive {
     }
 }
 
-/// Meets something later than `than` (never counts as latest).
-fn later(o: &Outcome, than: &Outcome) -> bool {
-    let at = |x: &Outcome| x.first_intrusion_s.unwrap_or(f64::INFINITY);
-    at(o) > at(than) + 1e-9
+/// Which of `tried` (the user's own path first, then candidates by total duty, least first) to
+/// take. Among those touching nothing, the least braking whose clearance, counted up to `margin`,
+/// is within `tolerance` of the best: braking only for room the map can tell apart. The user's
+/// own path wins that tie (`NoBetter`). When everything touches something, the one touching
+/// latest, then the least braking.
+fn choose(
+    tried: &[Outcome],
+    applied: &BrakeDuties,
+    margin: f64,
+    tolerance: f64,
+) -> (usize, Reason) {
+    let room = |o: &Outcome| o.min_clearance_m.min(margin);
+    let best_room = tried
+        .iter()
+        .filter(|o| o.first_contact_s.is_none())
+        .map(room)
+        .fold(f64::NEG_INFINITY, f64::max);
+    if best_room.is_finite() {
+        let enough = |o: &Outcome| o.first_contact_s.is_none() && room(o) >= best_room - tolerance;
+        if enough(&tried[0]) {
+            return (0, Reason::NoBetter);
+        }
+        let total = |o: &Outcome| o.duties.left + o.duties.right;
+        let mut pick: Option<usize> = None;
+        for (k, o) in tried.iter().enumerate().skip(1) {
+            if !enough(o) {
+                continue;
+            }
+            let better = pick.is_none_or(|p| {
+                let b = &tried[p];
+                total(o) < total(b) - 1e-9
+                    || ((total(o) - total(b)).abs() < 1e-9
+                        && distance(&o.duties, applied) < distance(&b.duties, applied))
+            });
+            if better {
+                pick = Some(k);
+            }
+        }
+        if let Some(k) = pick {
+            return (k, Reason::Clearing);
+        }
+    }
+    let at = |o: &Outcome| o.first_contact_s.unwrap_or(f64::INFINITY);
+    let mut pick = 0;
+    for (k, o) in tried.iter().enumerate().skip(1) {
+        if at(o) > at(&tried[pick]) + 1e-9 {
+            pick = k;
+        }
+    }
+    (pick, Reason::Unavoidable)
 }
 
 fn distance(a: &BrakeDuties, b: &BrakeDuties) -> f64 {

@@ -82,12 +82,16 @@ fn released_brakes_predict_the_present_motion_held() {
         &BrakeDuties::RELEASED,
         &mut path,
     );
-    assert_eq!(path.len(), 30);
+    let horizon = l.settings().horizon_s;
+    assert_eq!(
+        path.len(),
+        (horizon / l.settings().time_step_s).round() as usize
+    );
     let end = path.last().unwrap();
-    assert!((end.t_s - 1.5).abs() < 1e-9);
+    assert!((end.t_s - horizon).abs() < 1e-9);
     assert!((end.speed_m_per_s - 0.9).abs() < 1e-6, "{end:?}");
-    // An arc of radius 3 m through 0.45 rad.
-    let (r, a) = (3.0, 0.45);
+    // An arc of radius 3 m through 0.3 rad/s over the horizon.
+    let (r, a) = (3.0, 0.3 * horizon);
     let p = end.now_from_walker;
     assert!((p.heading - a).abs() < 1e-6, "{p:?}");
     assert!((p.x - r * a.sin()).abs() < 1e-4, "{p:?}");
@@ -125,10 +129,7 @@ fn an_obstacle_ahead_right_is_passed_on_the_left_with_the_least_braking_that_cle
     let plan = l.plan(&g, &Pose2::IDENTITY, &m, &BrakeDuties::RELEASED, 0.0);
     assert_eq!(plan.reason, Reason::Clearing, "{plan:?}");
     let user = plan.user_path.unwrap();
-    assert!(
-        !user.clear && user.first_intrusion_s.unwrap() < 1.0,
-        "{user:?}"
-    );
+    assert!(!user.clear && user.first_contact_s.is_some(), "{user:?}");
     // Braking the left wheel turns left (counter-clockwise, eq. 5.2): away from the post.
     let d = plan.duties;
     assert!(d.left > d.right, "{d:?}");
@@ -305,6 +306,63 @@ fn only_the_rear_wheel_meets_a_post_beside_the_walker_that_the_side_memory_keeps
     let plan = run(forgetful);
     assert_eq!(plan.reason, Reason::UserPathClear, "{plan:?}");
     assert_eq!(plan.obstacles, 0);
+}
+
+/// Walls along y = +-`half` from x = -0.5 to 3 m, as points 1 cm apart.
+fn corridor(half: f64) -> Vec<Vector2<f64>> {
+    (0..350)
+        .flat_map(|i| {
+            let x = -0.5 + 0.01 * i as f64;
+            [Vector2::new(x, half), Vector2::new(x, -half)]
+        })
+        .collect()
+}
+
+#[test]
+fn a_centred_walker_in_a_passage_narrower_than_its_margins_is_not_braked() {
+    // 0.88 m between the walls for a 0.82 m walker: the map's cells leave it 1.5 cm a side, under
+    // the 5 cm margin, and no braking can buy more.
+    let g = grid_of(&corridor(0.44));
+    let plan = law().plan(
+        &g,
+        &Pose2::IDENTITY,
+        &moving(0.7),
+        &BrakeDuties::RELEASED,
+        0.0,
+    );
+    let user = plan.user_path.unwrap();
+    assert!(!user.clear && user.first_contact_s.is_none(), "{user:?}");
+    assert_eq!(plan.reason, Reason::NoBetter, "{plan:?}");
+    assert_eq!(plan.duties, BrakeDuties::RELEASED);
+}
+
+#[test]
+fn a_walker_drifting_toward_a_passage_wall_is_kept_off_it() {
+    // The same passage, the walker 1 cm left of centre and heading 3.4 degrees left: walking on,
+    // its left rear wheel meets the left wall within the horizon.
+    let g = grid_of(&corridor(0.44));
+    let pose = Pose2::new(0.0, 0.01, 0.06);
+    let plan = law().plan(&g, &pose, &moving(0.7), &BrakeDuties::RELEASED, 0.0);
+    let user = plan.user_path.unwrap();
+    assert!(user.first_contact_s.is_some(), "{user:?}");
+    assert_eq!(plan.reason, Reason::Clearing, "{plan:?}");
+    let chosen = plan.chosen.unwrap();
+    assert!(chosen.first_contact_s.is_none(), "{chosen:?}");
+    // Never braked toward the wall: braking the left wheel more would turn left, into it.
+    assert!(plan.duties.right >= plan.duties.left, "{plan:?}");
+    // The mirror image brakes the left wheel as much.
+    let mirror = law().plan(
+        &g,
+        &Pose2::new(0.0, -0.01, -0.06),
+        &moving(0.7),
+        &BrakeDuties::RELEASED,
+        0.0,
+    );
+    assert!(
+        (mirror.duties.left - plan.duties.right).abs() < 1e-12
+            && (mirror.duties.right - plan.duties.left).abs() < 1e-12,
+        "{plan:?} {mirror:?}"
+    );
 }
 
 #[test]
