@@ -175,6 +175,10 @@ fn demo_walks_the_course_three_ways_and_draws_them() {
         assert!(dir.path().join(c).join("map.png").is_file());
     }
     assert!(dir.path().join("paths.png").is_file());
+    assert!(
+        out.contains("against manual: open loop ") && out.contains(", predictive "),
+        "the reduction is printed: {out}"
+    );
 }
 
 /// The experiments' commands run end to end (one trial per value or mode here; the documented

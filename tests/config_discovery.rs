@@ -26,7 +26,7 @@ fn ok(out: &Output) -> String {
     String::from_utf8(out.stdout.clone()).unwrap()
 }
 
-/// A short walk into the corner world's wall, where open-loop braking brakes within 5 s.
+/// A short walk toward the corner world's wall (open-loop braking brakes within 5 s).
 fn short_run(dir: &Path, out: &str) -> serde_json::Value {
     ok(&rollator_in(
         dir,
@@ -104,12 +104,13 @@ fn run_uses_the_rollator_toml_of_the_current_directory_else_the_builtin() {
     );
     assert_eq!(braking_lines(&walker.path().join("found/brakes.txt")), 0);
 
-    // Without one, the built-in configuration (open-loop braking) is used and recorded.
+    // Without one, the built-in configuration (predictive braking) is used and recorded.
     let bare = tempfile::tempdir().unwrap();
     let s = short_run(bare.path(), "builtin");
-    assert_eq!(s["controller"], "open-loop", "{s}");
+    assert_eq!(s["controller"], "predictive", "{s}");
     assert_eq!(s["config"], "built-in", "{s}");
-    assert!(braking_lines(&bare.path().join("builtin/brakes.txt")) > 0);
+    // (The user turns at the corner with room to spare, so the predictive law rightly does not
+    // brake in this walk: what is recorded is the controller's name, asserted above.)
 
     // A broken rollator.toml in the directory is reported, not passed over.
     std::fs::write(

@@ -97,12 +97,31 @@ pub fn run_demo(args: &DemoArgs) -> Result<()> {
         counted(&done[1].summary),
         counted(&done[2].summary)
     );
+    let manual = done[0].summary.collisions();
+    println!(
+        "against manual: open loop {}, predictive {}",
+        change(manual, done[1].summary.collisions()),
+        change(manual, done[2].summary.collisions())
+    );
     println!(
         "pictures  {} (the three walks over the room), {}/<controller>/map.png and map-braking.png (the pipeline's own map)",
         paths.display(),
         args.out.display()
     );
     Ok(())
+}
+
+/// A mode's collision events against manual's, as a reduction or an increase.
+fn change(manual: usize, mode: usize) -> String {
+    if manual == 0 {
+        return format!("{mode} events where manual had none");
+    }
+    let pct = 100.0 * (manual as f64 - mode as f64) / manual as f64;
+    if mode <= manual {
+        format!("{} fewer events ({pct:.0}% reduction)", manual - mode)
+    } else {
+        format!("{} more events ({:.0}% increase)", mode - manual, -pct)
+    }
 }
 
 /// The three true paths over the room's true occupancy, collisions marked.
