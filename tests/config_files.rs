@@ -193,7 +193,7 @@ fn predictive_settings_out_of_range_are_named() {
         rollator::config::PredictiveConfig::default()
     );
     // A smaller map window makes the shipped horizon too long for it.
-    let (src, _) = with_value(&text("rollator.toml"), "window_m", "6.0");
+    let (src, _) = with_value(&text("rollator.toml"), "window_m", "4.0");
     let e = parse_toml::<RunConfig>(Path::new("rollator.toml"), &src)
         .unwrap_err()
         .to_string();
