@@ -1,5 +1,5 @@
 //! One obstacle-course trial, its contacts and what the brakes did in the 3 s before each:
-//! `cargo run --release --example course_diagnose -- WORLD CLASS SEED CONTROLLER`
+//! `cargo run --release --example course_diagnose -- WORLD CLASS SEED CONTROLLER [track]`
 //! (e.g. `thesis-course middle 6 predictive`). For finding why a braking law causes a collision.
 
 use rollator::config::{ControllerKind, LoadedConfig};
@@ -49,6 +49,20 @@ fn main() -> anyhow::Result<()> {
         s.collisions_wheel,
         100.0 * s.braking_steps as f64 / s.steps.max(1) as f64
     );
+    if arg(4, "") == "track" {
+        // The whole walk, a pose every 2 s.
+        for p in run.track.iter().step_by(60) {
+            println!(
+                "  track {:7.2} ({:.2}, {:.2}, {:6.1} deg) brakes {:.2} {:.2}",
+                p.t,
+                p.truth.x,
+                p.truth.y,
+                p.truth.heading.to_degrees(),
+                p.command.left,
+                p.command.right
+            );
+        }
+    }
     let solids = run.sim.world().solids();
     for c in &run.contacts {
         println!(

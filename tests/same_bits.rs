@@ -92,6 +92,10 @@ fn a_replay_of_the_shipped_recording_writes_the_recorded_commands() {
         "replay",
         "--dataset",
         "datasets/corner-dusty",
+        // The thesis's law, which the recorded commands are (the shipped default is now the
+        // predictive law).
+        "--controller",
+        "open-loop",
         "--out",
         out.to_str().unwrap(),
     ]);

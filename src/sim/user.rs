@@ -265,8 +265,10 @@ pub struct SimUser {
     back_off_started: f64,
     back_off_until: f64,
     back_off_turn: f64,
-    /// Backing off would not move the walker: it is pushed on, out of the contact.
-    push_out: bool,
+    /// Which of the back-off's ways out (`WAYS_OUT`) is being tried, and since when: one that
+    /// leaves the walker stuck in the contact for `PINNED_S` gives way to the next.
+    way_out: usize,
+    way_out_started: f64,
     reorient_until: f64,
     /// Room given to what was bumped: the aim is moved this far to the side away from it (m, left
     /// positive), less and less over `GIVE_ROOM_FOR_M` of walking.
@@ -314,6 +316,17 @@ const GIVE_ROOM_M: f64 = 0.08;
 const GIVE_ROOM_MAX_M: f64 = 0.3;
 /// A touch this far off the centre line is on a side; nearer, it is ahead.
 const SIDE_TOUCH_M: f64 = 0.1;
+/// Ways out of a contact, tried in turn while each leaves the walker stuck in it: (push, forward
+/// positive; turn, away from the touch positive). Backing straight comes first (index 1): a turn
+/// while backing swings the front, in a tight place, into what is on the other side. Then pushing on, steering away (a rear wheel caught on what it was passing);
+/// straight on; toward the touch (a wheel caught behind its axle, which turning away presses in).
+const WAYS_OUT: [(f64, f64); 5] = [
+    (-1.0, 1.0),
+    (-1.0, 0.0),
+    (1.0, 1.0),
+    (1.0, 0.0),
+    (1.0, -1.0),
+];
 
 /// The route as a user remembers it: each point moved sideways by a smooth random offset along
 /// the path (two sinusoids of random phase, wavelengths 4 m and `short_wavelength` m).
@@ -378,7 +391,8 @@ impl SimUser {
             back_off_started: 0.0,
             back_off_until: 0.0,
             back_off_turn: 0.0,
-            push_out: false,
+            way_out: 0,
+            way_out_started: 0.0,
             reorient_until: 0.0,
             room: 0.0,
             room_left_m: 0.0,
@@ -562,7 +576,9 @@ impl SimUser {
         self.phase = UserPhase::BackingOff;
         self.back_off_started = feel.t;
         self.back_off_until = feel.t + BACK_OFF_S;
-        self.push_out = false;
+        // Backing straight first (`WAYS_OUT`).
+        self.way_out = 1;
+        self.way_out_started = feel.t;
         let side = feel.contact_at.map_or(0.0, |c| c.y);
         self.back_off_turn = if side.abs() >= SIDE_TOUCH_M {
             // A positive turn yaws the walker left: away from a touch on the right.
@@ -606,24 +622,19 @@ impl SimUser {
                 self.reorient_until = feel.t + REORIENT_MAX_S;
             } else {
                 // Pinned: pulling back only presses the walker on (a rear wheel caught on what it
-                // was passing); push on instead, steering away from it.
+                // was passing), or the way tried wedges it further: the next way out.
                 if feel.in_contact
                     && feel.speed.abs() < 0.02
-                    && feel.t - self.back_off_started >= PINNED_S
+                    && feel.t - self.way_out_started >= PINNED_S
                 {
-                    self.push_out = true;
+                    self.way_out = (self.way_out + 1) % WAYS_OUT.len();
+                    self.way_out_started = feel.t;
+                    self.back_off_until = self.back_off_until.max(feel.t + BACK_OFF_S - PINNED_S);
                 }
                 let p = &self.profile;
-                let (back, turn) = if self.push_out {
-                    (
-                        0.3 * p.max_push_n,
-                        0.3 * p.steer_gain_n_per_rad * self.back_off_turn,
-                    )
-                } else {
-                    // Backing straight: a turn while backing swings the front, in a tight place,
-                    // into what is on the other side, and the wheels into what they touch.
-                    (-0.3 * p.max_push_n, 0.0)
-                };
+                let (push, swing) = WAYS_OUT[self.way_out];
+                let back = push * 0.3 * p.max_push_n;
+                let turn = swing * 0.3 * p.steer_gain_n_per_rad * self.back_off_turn;
                 return UserPush {
                     left_n: 0.5 * (back - turn),
                     right_n: 0.5 * (back + turn),
@@ -886,6 +897,54 @@ mod tests {
             u.room
         );
         assert!((u.room + GIVE_ROOM_MAX_M).abs() < 1e-12, "{}", u.room);
+    }
+
+    #[test]
+    fn a_walker_wedged_every_way_is_tried_every_way_out_in_turn() {
+        // A touch on the left; the walker moves for nothing the user does.
+        let mut u = SimUser::new(UserProfile::sighted(), straight_route(), 1);
+        let pose = Pose2::new(3.0, 0.0, 0.0);
+        let mut f = feel(0.0, pose);
+        f.in_contact = true;
+        f.contact_at = Some(Vector2::new(0.1, 0.4));
+        f.speed = 0.0;
+        // (push sign, turn sign: + yaws left) of each way out, a touch on the left.
+        let mut seen = Vec::new();
+        let mut t = 0.0;
+        while t < 6.0 * PINNED_S {
+            f.t = t;
+            let p = u.push(&f, &Empty);
+            assert_eq!(
+                u.phase(),
+                UserPhase::BackingOff,
+                "stays at it while stuck, {t}"
+            );
+            let way = (
+                (p.left_n + p.right_n).signum(),
+                if (p.right_n - p.left_n).abs() < 1e-9 {
+                    0.0
+                } else {
+                    (p.right_n - p.left_n).signum()
+                },
+            );
+            if seen.last() != Some(&way) {
+                seen.push(way);
+            }
+            t += 0.01;
+        }
+        // Back straight; on steering right (away); straight on; left (toward the touch); back
+        // swinging right; and round again.
+        assert_eq!(
+            seen,
+            vec![
+                (-1.0, 0.0),
+                (1.0, -1.0),
+                (1.0, 0.0),
+                (1.0, 1.0),
+                (-1.0, -1.0),
+                (-1.0, 0.0)
+            ]
+        );
     }
 
     #[test]

@@ -188,6 +188,8 @@ pub struct Predictive {
     intent: TurnIntent,
     /// Released until then, after a contact.
     released_until: Option<Time>,
+    /// Since that contact the walker has stood or backed away.
+    backed_off: bool,
     /// Last frame's time and the chosen candidate's prediction, for contact detection.
     last: Option<(Time, Vec<PredictedState>)>,
     /// Scratch: obstacle points in the walker frame, and predictions.
@@ -225,6 +227,7 @@ impl Predictive {
             memory: SideMemory::new(),
             intent: TurnIntent::new(settings.intent_time_constant_s),
             released_until: None,
+            backed_off: false,
             last: None,
             obstacles: Vec::new(),
             path: Vec::new(),
@@ -457,10 +460,20 @@ impl Predictive {
         }
         if self.contact(t, motion) {
             self.released_until = Some(t + self.settings.contact_release_s);
+            self.backed_off = false;
         }
         if self.released_until.is_some_and(|u| t < u) {
-            self.last = None;
-            return Plan::released(Reason::AfterContact);
+            if motion.speed_m_per_s <= self.min_speed_m_per_s {
+                self.backed_off = true;
+            } else if self.backed_off {
+                // Backed off and pushing on again: the release has served; a bump repeated
+                // from here would be one the law could have prevented.
+                self.released_until = None;
+            }
+            if self.released_until.is_some() {
+                self.last = None;
+                return Plan::released(Reason::AfterContact);
+            }
         }
         if motion.speed_m_per_s <= self.min_speed_m_per_s {
             self.last = None;

@@ -255,6 +255,55 @@ fn after_a_contact_the_brakes_release_so_the_user_can_back_off() {
 }
 
 #[test]
+fn a_user_who_backed_off_and_pushes_on_within_the_release_time_is_braked_again() {
+    // Stuck loops: a release re-armed by every bump lets the user walk into the same thing again
+    // and again. Once the user has stood or backed away, pushing on ends the release.
+    let wall: Vec<Vector2<f64>> = (0..80)
+        .map(|i| Vector2::new(1.3, -0.8 + 0.02 * i as f64))
+        .collect();
+    let g = grid_of(&wall);
+    let mut l = law();
+    let first = l.plan(
+        &g,
+        &Pose2::IDENTITY,
+        &moving(0.9),
+        &BrakeDuties::RELEASED,
+        0.0,
+    );
+    let hit = l.plan(
+        &g,
+        &Pose2::new(0.02, 0.0, 0.0),
+        &moving(0.4),
+        &first.duties,
+        1.0 / 30.0,
+    );
+    assert_eq!(hit.reason, Reason::AfterContact, "{hit:?}");
+    // Backing away: released (for the contact, and because it backs).
+    let back = l.plan(
+        &g,
+        &Pose2::new(-0.1, 0.0, 0.0),
+        &moving(-0.2),
+        &BrakeDuties::RELEASED,
+        0.5,
+    );
+    assert_eq!(back.duties, BrakeDuties::RELEASED, "{back:?}");
+    // Pushing at the wall again, well within the release time: braked.
+    let again = l.plan(
+        &g,
+        &Pose2::new(-0.05, 0.0, 0.0),
+        &moving(0.9),
+        &BrakeDuties::RELEASED,
+        0.8,
+    );
+    assert!(
+        0.8 < l.settings().contact_release_s,
+        "the release lasts past this frame"
+    );
+    assert_ne!(again.reason, Reason::AfterContact, "{again:?}");
+    assert_ne!(again.duties, BrakeDuties::RELEASED, "{again:?}");
+}
+
+#[test]
 fn only_the_rear_wheel_meets_a_post_beside_the_walker_that_the_side_memory_keeps() {
     // A post beside the walker's left side, 0.6 m ahead of the axle, its cell centre 0.40 m left
     // of the centre line: 5.5 cm outside the frame (0.345 m), inside the left rear wheel's lane
