@@ -52,15 +52,7 @@ fn main() -> anyhow::Result<()> {
     if arg(4, "") == "track" {
         // The whole walk, a pose every 2 s.
         for p in run.track.iter().step_by(60) {
-            println!(
-                "  track {:7.2} ({:.2}, {:.2}, {:6.1} deg) brakes {:.2} {:.2}",
-                p.t,
-                p.truth.x,
-                p.truth.y,
-                p.truth.heading.to_degrees(),
-                p.command.left,
-                p.command.right
-            );
+            println!("  track {}", pose_and_brakes(p));
         }
     }
     let solids = run.sim.world().solids();
@@ -82,16 +74,21 @@ fn main() -> anyhow::Result<()> {
             .filter(|p| p.t > c.t - 3.0 && p.t <= c.t + 0.1)
             .step_by(3)
         {
-            println!(
-                "    {:7.2} ({:.3}, {:.3}, {:6.1} deg) brakes {:.2} {:.2}",
-                p.t,
-                p.truth.x,
-                p.truth.y,
-                p.truth.heading.to_degrees(),
-                p.command.left,
-                p.command.right
-            );
+            println!("    {}", pose_and_brakes(p));
         }
     }
     Ok(())
+}
+
+/// One line of the walk: time, true pose and the brakes commanded.
+fn pose_and_brakes(p: &rollator::runs::closed_loop::TrackPoint) -> String {
+    format!(
+        "{:7.2} ({:.3}, {:.3}, {:6.1} deg) brakes {:.2} {:.2}",
+        p.t,
+        p.truth.x,
+        p.truth.y,
+        p.truth.heading.to_degrees(),
+        p.command.left,
+        p.command.right
+    )
 }

@@ -192,8 +192,9 @@ fn a_stopped_or_backing_walker_is_never_braked() {
     }
 }
 
-#[test]
-fn after_a_contact_the_brakes_release_so_the_user_can_back_off() {
+/// A wall across the way 1.3 m ahead of the axle, and a law that has just read a contact with it:
+/// braked at 0.9 m/s, then, a frame later, the walker all but stopped (no brake does that).
+fn law_after_a_contact() -> (OccupancyGrid, Predictive, Plan, Plan) {
     let wall: Vec<Vector2<f64>> = (0..80)
         .map(|i| Vector2::new(1.3, -0.8 + 0.02 * i as f64))
         .collect();
@@ -206,16 +207,20 @@ fn after_a_contact_the_brakes_release_so_the_user_can_back_off() {
         &BrakeDuties::RELEASED,
         0.0,
     );
-    assert_ne!(first.duties, BrakeDuties::RELEASED, "{first:?}");
-    // A frame later the walker has all but stopped: no brake does that, it met something.
-    let applied = first.duties;
     let hit = l.plan(
         &g,
         &Pose2::new(0.02, 0.0, 0.0),
         &moving(0.4),
-        &applied,
+        &first.duties,
         1.0 / 30.0,
     );
+    (g, l, first, hit)
+}
+
+#[test]
+fn after_a_contact_the_brakes_release_so_the_user_can_back_off() {
+    let (g, mut l, first, hit) = law_after_a_contact();
+    assert_ne!(first.duties, BrakeDuties::RELEASED, "{first:?}");
     assert_eq!(hit.reason, Reason::AfterContact, "{hit:?}");
     assert_eq!(hit.duties, BrakeDuties::RELEASED);
     // Walking on within the release time: still released; after it, braked again.
@@ -258,25 +263,7 @@ fn after_a_contact_the_brakes_release_so_the_user_can_back_off() {
 fn a_user_who_backed_off_and_pushes_on_within_the_release_time_is_braked_again() {
     // Stuck loops: a release re-armed by every bump lets the user walk into the same thing again
     // and again. Once the user has stood or backed away, pushing on ends the release.
-    let wall: Vec<Vector2<f64>> = (0..80)
-        .map(|i| Vector2::new(1.3, -0.8 + 0.02 * i as f64))
-        .collect();
-    let g = grid_of(&wall);
-    let mut l = law();
-    let first = l.plan(
-        &g,
-        &Pose2::IDENTITY,
-        &moving(0.9),
-        &BrakeDuties::RELEASED,
-        0.0,
-    );
-    let hit = l.plan(
-        &g,
-        &Pose2::new(0.02, 0.0, 0.0),
-        &moving(0.4),
-        &first.duties,
-        1.0 / 30.0,
-    );
+    let (g, mut l, _, hit) = law_after_a_contact();
     assert_eq!(hit.reason, Reason::AfterContact, "{hit:?}");
     // Backing away: released (for the contact, and because it backs).
     let back = l.plan(
