@@ -262,7 +262,6 @@ pub struct SimUser {
     /// Index of the route segment being walked (from waypoint k to k + 1).
     segment: usize,
     phase: UserPhase,
-    back_off_started: f64,
     back_off_until: f64,
     back_off_turn: f64,
     /// Which of the back-off's ways out (`WAYS_OUT`) is being tried, and since when: one that
@@ -388,7 +387,6 @@ impl SimUser {
             route,
             segment: 0,
             phase: UserPhase::Walking,
-            back_off_started: 0.0,
             back_off_until: 0.0,
             back_off_turn: 0.0,
             way_out: 0,
@@ -574,7 +572,6 @@ impl SimUser {
     /// either way if the route is straight on), then give it room.
     fn start_back_off(&mut self, feel: &UserFeel) {
         self.phase = UserPhase::BackingOff;
-        self.back_off_started = feel.t;
         self.back_off_until = feel.t + BACK_OFF_S;
         // Backing straight first (`WAYS_OUT`).
         self.way_out = 1;
