@@ -1,8 +1,9 @@
 //! One decision of the predictive law (`controller = "predictive"`): the map's and the side
 //! memory's cells near the walker gathered, the user's path and, when it is not clear, the
-//! candidate brake pairs predicted over the horizon and their swept footprints tested. Three rooms: a
-//! clear walk (one prediction), a post ahead to one side (a turn clears it), and a wall right
-//! ahead in a 0.9 m passage (nothing clears: every candidate is predicted).
+//! candidate brake pairs predicted over the horizon and their swept footprints tested. Four rooms: a
+//! clear walk (one prediction), a post ahead to one side (a turn clears it), a wall right
+//! ahead in a 0.9 m passage (nothing clears: every candidate is predicted), and a walker drifting
+//! toward one wall of a 0.92 m pinch (nothing keeps the margin, the turns are predicted twice).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::Vector2;
@@ -48,6 +49,11 @@ fn bench(c: &mut Criterion) {
     let mut dead_end = line(Vector2::new(-1.0, 0.45), Vector2::new(1.2, 0.45));
     dead_end.extend(line(Vector2::new(-1.0, -0.45), Vector2::new(1.2, -0.45)));
     dead_end.extend(line(Vector2::new(1.2, -0.45), Vector2::new(1.2, 0.45)));
+    // A 0.92 m pinch (the thesis course's), the walker 1 cm left of centre heading 3.4 degrees
+    // left: no candidate can keep the margin, so every one is predicted, and those that turn
+    // without touching twice (the user holding their turn, and letting the brake turn them).
+    let mut pinch = line(Vector2::new(-1.0, 0.46), Vector2::new(3.0, 0.46));
+    pinch.extend(line(Vector2::new(-1.0, -0.46), Vector2::new(3.0, -0.46)));
     // One candidate's prediction alone (30 steps of the simulator's integrator).
     let law = Predictive::new(&PredictiveConfig::default(), 0.05, &cal).expect("law");
     let hands = law.handle_forces(&motion, &BrakeDuties::RELEASED);
@@ -59,20 +65,16 @@ fn bench(c: &mut Criterion) {
     c.bench_function("predictive: one prediction over the horizon", |b| {
         b.iter(|| law.predict(&motion, hands, &BrakeDuties::RELEASED, &duties, &mut path))
     });
-    for (name, points) in [
-        ("clear hall", hall),
-        ("post ahead-right", post),
-        ("dead end", dead_end),
+    let centred = Pose2::IDENTITY;
+    for (name, points, pose) in [
+        ("clear hall", hall, centred),
+        ("post ahead-right", post, centred),
+        ("dead end", dead_end, centred),
+        ("pinch, drifting left", pinch, Pose2::new(0.0, 0.01, 0.06)),
     ] {
         let grid = grid_of(&points);
         let mut law = Predictive::new(&PredictiveConfig::default(), 0.05, &cal).expect("law");
-        let plan = law.plan(
-            &grid,
-            &Pose2::IDENTITY,
-            &motion,
-            &BrakeDuties::RELEASED,
-            0.0,
-        );
+        let plan = law.plan(&grid, &pose, &motion, &BrakeDuties::RELEASED, 0.0);
         println!(
             "{name}: {:?}, {:?}, {} obstacle cells",
             plan.reason, plan.duties, plan.obstacles
@@ -81,7 +83,7 @@ fn bench(c: &mut Criterion) {
         c.bench_function(&format!("predictive decision, {name}"), |b| {
             b.iter(|| {
                 t += 1.0 / 30.0;
-                law.plan(&grid, &Pose2::IDENTITY, &motion, &BrakeDuties::RELEASED, t)
+                law.plan(&grid, &pose, &motion, &BrakeDuties::RELEASED, t)
             })
         });
     }

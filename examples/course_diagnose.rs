@@ -1,6 +1,7 @@
 //! One obstacle-course trial, its contacts and what the brakes did in the 3 s before each:
 //! `cargo run --release --example course_diagnose -- WORLD CLASS SEED CONTROLLER [track]`
-//! (e.g. `thesis-course middle 6 predictive`). For finding why a braking law causes a collision.
+//! (e.g. `thesis-course middle 6 predictive`). For finding why a braking law causes a collision:
+//! each line is a frame's true pose, the duties sent and, for the predictive law, why it chose them.
 
 use rollator::config::{ControllerKind, LoadedConfig};
 use rollator::experiment::{run_trial_whole, Trial};
@@ -13,8 +14,9 @@ fn main() -> anyhow::Result<()> {
     let world = arg(0, "thesis-course");
     let class = match arg(1, "middle").as_str() {
         "low" => ComplianceClass::Low,
+        "middle" => ComplianceClass::Middle,
         "high" => ComplianceClass::High,
-        _ => ComplianceClass::Middle,
+        other => anyhow::bail!("class {other:?}: expected low, middle or high"),
     };
     let seed: u64 = arg(2, "1").parse()?;
     let loaded = LoadedConfig::load(std::path::Path::new(
@@ -25,7 +27,10 @@ fn main() -> anyhow::Result<()> {
         "none" | "manual" => ControllerKind::None,
         "open-loop" => ControllerKind::OpenLoop,
         "closed-loop" => ControllerKind::ClosedLoop,
-        _ => ControllerKind::Predictive,
+        "predictive" => ControllerKind::Predictive,
+        other => anyhow::bail!(
+            "controller {other:?}: expected manual, open-loop, closed-loop or predictive"
+        ),
     };
     let trial = Trial {
         world,
@@ -83,12 +88,13 @@ fn main() -> anyhow::Result<()> {
 /// One line of the walk: time, true pose and the brakes commanded.
 fn pose_and_brakes(p: &rollator::runs::closed_loop::TrackPoint) -> String {
     format!(
-        "{:7.2} ({:.3}, {:.3}, {:6.1} deg) brakes {:.2} {:.2}",
+        "{:7.2} ({:.3}, {:.3}, {:6.1} deg) brakes {:.2} {:.2} {}",
         p.t,
         p.truth.x,
         p.truth.y,
         p.truth.heading.to_degrees(),
         p.command.left,
-        p.command.right
+        p.command.right,
+        p.reason.map_or(String::new(), |r| format!("{r:?}"))
     )
 }

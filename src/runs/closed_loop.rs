@@ -78,6 +78,8 @@ pub struct TrackPoint {
     pub truth: Pose2,
     pub estimate: Pose2,
     pub command: BrakeCommand,
+    /// Why the predictive law chose that command (other controllers: none).
+    pub reason: Option<crate::control::predictive::Reason>,
 }
 
 /// Everything a closed-loop run leaves: the simulator (collisions, world), the pipeline (map,
@@ -273,6 +275,7 @@ impl Observer for Watch<'_> {
             truth: step.truth.unwrap_or_default(),
             estimate: step.report.pose,
             command: c,
+            reason: step.pipeline.decider().plan().map(|p| p.reason),
         });
         if let Some(p) = self.progress {
             p.set_position((step.now * 10.0) as u64);
@@ -294,6 +297,7 @@ impl Observer for Shadows {
                 truth: step.truth.unwrap_or_default(),
                 estimate: r.pose,
                 command: r.command,
+                reason: shadow.pipeline.decider().plan().map(|p| p.reason),
             });
         }
         Flow::Continue

@@ -16,6 +16,9 @@
 //!    ([`WalkerSim`], the same Coulomb contact, brake lag and damping), starting from the measured
 //!    motion and the brakes' present torques. Holding the push is the dynamic window's "constant
 //!    control over a short horizon" (Fox, Burgard and Thrun 1997); here the controls are brakes.
+//!    A candidate that turns the walker is predicted a second time with the push's difference
+//!    gone: a user who lets the brake turn them (a compliant one) stops pushing their own turn,
+//!    and the law cannot tell which user it has, so the candidate must keep clear both ways.
 //! 3. **Swept footprint.** Each predicted pose places the walker's outline, rear wheels included
 //!    ([`Footprint`]), and its distance to every obstacle cell near the walker is measured: the map's
 //!    occupied cells and those remembered from the last few seconds beside the walker, which the
@@ -75,6 +78,22 @@ pub struct Outcome {
     pub min_clearance_m: f64,
     /// When the footprint first touched something, s from now.
     pub first_contact_s: Option<f64>,
+}
+
+impl Outcome {
+    /// The worse of two predictions of one candidate: clear only when both are, the least
+    /// clearance, the earlier contact.
+    fn or_worse(self, other: Outcome) -> Outcome {
+        Outcome {
+            duties: self.duties,
+            clear: self.clear && other.clear,
+            min_clearance_m: self.min_clearance_m.min(other.min_clearance_m),
+            first_contact_s: match (self.first_contact_s, other.first_contact_s) {
+                (Some(a), Some(b)) => Some(a.min(b)),
+                (a, b) => a.or(b),
+            },
+        }
+    }
 }
 
 /// Why the law chose what it chose.
@@ -196,6 +215,7 @@ pub struct Predictive {
     obstacles: Vec<Vector2<f64>>,
     path: Vec<PredictedState>,
     best_path: Vec<PredictedState>,
+    let_go_path: Vec<PredictedState>,
     paths: Vec<Vec<PredictedState>>,
 }
 
@@ -232,6 +252,7 @@ impl Predictive {
             obstacles: Vec::new(),
             path: Vec::new(),
             best_path: Vec::new(),
+            let_go_path: Vec::new(),
             paths: Vec::new(),
         })
     }
@@ -482,6 +503,8 @@ impl Predictive {
         let mut hands = self.handle_forces(motion, applied);
         let sum = hands.left_n + hands.right_n;
         hands = AppliedHandleForces::new(0.5 * (sum - intent), 0.5 * (sum + intent));
+        let let_go = AppliedHandleForces::new(0.5 * sum, 0.5 * sum);
+        let mut let_go_path = std::mem::take(&mut self.let_go_path);
         let obstacles = std::mem::take(&mut self.obstacles);
         let margin = self.settings.footprint_margin_m;
         // What the map can tell apart: clearances closer than this are one.
@@ -525,7 +548,22 @@ impl Predictive {
                         continue;
                     }
                     self.predict_over(motion, hands, applied, &duties, user_distance, &mut path);
-                    let o = self.evaluate(&duties, &path, &obstacles, margin);
+                    let mut o = self.evaluate(&duties, &path, &obstacles, margin);
+                    if o.first_contact_s.is_none()
+                        && (duties.left - duties.right).abs() >= SYMMETRIC_DUTY
+                    {
+                        // A user who lets the brake turn them stops pushing their own turn: the
+                        // candidate must keep clear that way too.
+                        self.predict_over(
+                            motion,
+                            let_go,
+                            applied,
+                            &duties,
+                            user_distance,
+                            &mut let_go_path,
+                        );
+                        o = o.or_worse(self.evaluate(&duties, &let_go_path, &obstacles, margin));
+                    }
                     any_clear |= o.clear;
                     if paths.len() <= tried.len() {
                         paths.push(Vec::new());
@@ -548,6 +586,7 @@ impl Predictive {
         }
         self.obstacles = obstacles;
         self.path = path;
+        self.let_go_path = let_go_path;
         self.last = Some((t, best_path.clone()));
         self.best_path = best_path;
         plan

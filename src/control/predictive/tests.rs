@@ -429,3 +429,49 @@ fn candidates_are_every_pair_least_total_first() {
         }
     );
 }
+
+#[test]
+fn a_turn_the_law_brakes_into_keeps_clear_for_a_user_who_lets_the_brake_turn_them() {
+    // Users turning left or right at 0.2-0.5 rad/s, a post somewhere ahead on either side. A brake
+    // chosen against the user's turn must keep the footprint off everything whether the user
+    // keeps pushing their turn or lets the brake turn them (the push's sum held, its difference
+    // gone), since the law cannot tell which user it has.
+    let mut checked = 0;
+    for yaw in [-0.5, -0.35, -0.2, 0.2, 0.35, 0.5] {
+        for ahead in [1.2, 1.4, 1.6, 1.8] {
+            for side in [-0.6, -0.45, -0.3, -0.15, 0.0, 0.15, 0.3, 0.45, 0.6] {
+                let g = grid_of(&post(Vector2::new(ahead, side), 0.05));
+                let m = Motion {
+                    speed_m_per_s: 0.8,
+                    yaw_rate_rad_per_s: yaw,
+                };
+                let mut l = law();
+                let plan = l.plan(&g, &Pose2::IDENTITY, &m, &BrakeDuties::RELEASED, 0.0);
+                let d = plan.duties;
+                if plan.reason != Reason::Clearing || (d.left - d.right).abs() < SYMMETRIC_DUTY {
+                    continue;
+                }
+                checked += 1;
+                let held = l.handle_forces(&m, &BrakeDuties::RELEASED);
+                let sum = held.left_n + held.right_n;
+                let let_go = AppliedHandleForces::new(0.5 * sum, 0.5 * sum);
+                // Over the floor the user's own path covers, as the law tests it.
+                let mut path = Vec::new();
+                let released = BrakeDuties::RELEASED;
+                l.predict(&m, held, &released, &released, &mut path);
+                let dt = l.settings().time_step_s;
+                let distance: f64 = path.iter().map(|s| s.speed_m_per_s.abs() * dt).sum();
+                let obstacles = l.obstacles.clone();
+                for (who, hands) in [("held", held), ("let go", let_go)] {
+                    l.predict_over(&m, hands, &released, &d, distance, &mut path);
+                    let o = l.evaluate(&d, &path, &obstacles, 0.0);
+                    assert!(
+                        o.first_contact_s.is_none(),
+                        "yaw {yaw}, post at ({ahead}, {side}), {d:?}, user {who}: {o:?}"
+                    );
+                }
+            }
+        }
+    }
+    assert!(checked >= 10, "only {checked} braked turns");
+}
