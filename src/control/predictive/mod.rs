@@ -465,12 +465,11 @@ impl Predictive {
         if pose.is_finite() && t.is_finite() {
             self.gather_obstacles(grid, pose, t);
         }
-        let diff_now = {
-            let h = self.handle_forces(motion, applied);
-            h.right_n - h.left_n
-        };
+        let measured = self.handle_forces(motion, applied);
         let symmetric = (applied.left - applied.right).abs() < SYMMETRIC_DUTY;
-        let intent = self.intent.update(t, diff_now, symmetric);
+        let intent = self
+            .intent
+            .update(t, measured.right_n - measured.left_n, symmetric);
         if !(pose.is_finite()
             && t.is_finite()
             && motion.speed_m_per_s.is_finite()
@@ -500,9 +499,8 @@ impl Predictive {
             self.last = None;
             return Plan::released(Reason::NotMovingForward);
         }
-        let mut hands = self.handle_forces(motion, applied);
-        let sum = hands.left_n + hands.right_n;
-        hands = AppliedHandleForces::new(0.5 * (sum - intent), 0.5 * (sum + intent));
+        let sum = measured.left_n + measured.right_n;
+        let hands = AppliedHandleForces::new(0.5 * (sum - intent), 0.5 * (sum + intent));
         let let_go = AppliedHandleForces::new(0.5 * sum, 0.5 * sum);
         let mut let_go_path = std::mem::take(&mut self.let_go_path);
         let obstacles = std::mem::take(&mut self.obstacles);
