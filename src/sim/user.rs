@@ -864,14 +864,20 @@ mod tests {
         }
     }
 
+    /// The walker at `pose`, standing, touching something at `touch` (walker frame).
+    fn stopped_against(t: f64, pose: Pose2, touch: Vector2<f64>) -> UserFeel {
+        let mut f = feel(t, pose);
+        f.in_contact = true;
+        f.contact_at = Some(touch);
+        f.speed = 0.0;
+        f
+    }
+
     #[test]
     fn a_pinned_walker_is_pushed_on_steering_away_and_bumps_add_up_to_more_room() {
         let mut u = SimUser::new(UserProfile::sighted(), straight_route(), 1);
         let pose = Pose2::new(3.0, 0.0, 0.0);
-        let mut f = feel(0.0, pose);
-        f.in_contact = true;
-        f.contact_at = Some(Vector2::new(0.0, 0.4));
-        f.speed = 0.0;
+        let mut f = stopped_against(0.0, pose, Vector2::new(0.0, 0.4));
         u.push(&f, &Empty);
         // Still touching and not moving after PINNED_S of pulling back: push on, turning right
         // (away from the touch on the left).
@@ -901,10 +907,7 @@ mod tests {
         // A touch on the left; the walker moves for nothing the user does.
         let mut u = SimUser::new(UserProfile::sighted(), straight_route(), 1);
         let pose = Pose2::new(3.0, 0.0, 0.0);
-        let mut f = feel(0.0, pose);
-        f.in_contact = true;
-        f.contact_at = Some(Vector2::new(0.1, 0.4));
-        f.speed = 0.0;
+        let mut f = stopped_against(0.0, pose, Vector2::new(0.1, 0.4));
         // (push sign, turn sign: + yaws left) of each way out, a touch on the left.
         let mut seen = Vec::new();
         let mut t = 0.0;
