@@ -3,10 +3,12 @@
 use crate::cli::args::{named, use_known_tags, ConfigArg, FloorArg};
 use anyhow::{Context, Result};
 use rollator::config::{LoadedConfig, LocalizerKind};
-use rollator::experiment::course::{Mode, Walkers};
+use rollator::experiment::corner::{CornerPlan, CornerTrial};
+use rollator::experiment::course::{CoursePlan, CourseTrial, Mode, Walkers};
+use rollator::experiment::shard::{self, RunHeader, Shard};
 use rollator::sim::population::ComplianceClass;
 use rollator::sim::simulator::Floor;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Debug, clap::Args)]
 pub struct ExperimentArgs {
@@ -26,13 +28,32 @@ pub struct Common {
     pub config: ConfigArg,
 }
 
+/// How a sweep is split over processes or machines (`rollator::experiment::shard`).
+#[derive(Debug, clap::Args)]
+pub struct Sharding {
+    /// Run only shard K of N (K counted from 0): the trials whose index i has i % N == K. It
+    /// writes only its trials file (STEM.shard-K-of-N.jsonl); `rollator experiment merge` makes
+    /// the report from all N, exactly as one unsharded run writes it.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<Shard>,
+    /// Print the run's trials as a job list (index, what each runs) and exit; shard K of N
+    /// runs the listed trials with i % N == K (with N the number of trials, trial i alone).
+    #[arg(long)]
+    pub list: bool,
+}
+
 #[derive(Debug, clap::Subcommand)]
 pub enum Which {
     /// The corner tests (thesis ch. 6.3): closed loop sweeping D, D_phi, d_max; open loop sweeping d_max.
     Corner {
-        /// Trials (seeds 1..=N) per value; the thesis ran 6.
+        /// Trials per value (seeds first-seed.., the same for every value); the thesis ran 6.
         #[arg(long, default_value_t = 6)]
         trials: u64,
+        /// Seed of the first trial of every value.
+        #[arg(long, default_value_t = 1)]
+        first_seed: u64,
+        #[command(flatten)]
+        sharding: Sharding,
         #[command(flatten)]
         common: Common,
     },
@@ -42,7 +63,8 @@ pub enum Which {
         /// Trials per mode: 10 is the thesis's protocol; use 100 or more for a powered comparison.
         #[arg(long, default_value_t = 10)]
         trials: usize,
-        /// Seed of the first trial (trial i uses first-seed + i and user i % 3).
+        /// Seed of the first trial of every mode (trial i of a mode: seed first-seed + i and,
+        /// without --population, user i % 3).
         #[arg(long, default_value_t = 1)]
         first_seed: u64,
         /// Name of this protocol in the output files.
@@ -75,7 +97,20 @@ pub enum Which {
         #[arg(long)]
         tags: Option<String>,
         #[command(flatten)]
+        sharding: Sharding,
+        #[command(flatten)]
         common: Common,
+    },
+    /// Merge the trials files of a sharded sweep (`--shard K/N`, every K) into its report: the
+    /// shards are checked to be of one run, complete and disjoint, and the tables, tests and
+    /// pictures come out byte for byte as one unsharded run writes them.
+    Merge {
+        /// Trials files (*.jsonl), or directories holding them.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// Where the report goes (default: the first input directory, or the first file's).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// The localization sweeps (issue 14): every localizer on seeded walks of the obstacle course
     /// in mapping mode, dead reckoning driving and the others as shadows on the same frames.
@@ -149,32 +184,50 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
             localizers,
             common,
         ),
-        Which::Corner { trials, common } => {
+        Which::Corner {
+            trials,
+            first_seed,
+            sharding,
+            common,
+        } => {
+            let plan = CornerPlan {
+                trials_per_value: *trials,
+                first_seed: *first_seed,
+            };
+            if sharding.list {
+                print!("{}", plan.job_list());
+                return Ok(());
+            }
             let (loaded, flag, used) = common.load()?;
             let Common { threads, out, .. } = common;
             std::fs::create_dir_all(out)
                 .with_context(|| format!("{}: cannot create", out.display()))?;
+            let shard = sharding.shard.unwrap_or(Shard::WHOLE);
             let bar = trials_bar("corner");
-            let (rows, md) = rollator::experiment::corner::run(
+            let lines = rollator::experiment::corner::run(
                 &loaded.run,
                 &loaded.calibration,
-                *trials,
+                &plan,
+                shard,
                 *threads,
-                out,
                 &crate::cli::Bar(bar.clone()),
             )?;
             bar.finish_and_clear();
-            let text = format!(
-                "# Corner tests\n\nCommand: `rollator experiment corner --trials {trials}{flag}` (tester user, corner-push world, clean floor, seeds 1..={trials}{used}).\n\n{md}"
-            );
-            std::fs::write(out.join("corner.md"), &text)?;
-            crate::cli::timing::write_json(&out.join("corner.json"), &rows)?;
-            println!("{text}");
-            println!(
-                "wrote {}: corner.md, corner.json, corner-<sweep>.png",
-                out.display()
-            );
-            Ok(())
+            let last = first_seed + trials.saturating_sub(1);
+            let header = RunHeader {
+                experiment: "corner".into(),
+                stem: "corner".into(),
+                trials: plan.trial_count(),
+                command: format!(
+                    "# Corner tests\n\nCommand: `rollator experiment corner --trials {trials}{}{flag}` (tester user, corner-push world, clean floor, seeds {first_seed}..={last}{used}).",
+                    if *first_seed == 1 { String::new() } else { format!(" --first-seed {first_seed}") },
+                ),
+                plan: serde_json::to_value(plan)?,
+                setup: shard::setup_fingerprint(&loaded.run, &loaded.calibration),
+                version: env!("CARGO_PKG_VERSION").into(),
+                shard,
+            };
+            write_run(out, &header, &lines, write_corner)
         }
         Which::Course {
             trials,
@@ -187,6 +240,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
             localizer,
             modes,
             tags,
+            sharding,
             common,
         } => {
             let (loaded, flag, used) = common.load()?;
@@ -224,18 +278,22 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
                 floor,
                 modes: modes.clone(),
             };
-            let report = rollator::experiment::course::run(
+            if sharding.list {
+                print!("{}", protocol.job_list());
+                return Ok(());
+            }
+            let shard = sharding.shard.unwrap_or(Shard::WHOLE);
+            let lines = rollator::experiment::course::run(
                 &base,
                 &calibration,
                 &protocol,
+                shard,
                 *threads,
-                out,
                 &crate::cli::Bar(bar.clone()),
             )?;
             bar.finish_and_clear();
-            let md = &report.markdown;
-            let text = format!(
-                "# Obstacle course, {label} protocol\n\nCommand: `rollator experiment course --trials {trials} --first-seed {first_seed} --label {label}{}{}{}{}{}{}{flag}` ({world}, {}; brake compliance {}; trial i: seed {first_seed} + i, {} floor, {}, 150 s limit{used}).\n\n{md}",
+            let command = format!(
+                "# Obstacle course, {label} protocol\n\nCommand: `rollator experiment course --trials {trials} --first-seed {first_seed} --label {label}{}{}{}{}{}{}{flag}` ({world}, {}; brake compliance {}; trial i: seed {first_seed} + i, {} floor, {}, 150 s limit{used}).",
                 if world == "obstacle-course" { String::new() } else { format!(" --world {world}") },
                 population.map_or(String::new(), |c| format!(" --population {}", c.name())),
                 compliance.map_or(String::new(), |c| format!(" --compliance {c}")),
@@ -250,23 +308,112 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
                 if floor == Floor::Dusty { "dusty" } else { "clean" },
                 kind.name(),
             );
-            std::fs::write(out.join(format!("course-{label}.md")), &text)?;
-            crate::cli::timing::write_json(
-                &out.join(format!("course-{label}.json")),
-                &report.rows,
-            )?;
-            std::fs::write(
-                out.join(format!("course-{label}.trials.csv")),
-                &report.per_trial_csv,
-            )?;
-            println!("{text}");
-            println!(
-                "wrote {}: course-{label}.md, .json, .trials.csv (a line per trial), course-{label}-<mode>.png",
-                out.display()
-            );
-            Ok(())
+            let header = RunHeader {
+                experiment: "course".into(),
+                stem: format!("course-{label}"),
+                trials: protocol.trial_count(),
+                command,
+                plan: serde_json::to_value(protocol.plan())?,
+                setup: shard::setup_fingerprint(&base, &calibration),
+                version: env!("CARGO_PKG_VERSION").into(),
+                shard,
+            };
+            write_run(out, &header, &lines, write_course)
         }
+        Which::Merge { inputs, out } => merge(inputs, out.as_deref()),
     }
+}
+
+/// What a sweep leaves: a shard its trials file; the whole run (or a merge) its report.
+fn write_run<T: shard::TrialLine>(
+    out: &Path,
+    header: &RunHeader,
+    lines: &[T],
+    report: fn(&Path, &RunHeader, &[T]) -> Result<()>,
+) -> Result<()> {
+    if header.shard.is_whole() {
+        return report(out, header, lines);
+    }
+    let file = shard::write_trials(out, header, lines)?;
+    println!(
+        "shard {} of {}: {} of the run's {} trials, wrote {}\nwhen every shard has run: rollator experiment merge DIR...",
+        header.shard,
+        header.stem,
+        lines.len(),
+        header.trials,
+        file.display()
+    );
+    Ok(())
+}
+
+/// `rollator experiment merge`: the shards' report, as the unsharded run writes it.
+fn merge(inputs: &[PathBuf], out: Option<&Path>) -> Result<()> {
+    let files = shard::trials_files(inputs)?;
+    let first = files
+        .first()
+        .context("no trials files given")?
+        .to_path_buf();
+    let header = shard::read_header(&first)?;
+    let out = match out {
+        Some(o) => o.to_path_buf(),
+        None if inputs[0].is_dir() => inputs[0].clone(),
+        None => first.parent().map_or(PathBuf::from("."), Path::to_path_buf),
+    };
+    std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create", out.display()))?;
+    match header.experiment.as_str() {
+        "course" => {
+            let (header, trials) = shard::merge::<CourseTrial>(&files)?;
+            write_course(&out, &header, &trials)
+        }
+        "corner" => {
+            let (header, trials) = shard::merge::<CornerTrial>(&files)?;
+            write_corner(&out, &header, &trials)
+        }
+        other => anyhow::bail!(
+            "{}: a run of experiment `{other}`, which cannot be merged (expected course or corner)",
+            first.display()
+        ),
+    }
+}
+
+/// The course's report: STEM.md, .json, .trials.csv, .trials.jsonl and a picture per mode.
+fn write_course(out: &Path, header: &RunHeader, trials: &[CourseTrial]) -> Result<()> {
+    let plan: CoursePlan = serde_json::from_value(header.plan.clone())
+        .with_context(|| format!("{}: the run's plan", header.stem))?;
+    let report = rollator::experiment::course::report(&plan, trials)?;
+    rollator::experiment::course::draw(out, &plan, trials)?;
+    let stem = &header.stem;
+    let text = format!("{}\n\n{}", header.command, report.markdown);
+    std::fs::write(out.join(format!("{stem}.md")), &text)?;
+    crate::cli::timing::write_json(&out.join(format!("{stem}.json")), &report.rows)?;
+    std::fs::write(
+        out.join(format!("{stem}.trials.csv")),
+        &report.per_trial_csv,
+    )?;
+    shard::write_trials(out, header, trials)?;
+    println!("{text}");
+    println!(
+        "wrote {}: {stem}.md, .json, .trials.csv and .trials.jsonl (a line per trial), {stem}-<mode>.png",
+        out.display()
+    );
+    Ok(())
+}
+
+/// The corner tests' report: corner.md, .json, .trials.jsonl and a picture per sweep.
+fn write_corner(out: &Path, header: &RunHeader, trials: &[CornerTrial]) -> Result<()> {
+    let plan: CornerPlan = serde_json::from_value(header.plan.clone())
+        .with_context(|| format!("{}: the run's plan", header.stem))?;
+    let (rows, md) = rollator::experiment::corner::report(&plan, trials, out)?;
+    let text = format!("{}\n\n{md}", header.command);
+    std::fs::write(out.join("corner.md"), &text)?;
+    crate::cli::timing::write_json(&out.join("corner.json"), &rows)?;
+    shard::write_trials(out, header, trials)?;
+    println!("{text}");
+    println!(
+        "wrote {}: corner.md, corner.json, corner.trials.jsonl (a line per trial), corner-<sweep>.png",
+        out.display()
+    );
+    Ok(())
 }
 
 /// `rollator experiment localization`.

@@ -104,40 +104,136 @@ pub struct ValueRow {
     pub seeds: Vec<u64>,
 }
 
-/// Runs every sweep with `trials` seeds per value (1..=trials), writes one picture per sweep into
-/// `out` and returns the rows (also as markdown).
+/// How many trials per value, from which seed (a run's header keeps it: `RunHeader::plan`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CornerPlan {
+    pub trials_per_value: u64,
+    pub first_seed: u64,
+}
+
+impl CornerPlan {
+    /// Every (sweep, value, seed) of the run, in index order: sweeps, values within, seeds within.
+    fn cases(&self) -> Vec<(Sweep, f64, u64)> {
+        let mut cases = Vec::new();
+        for sweep in thesis_sweeps() {
+            for &value in &sweep.values {
+                for i in 0..self.trials_per_value {
+                    cases.push((sweep.clone(), value, self.first_seed + i));
+                }
+            }
+        }
+        cases
+    }
+
+    /// Trials in the whole run.
+    pub fn trial_count(&self) -> usize {
+        self.cases().len()
+    }
+
+    /// The run's trials as a job list, one line each: index, sweep, value, seed.
+    pub fn job_list(&self) -> String {
+        let mut s = String::from("# trial\tsweep\tvalue\tseed\n");
+        for (i, (sweep, value, seed)) in self.cases().iter().enumerate() {
+            let _ = writeln!(s, "{i}\t{}\t{value}\t{seed}", sweep.name);
+        }
+        s
+    }
+}
+
+/// One corner trial's line in the run's trials file ([`super::shard`]).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CornerTrial {
+    pub index: usize,
+    pub sweep: String,
+    pub value: f64,
+    pub seed: u64,
+    pub events: usize,
+    pub scrapes: usize,
+    pub contacts: usize,
+    pub route_completed: bool,
+    pub duration_s: f64,
+    /// The true rear-axle path: time (s), x and y (m) at every frame.
+    pub path: Vec<(f64, f64, f64)>,
+}
+
+impl super::shard::TrialLine for CornerTrial {
+    fn index(&self) -> usize {
+        self.index
+    }
+}
+
+/// Runs the trials of `shard` and returns their lines in index order.
 pub fn run(
     base: &RunConfig,
     calibration: &Calibration,
-    trials: u64,
+    plan: &CornerPlan,
+    shard: super::shard::Shard,
     threads: usize,
-    out: &Path,
     progress: &dyn crate::progress::Progress,
-) -> Result<(Vec<ValueRow>, String), super::ExperimentError> {
-    let sweeps = thesis_sweeps();
-    let mut all = Vec::new();
-    for sweep in &sweeps {
-        for &value in &sweep.values {
-            for seed in 1..=trials {
-                let mut config = base.clone();
-                config.control.controller = sweep.controller;
-                // The corner tests held D_phi 9.75 and D 16 (thesis ch. 6.3).
-                config.control.model_angular_damping_n_m_s_per_rad = 9.75;
-                config.control.model_linear_damping_n_s_per_m = 16.0;
-                sweep.parameter.apply(&mut config, value);
-                all.push(Trial {
-                    world: "corner-push".into(),
-                    user: UserProfile::tester(),
-                    floor: Floor::Clean,
-                    seed,
-                    duration_s: 15.0,
-                    config,
-                });
+) -> Result<Vec<CornerTrial>, super::ExperimentError> {
+    let cases: Vec<(usize, (Sweep, f64, u64))> = plan
+        .cases()
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| shard.takes(*i))
+        .collect();
+    let all: Vec<Trial> = cases
+        .iter()
+        .map(|(_, (sweep, value, seed))| {
+            let mut config = base.clone();
+            config.control.controller = sweep.controller;
+            // The corner tests held D_phi 9.75 and D 16 (thesis ch. 6.3).
+            config.control.model_angular_damping_n_m_s_per_rad = 9.75;
+            config.control.model_linear_damping_n_s_per_m = 16.0;
+            sweep.parameter.apply(&mut config, *value);
+            Trial {
+                world: "corner-push".into(),
+                user: UserProfile::tester(),
+                floor: Floor::Clean,
+                seed: *seed,
+                duration_s: 15.0,
+                config,
             }
-        }
-    }
+        })
+        .collect();
     let results = run_trials(&all, calibration, threads, progress);
     let results: Vec<TrialResult> = results.into_iter().collect::<Result<_, _>>()?;
+    Ok(results
+        .into_iter()
+        .zip(cases)
+        .map(|(r, (index, (sweep, value, seed)))| CornerTrial {
+            index,
+            sweep: sweep.name.to_string(),
+            value,
+            seed,
+            events: r.summary.collisions(),
+            scrapes: r.summary.scrapes,
+            contacts: r.summary.contacts,
+            route_completed: r.summary.route_completed,
+            duration_s: r.summary.duration_s,
+            path: r.path,
+        })
+        .collect())
+}
+
+/// The rows (also as markdown) of a whole run from its trials (index order), and a picture per
+/// sweep into `out`.
+pub fn report(
+    plan: &CornerPlan,
+    trials: &[CornerTrial],
+    out: &Path,
+) -> Result<(Vec<ValueRow>, String), super::ExperimentError> {
+    let sweeps = thesis_sweeps();
+    let per_value = plan.trials_per_value as usize;
+    if trials.len() != plan.trial_count() {
+        return Err(super::ExperimentError::Other(format!(
+            "{} trials where the run has {}",
+            trials.len(),
+            plan.trial_count()
+        )));
+    }
     let world =
         World::builtin("corner-push").map_err(|e| super::ExperimentError::Other(e.to_string()))?;
     let mut rows = Vec::new();
@@ -148,26 +244,26 @@ pub fn run(
         "| sweep | value | trials | collision events | scrapes | raw contacts | route completed in 15 s | turn starts (axle to wall, mean) | mean duration |\n|---|---|---|---|---|---|---|---|---|"
     );
     for sweep in &sweeps {
-        let mut per_value = Vec::new();
+        let mut per_value_trials = Vec::new();
         for &value in &sweep.values {
-            let rs = &results[k..k + trials as usize];
-            k += trials as usize;
+            let rs = &trials[k..k + per_value];
+            k += per_value;
             let row = ValueRow {
                 sweep: sweep.name.into(),
                 value,
                 trials: rs.len(),
-                collisions: rs.iter().map(|r| r.summary.collisions()).sum(),
-                scrapes: rs.iter().map(|r| r.summary.scrapes).sum(),
-                contacts: rs.iter().map(|r| r.summary.contacts).sum(),
-                completed: rs.iter().filter(|r| r.summary.route_completed).count(),
+                collisions: rs.iter().map(|r| r.events).sum(),
+                scrapes: rs.iter().map(|r| r.scrapes).sum(),
+                contacts: rs.iter().map(|r| r.contacts).sum(),
+                completed: rs.iter().filter(|r| r.route_completed).count(),
                 turn_start_from_wall_m: rs
                     .iter()
                     .map(|r| FRONT_WALL_X - turn_start_x(&r.path))
                     .sum::<f64>()
                     / rs.len().max(1) as f64,
-                mean_duration_s: rs.iter().map(|r| r.summary.duration_s).sum::<f64>()
+                mean_duration_s: rs.iter().map(|r| r.duration_s).sum::<f64>()
                     / rs.len().max(1) as f64,
-                seeds: (1..=trials).collect(),
+                seeds: rs.iter().map(|r| r.seed).collect(),
             };
             let _ = writeln!(
                 md,
@@ -186,13 +282,13 @@ pub fn run(
                 row.turn_start_from_wall_m,
                 row.mean_duration_s
             );
-            per_value.push((value, rs));
+            per_value_trials.push((value, rs));
             rows.push(row);
         }
         plot_sweep(
             &out.join(format!("corner-{}.png", sweep.name)),
             sweep,
-            &per_value,
+            &per_value_trials,
             &world,
         )?;
     }
@@ -203,7 +299,7 @@ pub fn run(
 fn plot_sweep(
     file: &Path,
     sweep: &Sweep,
-    per_value: &[(f64, &[TrialResult])],
+    per_value: &[(f64, &[CornerTrial])],
     world: &World,
 ) -> Result<(), PlotError> {
     let truth = world.occupancy(0.05, (0.05, 2.0)).map_err(|e| PlotError {
@@ -220,7 +316,7 @@ fn plot_sweep(
             paths.push((i, r.path.iter().map(|p| (p.1, p.2)).collect(), false));
         }
         paths.push((i, mean_path(rs), true));
-        let collisions: usize = rs.iter().map(|r| r.summary.collisions()).sum();
+        let collisions: usize = rs.iter().map(|r| r.events).sum();
         names.push(if sweep.controller == ControllerKind::None {
             format!("no braking ({collisions} collision events)")
         } else {
@@ -272,7 +368,7 @@ fn turn_start_x(path: &[(f64, f64, f64)]) -> f64 {
 }
 
 /// The mean of several paths at the same times (each truncated to the shortest).
-fn mean_path(rs: &[TrialResult]) -> Vec<(f64, f64)> {
+fn mean_path(rs: &[CornerTrial]) -> Vec<(f64, f64)> {
     let n = rs.iter().map(|r| r.path.len()).min().unwrap_or(0);
     (0..n)
         .map(|i| {

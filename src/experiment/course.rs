@@ -126,7 +126,7 @@ pub fn users() -> [UserProfile; 3] {
 /// Who walks the trials.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Walkers {
-    /// The three fixed individuals of [`users`], trial i by user i % 3.
+    /// The three fixed individuals of [`users`], trial i of a mode by user i % 3.
     Fixed,
     /// A new person every trial, trial i the individual of its seed in
     /// [`Population::goggles`] with this compliance class.
@@ -134,10 +134,10 @@ pub enum Walkers {
 }
 
 impl Walkers {
-    /// Who walks the trial with `seed`, the `index`th of its mode.
-    pub fn user(self, index: usize, seed: u64) -> UserProfile {
+    /// Who walks the trial with `seed`, the `i`th of its mode.
+    pub fn user(self, i: usize, seed: u64) -> UserProfile {
         match self {
-            Walkers::Fixed => users()[index % 3].clone(),
+            Walkers::Fixed => users()[i % 3].clone(),
             Walkers::Population(class) => Population::goggles(class).draw(seed),
         }
     }
@@ -198,96 +198,232 @@ impl Protocol {
     }
 }
 
-/// Runs the protocol's trials per mode (user `i % 3`, seed `first_seed + i`, the same for every
-/// mode), and writes a picture per mode into `out`.
+/// One trial's line in the run's trials file ([`super::shard`]): who walked, in which mode,
+/// what happened, and what the pictures need. The tables are made from these alone, so a merged
+/// sharded run reports exactly what an unsharded one does.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CourseTrial {
+    /// The trial's global index in the run (modes after one another, seeds within).
+    pub index: usize,
+    pub mode: String,
+    pub seed: u64,
+    pub user: String,
+    pub brake_compliance: f64,
+    pub front: usize,
+    pub side: usize,
+    pub rear_wheel: usize,
+    /// Collision events, all categories.
+    pub events: usize,
+    pub scrapes: usize,
+    pub contacts: usize,
+    pub route_completed: bool,
+    pub duration_s: f64,
+    /// Share of the frames with a brake above 5 % duty.
+    pub braking_fraction: f64,
+    pub localizer: String,
+    /// The localizer's position error against the truth over the frames (both start at the
+    /// truth, so no alignment): root mean square and at the end, m.
+    pub position_error_rms_m: f64,
+    pub position_error_final_m: f64,
+    /// The collision events, where and of which kind.
+    pub collisions: Vec<crate::sim::contact::CollisionEvent>,
+    /// The true rear-axle path, x and y in mm, for the pictures.
+    pub path_mm: Vec<[i32; 2]>,
+}
+
+impl super::shard::TrialLine for CourseTrial {
+    fn index(&self) -> usize {
+        self.index
+    }
+}
+
+/// What the report needs besides the trials (a run's header keeps it: `RunHeader::plan`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CoursePlan {
+    pub label: String,
+    pub world: String,
+    pub trials_per_mode: usize,
+    /// Mode file names, manual first, in the run's order.
+    pub modes: Vec<String>,
+}
+
+impl Protocol {
+    /// Trials in the whole run: every mode, manual first, `trials_per_mode` each.
+    pub fn trial_count(&self) -> usize {
+        self.all_modes().len() * self.trials_per_mode
+    }
+
+    /// The run's trial `index`, from the index alone: mode `index / trials_per_mode`, seed
+    /// `first_seed + index % trials_per_mode` (the same person in every mode: a paired design).
+    pub fn trial(&self, base: &RunConfig, index: usize) -> (Mode, Trial) {
+        let per_mode = self.trials_per_mode.max(1);
+        let mode = self.all_modes()[index / per_mode];
+        let i = index % per_mode;
+        let seed = self.first_seed + i as u64;
+        let mut config = base.clone();
+        mode.configure(&mut config);
+        let mut user = self.walkers.user(i, seed);
+        if let Some(c) = self.compliance {
+            user.brake_compliance = c.clamp(0.0, 1.0);
+        }
+        let trial = Trial {
+            world: self.world.clone(),
+            user,
+            floor: self.floor,
+            seed,
+            duration_s: 150.0,
+            config,
+        };
+        (mode, trial)
+    }
+
+    /// The run's trials as a job list, one line each: index, mode, seed, person.
+    pub fn job_list(&self) -> String {
+        let mut s = String::from("# trial\tmode\tseed\tuser\n");
+        for i in 0..self.trial_count() {
+            let per_mode = self.trials_per_mode.max(1);
+            let mode = self.all_modes()[i / per_mode];
+            let seed = self.first_seed + (i % per_mode) as u64;
+            let _ = writeln!(
+                s,
+                "{i}\t{}\t{seed}\t{}",
+                mode.file_name(),
+                self.walkers.user(i % per_mode, seed).name
+            );
+        }
+        s
+    }
+
+    /// What the report needs besides the trials.
+    pub fn plan(&self) -> CoursePlan {
+        CoursePlan {
+            label: self.label.clone(),
+            world: self.world.clone(),
+            trials_per_mode: self.trials_per_mode,
+            modes: self
+                .all_modes()
+                .iter()
+                .map(|m| m.file_name().to_string())
+                .collect(),
+        }
+    }
+}
+
+/// Runs the trials of `shard` (every mode, manual first, the same seeds and people in every
+/// mode) and returns their lines in index order.
 pub fn run(
     base: &RunConfig,
     calibration: &Calibration,
     protocol: &Protocol,
+    shard: super::shard::Shard,
     threads: usize,
-    out: &Path,
     progress: &dyn crate::progress::Progress,
-) -> Result<CourseReport, super::ExperimentError> {
-    let (trials, first_seed, label) = (
-        protocol.trials_per_mode,
-        protocol.first_seed,
-        protocol.label.as_str(),
-    );
-    let modes = protocol.all_modes();
-    let mut all = Vec::new();
-    for &mode in &modes {
-        for i in 0..trials {
-            let mut config = base.clone();
-            mode.configure(&mut config);
-            let seed = first_seed + i as u64;
-            let mut user = protocol.walkers.user(i, seed);
-            if let Some(c) = protocol.compliance {
-                user.brake_compliance = c.clamp(0.0, 1.0);
-            }
-            all.push(Trial {
-                world: protocol.world.clone(),
-                user,
-                floor: protocol.floor,
-                seed,
-                duration_s: 150.0,
-                config,
-            });
-        }
-    }
-    let results: Vec<TrialResult> = run_trials(&all, calibration, threads, progress)
+) -> Result<Vec<CourseTrial>, super::ExperimentError> {
+    let (indices, defined): (Vec<usize>, Vec<(Mode, Trial)>) = (0..protocol.trial_count())
+        .filter(|&i| shard.takes(i))
+        .map(|i| (i, protocol.trial(base, i)))
+        .unzip();
+    let trials: Vec<Trial> = defined.iter().map(|(_, t)| t.clone()).collect();
+    let results: Vec<TrialResult> = run_trials(&trials, calibration, threads, progress)
         .into_iter()
         .collect::<Result<_, _>>()?;
+    Ok(results
+        .into_iter()
+        .zip(indices.into_iter().zip(&defined))
+        .map(|(r, (index, (mode, t)))| line(index, *mode, t, r))
+        .collect())
+}
+
+/// A finished trial as its line.
+fn line(index: usize, mode: Mode, trial: &Trial, r: TrialResult) -> CourseTrial {
+    let s = &r.summary;
+    CourseTrial {
+        index,
+        mode: mode.file_name().to_string(),
+        seed: s.seed,
+        user: s.user.clone(),
+        brake_compliance: trial.user.brake_compliance,
+        front: s.collisions_front,
+        side: s.collisions_side,
+        rear_wheel: s.collisions_wheel,
+        events: s.collisions(),
+        scrapes: s.scrapes,
+        contacts: s.contacts,
+        route_completed: s.route_completed,
+        duration_s: s.duration_s,
+        braking_fraction: s.braking_steps as f64 / s.steps.max(1) as f64,
+        localizer: s.localizer.clone(),
+        position_error_rms_m: r.position_error_rms_m,
+        position_error_final_m: r.position_error_final_m,
+        collisions: r.collisions,
+        path_mm: r
+            .path
+            .iter()
+            .map(|p| [(p.1 * 1000.0).round() as i32, (p.2 * 1000.0).round() as i32])
+            .collect(),
+    }
+}
+
+/// The report of a whole run from its trials (index order): a row per mode, the table, a CSV
+/// line per trial.
+pub fn report(
+    plan: &CoursePlan,
+    trials: &[CourseTrial],
+) -> Result<CourseReport, super::ExperimentError> {
+    let per_mode = plan.trials_per_mode;
+    if trials.len() != per_mode * plan.modes.len() {
+        return Err(super::ExperimentError::Other(format!(
+            "{} trials for {} modes of {per_mode}",
+            trials.len(),
+            plan.modes.len()
+        )));
+    }
     let mut rows: Vec<ModeRow> = Vec::new();
     let mut per_trial = String::from(
         "mode,seed,user,brake_compliance,front,side,rear_wheel,events,scrapes,contacts,route_completed,duration_s,braking_fraction\n",
     );
-    for (m, mode) in modes.iter().enumerate() {
-        let rs = &results[m * trials..(m + 1) * trials];
-        for (r, t) in rs.iter().zip(&all[m * trials..(m + 1) * trials]) {
-            let s = &r.summary;
+    for (m, name) in plan.modes.iter().enumerate() {
+        let rs = &trials[m * per_mode..(m + 1) * per_mode];
+        for t in rs {
             let _ = writeln!(
                 per_trial,
                 "{},{},{},{:.3},{},{},{},{},{},{},{},{:.2},{:.3}",
-                mode.file_name(),
-                s.seed,
-                s.user,
-                t.user.brake_compliance,
-                s.collisions_front,
-                s.collisions_side,
-                s.collisions_wheel,
-                s.collisions(),
-                s.scrapes,
-                s.contacts,
-                s.route_completed,
-                s.duration_s,
-                s.braking_steps as f64 / s.steps.max(1) as f64
+                t.mode,
+                t.seed,
+                t.user,
+                t.brake_compliance,
+                t.front,
+                t.side,
+                t.rear_wheel,
+                t.events,
+                t.scrapes,
+                t.contacts,
+                t.route_completed,
+                t.duration_s,
+                t.braking_fraction
             );
         }
-        let sum = |f: fn(&TrialResult) -> usize| rs.iter().map(f).sum::<usize>();
-        let total = sum(|r| r.summary.collisions());
+        let sum = |f: fn(&CourseTrial) -> usize| rs.iter().map(f).sum::<usize>();
+        let total = sum(|t| t.events);
         rows.push(ModeRow {
-            mode: mode.name().into(),
-            trials,
-            front: sum(|r| r.summary.collisions_front),
-            side: sum(|r| r.summary.collisions_side),
-            wheel: sum(|r| r.summary.collisions_wheel),
+            mode: Mode::from_file_name(name).map_or(name.clone(), |m| m.name().to_string()),
+            trials: per_mode,
+            front: sum(|t| t.front),
+            side: sum(|t| t.side),
+            wheel: sum(|t| t.rear_wheel),
             total,
-            scrapes: sum(|r| r.summary.scrapes),
-            contacts: sum(|r| r.summary.contacts),
+            scrapes: sum(|t| t.scrapes),
+            contacts: sum(|t| t.contacts),
             total_ci: poisson_interval(total as u64, 0.95),
             change_vs_manual_percent: 0.0,
             p_vs_manual: 1.0,
-            completed: rs.iter().filter(|r| r.summary.route_completed).count(),
-            mean_duration_s: rs.iter().map(|r| r.summary.duration_s).sum::<f64>()
-                / trials.max(1) as f64,
+            completed: rs.iter().filter(|t| t.route_completed).count(),
+            mean_duration_s: rs.iter().map(|t| t.duration_s).sum::<f64>() / per_mode.max(1) as f64,
         });
-        plot_mode(
-            &out.join(format!("course-{label}-{}.png", mode.file_name())),
-            &protocol.world,
-            mode.name(),
-            rs,
-        )?;
     }
+    let trials = per_mode;
     let manual = rows[0].total as f64;
     for r in rows.iter_mut().skip(1) {
         r.change_vs_manual_percent = if manual > 0.0 {
@@ -338,7 +474,7 @@ pub fn run(
     })
 }
 
-/// What [`run`] measured: a row per mode, their table, and a CSV line per trial (the paired
+/// What a run measured ([`report`]): a row per mode, their table, and a CSV line per trial (the paired
 /// design: the same seed is the same person in every mode).
 #[derive(Debug, Clone)]
 pub struct CourseReport {
@@ -347,12 +483,28 @@ pub struct CourseReport {
     pub per_trial_csv: String,
 }
 
+/// A picture per mode into `out` (`course-LABEL-MODE.png`), from a whole run's trials.
+pub fn draw(out: &Path, plan: &CoursePlan, trials: &[CourseTrial]) -> Result<(), PlotError> {
+    let per_mode = plan.trials_per_mode;
+    for (m, name) in plan.modes.iter().enumerate() {
+        let rs = trials.get(m * per_mode..(m + 1) * per_mode).unwrap_or(&[]);
+        let shown = Mode::from_file_name(name).map_or(name.as_str(), |m| m.name());
+        plot_mode(
+            &out.join(format!("course-{}-{name}.png", plan.label)),
+            &plan.world,
+            shown,
+            rs,
+        )?;
+    }
+    Ok(())
+}
+
 /// All of a mode's paths over the room, collisions as crosses (red wheel, orange side, purple front).
 fn plot_mode(
     file: &Path,
     world_name: &str,
     mode: &str,
-    rs: &[TrialResult],
+    rs: &[CourseTrial],
 ) -> Result<(), PlotError> {
     let world = World::builtin(world_name).map_err(|e| PlotError {
         file: file.display().to_string(),
@@ -365,7 +517,12 @@ fn plot_mode(
     let occupied = truth.occupied_centres();
     let paths: Vec<Vec<(f64, f64)>> = rs
         .iter()
-        .map(|r| r.path.iter().map(|p| (p.1, p.2)).collect())
+        .map(|r| {
+            r.path_mm
+                .iter()
+                .map(|p| (f64::from(p[0]) / 1000.0, f64::from(p[1]) / 1000.0))
+                .collect()
+        })
         .collect();
     let series: Vec<Series> = paths
         .iter()
@@ -381,7 +538,7 @@ fn plot_mode(
         .flat_map(|r| r.collisions.iter())
         .map(crate::runs::record::collision_marker)
         .collect();
-    let total: usize = rs.iter().map(|r| r.summary.collisions()).sum();
+    let total: usize = rs.iter().map(|r| r.events).sum();
     let title = format!(
         "{world_name}, {mode}: {} trials, {total} collision events",
         rs.len()

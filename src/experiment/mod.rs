@@ -5,6 +5,7 @@
 pub mod corner;
 pub mod course;
 pub mod localization;
+pub mod shard;
 pub mod stats;
 
 use crate::config::{Calibration, RunConfig};
@@ -44,6 +45,10 @@ pub struct TrialResult {
     pub path: Vec<(f64, f64, f64)>,
     /// The collision events (the summary also counts scrapes and raw contacts).
     pub collisions: Vec<crate::sim::contact::CollisionEvent>,
+    /// The localizer's position error against the truth over the frames: root mean square and
+    /// at the last frame, m (both start at the truth: no alignment).
+    pub position_error_rms_m: f64,
+    pub position_error_final_m: f64,
 }
 
 /// Runs one trial (no recording) and keeps all of it: the simulator, the pipeline with its map,
@@ -68,7 +73,15 @@ pub fn run_trial_whole(
 /// Runs one trial (no recording).
 pub fn run_trial(trial: &Trial, calibration: &Calibration) -> Result<TrialResult, ClosedLoopError> {
     let run = run_trial_whole(trial, calibration, &crate::progress::Silent)?;
+    let errors: Vec<f64> = run
+        .track
+        .iter()
+        .map(|p| (p.estimate.x - p.truth.x).hypot(p.estimate.y - p.truth.y))
+        .collect();
+    let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len().max(1) as f64).sqrt();
     Ok(TrialResult {
+        position_error_rms_m: rms,
+        position_error_final_m: errors.last().copied().unwrap_or(0.0),
         path: run
             .track
             .iter()

@@ -6,7 +6,7 @@
 
 use crate::config::{KinectCalibration, WalkerCalibration};
 use nalgebra::Vector2;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::fmt;
 
 /// A part of the walker that can touch the world.
@@ -89,7 +89,7 @@ pub fn body_parts(walker: &WalkerCalibration, kinect: &KinectCalibration) -> Vec
 }
 
 /// The thesis's collision categories (Table 6.3).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, PartialOrd, Ord)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
 #[serde(rename_all = "lowercase")]
 pub enum CollisionCategory {
     /// The front of the walker ran into something.
@@ -270,7 +270,7 @@ pub struct ContactRecord {
 
 /// One collision event as the thesis counted them: the first contact of an episode that
 /// impeded the walk.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CollisionEvent {
     pub t: f64,
     pub category: CollisionCategory,

@@ -1,0 +1,2 @@
+resources:
+  - course-job.yaml
