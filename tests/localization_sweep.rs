@@ -5,7 +5,8 @@ mod common;
 
 use common::{ok, rollator};
 use rollator::config::{LoadedConfig, LocalizerKind};
-use rollator::experiment::localization::{run, Plan, Report, Sweep, WalkResult};
+use rollator::experiment::localization::{report, run, Plan, Report, Sweep, WalkResult};
+use rollator::experiment::shard::Shard;
 use serde_json::Value;
 
 /// Median (mean of the middle two for an even count) and maximum, computed here on their own.
@@ -170,16 +171,16 @@ fn sweep(first_seed: u64, seeds: u64, threads: usize) -> Report {
         localizers: vec![LocalizerKind::FastSlam1, LocalizerKind::HistogramPf],
         decimation: None,
     };
-    run(
+    let lines = run(
         &loaded.run,
         &loaded.calibration,
         &plan,
+        Shard::WHOLE,
         threads,
-        dir.path(),
-        "# test",
         &rollator::progress::Silent,
     )
-    .unwrap()
+    .unwrap();
+    report(&plan, "# test", &lines, dir.path()).unwrap()
 }
 
 #[test]

@@ -265,3 +265,51 @@ fn the_gnu_parallel_recipe_runs_its_shards_and_merges_into_the_unsharded_run() {
     assert_eq!(files_under(&out.join("shards")).len(), 3);
     assert_same_files(&whole, &out.join("report"));
 }
+
+#[test]
+fn two_shards_of_the_localization_sweeps_merge_into_the_unsharded_run_but_for_what_it_cost() {
+    let sweeps = [
+        "experiment",
+        "localization",
+        "--sweep",
+        "both",
+        "--seeds",
+        "1",
+        "--duration",
+        "6",
+        "--localizers",
+        "fastslam2,scan-matching",
+    ];
+    let list = ok(&rollator(&[&sweeps[..], &["--list"]].concat()));
+    assert_eq!(
+        list.lines().skip(1).collect::<Vec<_>>(),
+        ["0\tA-clean\t1", "1\tA-dusty\t1", "2\tB-dusty\t1"]
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let whole = dir.path().join("whole");
+    run_into(&sweeps, &[], &whole);
+    let shards = dir.path().join("shards");
+    for k in ["0/2", "1/2"] {
+        run_into(&sweeps, &["--shard", k], &shards);
+    }
+    ok(&rollator(&[
+        "experiment",
+        "merge",
+        shards.to_str().unwrap(),
+    ]));
+    // The wall-clock seconds each walk took are measured, not computed: the timing files and
+    // the lines that carry them differ from run to run; everything else is the same bytes.
+    let mut compared = 0;
+    for f in files_under(&whole) {
+        let name = f.to_string_lossy().to_string();
+        if name.contains("timing") || name.ends_with(".jsonl") {
+            continue;
+        }
+        let a = std::fs::read(whole.join(&f)).unwrap();
+        let b = std::fs::read(shards.join(&f)).unwrap();
+        assert!(a == b, "{name}: the merged report differs");
+        compared += 1;
+    }
+    // localization.md, .json and a picture per case.
+    assert_eq!(compared, 5);
+}

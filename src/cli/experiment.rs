@@ -5,6 +5,7 @@ use anyhow::{Context, Result};
 use rollator::config::{LoadedConfig, LocalizerKind};
 use rollator::experiment::corner::{CornerPlan, CornerTrial};
 use rollator::experiment::course::{CoursePlan, CourseTrial, Mode, Walkers};
+use rollator::experiment::localization::LocalizationTrial;
 use rollator::experiment::shard::{self, RunHeader, Shard};
 use rollator::sim::population::ComplianceClass;
 use rollator::sim::simulator::Floor;
@@ -140,6 +141,8 @@ pub enum Which {
         #[arg(long, value_parser = clap::value_parser!(u32).range(1..=16))]
         decimation: Option<u32>,
         #[command(flatten)]
+        sharding: Sharding,
+        #[command(flatten)]
         common: Common,
     },
 }
@@ -175,6 +178,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
             duration,
             localizers,
             decimation,
+            sharding,
             common,
         } => run_localization(
             *sweep,
@@ -182,6 +186,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
             *first_seed,
             (*duration, *decimation),
             localizers,
+            sharding,
             common,
         ),
         Which::Corner {
@@ -369,8 +374,12 @@ fn merge(inputs: &[PathBuf], out: Option<&Path>) -> Result<()> {
             let (header, trials) = shard::merge::<CornerTrial>(&files)?;
             write_corner(&out, &header, &trials)
         }
+        "localization" => {
+            let (header, trials) = shard::merge::<LocalizationTrial>(&files)?;
+            write_localization(&out, &header, &trials)
+        }
         other => anyhow::bail!(
-            "{}: a run of experiment `{other}`, which cannot be merged (expected course or corner)",
+            "{}: a run of experiment `{other}`, which cannot be merged (expected course, corner or localization)",
             first.display()
         ),
     }
@@ -423,11 +432,10 @@ fn run_localization(
     first_seed: u64,
     (duration, decimation): (Option<f64>, Option<u32>),
     localizers: &[LocalizerKind],
+    sharding: &Sharding,
     common: &Common,
 ) -> Result<()> {
     use rollator::experiment::localization::{run, Plan, Sweep};
-    let (loaded, flag, used) = common.load()?;
-    let Common { threads, out, .. } = common;
     let plan = Plan {
         sweeps: match sweep {
             SweepArg::A => vec![Sweep::A],
@@ -444,6 +452,12 @@ fn run_localization(
         },
         decimation,
     };
+    if sharding.list {
+        print!("{}", plan.job_list());
+        return Ok(());
+    }
+    let (loaded, flag, used) = common.load()?;
+    let Common { threads, out, .. } = common;
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
     let command = format!(
         "# Localization sweeps\n\nCommand: `rollator experiment localization --sweep {} --seeds {seeds} --first-seed {first_seed}{}{}{}{flag}` (localizers {}{used}; trial settings: depth decimation {}, RGB at most 10 Hz, tags handed to the next frame).",
@@ -468,19 +482,40 @@ fn run_localization(
     let bar = crate::cli::bar_with(
         "localization walks [{bar:40}] {pos}/{len} x 0.1 s simulated ({elapsed}, eta {eta})",
     );
-    let report = run(
+    let shard = sharding.shard.unwrap_or(Shard::WHOLE);
+    let lines = run(
         &loaded.run,
         &loaded.calibration,
         &plan,
+        shard,
         *threads,
-        out,
-        &command,
         &crate::cli::Bar(bar.clone()),
     )?;
     bar.finish_and_clear();
+    let header = RunHeader {
+        experiment: "localization".into(),
+        stem: "localization".into(),
+        trials: plan.trial_count(),
+        command,
+        plan: serde_json::to_value(&plan)?,
+        setup: shard::setup_fingerprint(&loaded.run, &loaded.calibration),
+        version: env!("CARGO_PKG_VERSION").into(),
+        shard,
+    };
+    write_run(out, &header, &lines, write_localization)
+}
+
+/// The localization sweeps' report: localization.md, .json, .timing.md, .trials.jsonl and the
+/// worst seed's maps per case.
+fn write_localization(out: &Path, header: &RunHeader, trials: &[LocalizationTrial]) -> Result<()> {
+    let plan: rollator::experiment::localization::Plan =
+        serde_json::from_value(header.plan.clone())
+            .with_context(|| format!("{}: the run's plan", header.stem))?;
+    let report = rollator::experiment::localization::report(&plan, &header.command, trials, out)?;
+    shard::write_trials(out, header, trials)?;
     print!("{}", std::fs::read_to_string(out.join("localization.md"))?);
     println!(
-        "wrote {}: localization.md, localization.json, localization.timing.md (what it cost), {}",
+        "wrote {}: localization.md, localization.json, localization.timing.md (what it cost), localization.trials.jsonl (a line per walk), {}",
         out.display(),
         report
             .cases

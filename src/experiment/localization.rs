@@ -27,7 +27,7 @@ use crate::sim::world::occupancy::{DEFAULT_BAND, DEFAULT_CELL_M};
 use crate::sim::world::World;
 use nalgebra::Vector2;
 use plotters::style::RGBColor;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::fmt::Write;
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -37,7 +37,7 @@ use std::time::Instant;
 pub const WORLD: &str = "obstacle-course";
 
 /// Which of the two sweeps.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Sweep {
     /// No braking, clean and dusty floors, 90 s.
     A,
@@ -82,8 +82,9 @@ fn floor_name(f: Floor) -> &'static str {
     }
 }
 
-/// What to run.
-#[derive(Debug, Clone)]
+/// What to run (a sharded run's header keeps it: `RunHeader::plan`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Plan {
     pub sweeps: Vec<Sweep>,
     /// Walks per case (sweep and floor), seeds `first_seed..first_seed + seeds`.
@@ -112,6 +113,39 @@ impl Plan {
         }
     }
 
+    /// Every sweep on each of its floors, with its duration: the cases, in order.
+    pub fn cases(&self) -> Vec<(Sweep, Floor, f64)> {
+        let mut cases = Vec::new();
+        for &sweep in &self.sweeps {
+            for &floor in sweep.floors() {
+                cases.push((
+                    sweep,
+                    floor,
+                    self.duration_s.unwrap_or(sweep.default_duration_s()),
+                ));
+            }
+        }
+        cases
+    }
+
+    /// Walks in the whole run: every case, `seeds` each; walk `i` is case `i / seeds`, seed
+    /// `first_seed + i % seeds`.
+    pub fn trial_count(&self) -> usize {
+        self.cases().len() * self.seeds as usize
+    }
+
+    /// The run's walks as a job list, one line each: index, case, seed.
+    pub fn job_list(&self) -> String {
+        let mut s = String::from("# trial\tcase\tseed\n");
+        let cases = self.cases();
+        for i in 0..self.trial_count() {
+            let (sweep, floor, _) = cases[i / self.seeds as usize];
+            let seed = self.first_seed + (i as u64 % self.seeds);
+            let _ = writeln!(s, "{i}\t{}-{}\t{seed}", sweep.name(), floor_name(floor));
+        }
+        s
+    }
+
     /// Dead reckoning first, then the others in `LocalizerKind::ALL`'s order, each once.
     pub fn kinds(&self) -> Vec<LocalizerKind> {
         let mut kinds = vec![LocalizerKind::DeadReckoning];
@@ -125,7 +159,8 @@ impl Plan {
 }
 
 /// One localizer on one walk.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SeedResult {
     pub localizer: String,
     /// Absolute trajectory error (RMSE over every frame, no alignment: every localizer starts
@@ -144,7 +179,8 @@ pub struct SeedResult {
 }
 
 /// One walk: every localizer's result on it.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct WalkResult {
     pub seed: u64,
     pub duration_s: f64,
@@ -241,18 +277,50 @@ pub fn worst(values: &[f64]) -> f64 {
         .fold(f64::NAN, f64::max)
 }
 
-/// What a walk leaves for its picture: per localizer the map's cells (near a true obstacle or
-/// dragged) and the estimated path; the true path.
-struct Panels {
-    truth: Vec<(f64, f64)>,
+/// What a walk leaves for its picture, in mm: per localizer the map's cells (near a true
+/// obstacle or dragged) and the estimated path; the true path.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Panels {
+    truth_mm: Vec<[i32; 2]>,
     maps: Vec<Panel>,
 }
 
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct Panel {
-    name: &'static str,
-    kept: Vec<(f64, f64)>,
-    dragged: Vec<(f64, f64)>,
-    estimate: Vec<(f64, f64)>,
+    name: String,
+    kept_mm: Vec<[i32; 2]>,
+    dragged_mm: Vec<[i32; 2]>,
+    estimate_mm: Vec<[i32; 2]>,
+}
+
+fn mm(x: f64, y: f64) -> [i32; 2] {
+    [(x * 1000.0).round() as i32, (y * 1000.0).round() as i32]
+}
+
+fn metres(points: &[[i32; 2]]) -> Vec<(f64, f64)> {
+    points
+        .iter()
+        .map(|p| (f64::from(p[0]) / 1000.0, f64::from(p[1]) / 1000.0))
+        .collect()
+}
+
+/// One walk's line in the run's trials file ([`super::shard`]): its case (index into
+/// [`Plan::cases`]), its results and its picture's panels.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LocalizationTrial {
+    pub index: usize,
+    pub case: usize,
+    pub walk: WalkResult,
+    pub panels: Panels,
+}
+
+impl super::shard::TrialLine for LocalizationTrial {
+    fn index(&self) -> usize {
+        self.index
+    }
 }
 
 /// The world's true occupancy: its occupied cells and the distance to the nearest.
@@ -278,25 +346,8 @@ impl Truth {
     }
 }
 
-/// The walks of one case, before they are run.
-struct Job {
-    case: usize,
-    seed: u64,
-}
-
-/// Runs the plan's walks on `threads` threads (0 = one per core), writes `localization.md`,
-/// `localization.json` and a picture per case (`localization-<case>.png`, the worst seed's maps
-/// side by side) into `out`. `progress` follows the simulated seconds of all walks together.
-/// `command` is how the markdown names the run.
-pub fn run(
-    base: &RunConfig,
-    calibration: &Calibration,
-    plan: &Plan,
-    threads: usize,
-    out: &Path,
-    command: &str,
-    progress: &dyn Progress,
-) -> Result<Report, ExperimentError> {
+/// Checks the plan: something to run, a sensible duration.
+fn check(plan: &Plan) -> Result<(), ExperimentError> {
     if plan.seeds == 0 {
         return Err(ExperimentError::Other("--seeds 0: nothing to run".into()));
     }
@@ -307,32 +358,36 @@ pub fn run(
             )));
         }
     }
+    Ok(())
+}
+
+/// Runs the walks of `shard` on `threads` threads (0 = one per core) and returns their lines in
+/// index order. `progress` follows the simulated seconds of the shard's walks together.
+pub fn run(
+    base: &RunConfig,
+    calibration: &Calibration,
+    plan: &Plan,
+    shard: super::shard::Shard,
+    threads: usize,
+    progress: &dyn Progress,
+) -> Result<Vec<LocalizationTrial>, ExperimentError> {
+    check(plan)?;
     let kinds = plan.kinds();
     let truth = Truth::new()?;
     // Mapping mode: no surveyed tag map, whatever the configuration names.
     let mut calibration = calibration.clone();
     calibration.tags = None;
-    let mut cases = Vec::new();
-    for &sweep in &plan.sweeps {
-        for &floor in sweep.floors() {
-            cases.push((
-                sweep,
-                floor,
-                plan.duration_s.unwrap_or(sweep.default_duration_s()),
-            ));
-        }
-    }
-    let jobs: Vec<Job> = (0..cases.len())
-        .flat_map(|case| (0..plan.seeds).map(move |i| (case, i)))
-        .map(|(case, i)| Job {
-            case,
-            seed: plan.first_seed + i,
-        })
+    let cases = plan.cases();
+    let per_case = plan.seeds as usize;
+    let jobs: Vec<usize> = (0..plan.trial_count())
+        .filter(|&i| shard.takes(i))
         .collect();
-    let total: f64 = jobs.iter().map(|j| cases[j.case].2).sum();
+    let total: f64 = jobs.iter().map(|&i| cases[i / per_case].2).sum();
     progress.set_length((total * 10.0).ceil() as u64);
-    let results = super::in_parallel(jobs.len(), threads, |i| {
-        let (sweep, floor, duration) = cases[jobs[i].case];
+    let results = super::in_parallel(jobs.len(), threads, |j| {
+        let index = jobs[j];
+        let case = index / per_case;
+        let (sweep, floor, duration) = cases[case];
         let share = Share {
             total: progress,
             last: AtomicU64::new(0),
@@ -342,15 +397,41 @@ pub fn run(
             &calibration,
             &kinds,
             (sweep, floor, duration, plan.decimation),
-            jobs[i].seed,
+            plan.first_seed + (index % per_case) as u64,
             &truth,
             &share,
         )
+        .map(|(walk, panels)| LocalizationTrial {
+            index,
+            case,
+            walk,
+            panels,
+        })
     });
-    let mut walks: Vec<Vec<(WalkResult, Panels)>> = cases.iter().map(|_| Vec::new()).collect();
-    for (job, r) in jobs.iter().zip(results) {
-        walks[job.case].push(r?);
+    results.into_iter().collect()
+}
+
+/// Writes `localization.md` (after `command`, how the markdown names the run),
+/// `localization.json`, what the walks cost (`localization.timing.md`, `.timing.json`) and a
+/// picture per case (`localization-<case>.png`, the worst seed's maps side by side) into `out`,
+/// from a whole run's lines (index order).
+pub fn report(
+    plan: &Plan,
+    command: &str,
+    trials: &[LocalizationTrial],
+    out: &Path,
+) -> Result<Report, ExperimentError> {
+    check(plan)?;
+    if trials.len() != plan.trial_count() {
+        return Err(ExperimentError::Other(format!(
+            "{} walks where the run has {}",
+            trials.len(),
+            plan.trial_count()
+        )));
     }
+    let kinds = plan.kinds();
+    let truth = Truth::new()?;
+    let per_case = plan.seeds as usize;
     let mut report = Report {
         world: WORLD.into(),
         user: UserProfile::impaired().name,
@@ -358,9 +439,10 @@ pub fn run(
         first_seed: plan.first_seed,
         cases: Vec::new(),
     };
-    for ((sweep, floor, duration), walks) in cases.into_iter().zip(walks) {
+    for (c, (sweep, floor, duration)) in plan.cases().into_iter().enumerate() {
         let name = format!("{}-{}", sweep.name(), floor_name(floor));
-        let (results, panels): (Vec<WalkResult>, Vec<Panels>) = walks.into_iter().unzip();
+        let lines = &trials[c * per_case..(c + 1) * per_case];
+        let results: Vec<WalkResult> = lines.iter().map(|t| t.walk.clone()).collect();
         let summaries = kinds
             .iter()
             .map(|k| summarise(sweep, *k, &results))
@@ -371,7 +453,7 @@ pub fn run(
             &out.join(&picture),
             &format!("sweep {name}, seed {}", results[w].seed),
             &truth,
-            &panels[w],
+            &lines[w].panels,
             &results[w],
         )?;
         report.cases.push(Case {
@@ -500,7 +582,7 @@ fn walk(
             localizers: results,
         },
         Panels {
-            truth: run.track.iter().map(|p| (p.truth.x, p.truth.y)).collect(),
+            truth_mm: run.track.iter().map(|p| mm(p.truth.x, p.truth.y)).collect(),
             maps,
         },
     ))
@@ -520,7 +602,7 @@ fn trajectory(
     t
 }
 
-fn panel(name: &'static str, pipeline: &Pipeline, track: &[TrackPoint], truth: &Truth) -> Panel {
+fn panel(name: &str, pipeline: &Pipeline, track: &[TrackPoint], truth: &Truth) -> Panel {
     let g = pipeline.grid();
     let (mut kept, mut dragged) = (Vec::new(), Vec::new());
     for iy in 0..g.side() {
@@ -530,17 +612,20 @@ fn panel(name: &'static str, pipeline: &Pipeline, track: &[TrackPoint], truth: &
             }
             let c = g.cell_centre(ix, iy);
             if truth.distance(c).is_none_or(|d| d > DRAGGED_TOLERANCE_M) {
-                dragged.push((c.x, c.y));
+                dragged.push(mm(c.x, c.y));
             } else {
-                kept.push((c.x, c.y));
+                kept.push(mm(c.x, c.y));
             }
         }
     }
     Panel {
-        name,
-        kept,
-        dragged,
-        estimate: track.iter().map(|p| (p.estimate.x, p.estimate.y)).collect(),
+        name: name.to_string(),
+        kept_mm: kept,
+        dragged_mm: dragged,
+        estimate_mm: track
+            .iter()
+            .map(|p| mm(p.estimate.x, p.estimate.y))
+            .collect(),
     }
 }
 
@@ -685,6 +770,18 @@ fn draw(
     panels: &Panels,
     walk: &WalkResult,
 ) -> Result<(), ExperimentError> {
+    let truth_path = metres(&panels.truth_mm);
+    let maps: Vec<[Vec<(f64, f64)>; 3]> = panels
+        .maps
+        .iter()
+        .map(|p| {
+            [
+                metres(&p.kept_mm),
+                metres(&p.dragged_mm),
+                metres(&p.estimate_mm),
+            ]
+        })
+        .collect();
     let titles: Vec<String> = panels
         .maps
         .iter()
@@ -698,40 +795,38 @@ fn draw(
             )
         })
         .collect();
-    let cells: Vec<[CellLayer; 3]> = panels
-        .maps
+    let cells: Vec<[CellLayer; 3]> = maps
         .iter()
-        .map(|p| {
+        .map(|[kept, dragged, _]| {
             [
                 CellLayer {
                     cells: &truth.cells,
                     color: RGBColor(205, 205, 205),
                 },
                 CellLayer {
-                    cells: &p.kept,
+                    cells: kept,
                     color: RGBColor(0, 0, 0),
                 },
                 CellLayer {
-                    cells: &p.dragged,
+                    cells: dragged,
                     color: RGBColor(230, 30, 30),
                 },
             ]
         })
         .collect();
-    let series: Vec<[Series; 2]> = panels
-        .maps
+    let series: Vec<[Series; 2]> = maps
         .iter()
-        .map(|p| {
+        .map(|[_, _, estimate]| {
             [
                 Series {
                     name: "estimate",
-                    points: &p.estimate,
+                    points: estimate,
                     color: RGBColor(255, 140, 0),
                     width: 2,
                 },
                 Series {
                     name: "truth",
-                    points: &panels.truth,
+                    points: &truth_path,
                     color: RGBColor(31, 119, 180),
                     width: 1,
                 },

@@ -75,7 +75,7 @@ pub struct CorrectionReport {
 }
 
 /// What a localizer has done and refused so far, by cause (zero where it does not apply).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub struct LocalizerCounts {
     /// Corrections that moved and weighted the particles.
     pub updates: u64,
