@@ -373,6 +373,162 @@ fn thin_out(points: &[(f64, f64)], metres_per_px: f64) -> Vec<(f64, f64)> {
     out
 }
 
+/// One panel of a plot over time: curves of (t [s], value) sharing the panel's y axis. A NaN
+/// value breaks its curve (nothing measured then).
+pub struct TimePanel<'a> {
+    pub y_desc: &'a str,
+    pub series: Vec<Series<'a>>,
+    /// The y range; from the data when `None`.
+    pub y_range: Option<(f64, f64)>,
+}
+
+/// A moment marked across every panel of a plot over time (a collision, a fault).
+pub struct TimeMark {
+    pub t: f64,
+    pub color: RGBColor,
+}
+
+/// Panels stacked on one time axis (each `panel_h` pixels high), with `marks` drawn as vertical
+/// lines through all of them: how a walk went, frame by frame.
+pub fn plot_over_time(
+    file: &Path,
+    title: &str,
+    panels: &[TimePanel<'_>],
+    marks: &[TimeMark],
+) -> Result<(), PlotError> {
+    register_fonts();
+    let err = |e: String| PlotError {
+        file: file.display().to_string(),
+        message: e,
+    };
+    let times = panels
+        .iter()
+        .flat_map(|p| p.series.iter())
+        .flat_map(|s| s.points.iter().map(|p| p.0))
+        .filter(|t| t.is_finite());
+    let (t0, t1) = times.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
+        (a.min(t), b.max(t))
+    });
+    if panels.is_empty() || t0 > t1 {
+        return Err(err("nothing to plot".into()));
+    }
+    let t1 = if t1 > t0 { t1 } else { t0 + 1.0 };
+    let panel_h = 220u32;
+    let size = (1200, 50 + panel_h * panels.len() as u32);
+    let root = BitMapBackend::new(file, size).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    let root = root
+        .titled(title, ("sans-serif", 24))
+        .map_err(|e| err(e.to_string()))?;
+    for (i, (area, panel)) in root
+        .split_evenly((panels.len(), 1))
+        .iter()
+        .zip(panels)
+        .enumerate()
+    {
+        let last = i + 1 == panels.len();
+        draw_time_panel(area, panel, marks, (t0, t1), last).map_err(err)?;
+    }
+    root.present().map_err(|e| err(e.to_string()))?;
+    Ok(())
+}
+
+fn draw_time_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    panel: &TimePanel<'_>,
+    marks: &[TimeMark],
+    (t0, t1): (f64, f64),
+    with_time_label: bool,
+) -> Result<(), String> {
+    let (lo, hi) = panel.y_range.unwrap_or_else(|| {
+        let (lo, hi) = panel
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.1))
+            .filter(|v| v.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            });
+        if lo > hi {
+            (0.0, 1.0)
+        } else {
+            let pad = 0.05 * (hi - lo).max(1e-3);
+            (lo - pad, hi + pad)
+        }
+    });
+    let mut chart = ChartBuilder::on(area)
+        .margin_left(15)
+        .margin_right(25)
+        .margin_top(8)
+        .x_label_area_size(if with_time_label { 40 } else { 20 })
+        .y_label_area_size(70)
+        .build_cartesian_2d(t0..t1, lo..hi)
+        .map_err(|e| e.to_string())?;
+    let mut mesh = chart.configure_mesh();
+    mesh.y_desc(panel.y_desc)
+        .label_style(("sans-serif", 14))
+        .light_line_style(WHITE.mix(0.0));
+    if with_time_label {
+        mesh.x_desc("t [s]");
+    }
+    mesh.draw().map_err(|e| e.to_string())?;
+    for m in marks {
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(m.t, lo), (m.t, hi)],
+                m.color.stroke_width(1),
+            )))
+            .map_err(|e| e.to_string())?;
+    }
+    for s in &panel.series {
+        let color = s.color;
+        // A NaN ends a stretch: each stretch of finite values is its own line.
+        let mut stretches: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+        for &(t, v) in s.points {
+            if t.is_finite() && v.is_finite() {
+                if let Some(l) = stretches.last_mut() {
+                    l.push((t, v));
+                }
+            } else if stretches.last().is_some_and(|l| !l.is_empty()) {
+                stretches.push(Vec::new());
+            }
+        }
+        let style = color.stroke_width(s.width.max(1));
+        let mut first = true;
+        for line in stretches.into_iter().filter(|l| !l.is_empty()) {
+            // Segment by segment: a wide polyline's mitred joins spike far past a sharp
+            // reversal (a duty 0 -> 1 -> 0 within two frames), out of the panel.
+            let segments = line
+                .windows(2)
+                .map(|w| PathElement::new(vec![w[0], w[1]], style))
+                .collect::<Vec<_>>();
+            let segments = if segments.is_empty() {
+                vec![PathElement::new(line, style)]
+            } else {
+                segments
+            };
+            let drawn = chart.draw_series(segments).map_err(|e| e.to_string())?;
+            if first && !s.name.is_empty() {
+                drawn.label(s.name).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
+                });
+            }
+            first = false;
+        }
+    }
+    if panel.series.iter().any(|s| !s.name.is_empty()) {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -77,6 +77,7 @@ fn a_replay_of_a_recorded_run_sends_the_commands_the_run_sent() {
         "map.png",
         "map-braking.png",
         "path.png",
+        "timeline.png",
     ] {
         assert!(run.join(f).is_file(), "{f} missing");
     }
@@ -105,7 +106,9 @@ fn a_replay_of_a_recorded_run_sends_the_commands_the_run_sent() {
     let compared = summary["recorded_compared"].as_u64().unwrap();
     assert!(compared >= 100, "{out}");
     assert_eq!(summary["recorded_differing"].as_u64(), Some(0), "{out}");
-    assert!(replayed.join("brakes.txt").is_file() && replayed.join("map.png").is_file());
+    for f in ["brakes.txt", "map.png", "timeline.png"] {
+        assert!(replayed.join(f).is_file(), "{f} missing");
+    }
     // A different controller over the same recording sends different commands.
     let other = dir.path().join("replay-none");
     ok(&rollator(&[

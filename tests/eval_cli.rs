@@ -84,10 +84,9 @@ fn eval_writes_estimate_metrics_and_plot_and_agrees_with_ate() {
         read("metrics.timing.json"),
         serde_json::json!({ "seconds_per_update": per_update })
     );
-    assert_eq!(
-        &std::fs::read(out.join("trajectory.png")).unwrap()[1..4],
-        b"PNG"
-    );
+    for f in ["trajectory.png", "error.png"] {
+        assert_eq!(&std::fs::read(out.join(f)).unwrap()[1..4], b"PNG", "{f}");
+    }
     // The encoders carry a scale error: dead reckoning drifts, but stays on the route's scale.
     let ate = m["ate_rmse"].as_f64().unwrap();
     assert!(ate > 0.05 && ate < 1.0, "{ate}");

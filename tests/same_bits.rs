@@ -258,7 +258,13 @@ fn a_closed_loop_run_twice_writes_the_same_bits() {
         ],
         &[],
         &[],
-        &["brakes.txt", "collisions.txt", "summary.json", "map.png"],
+        &[
+            "brakes.txt",
+            "collisions.txt",
+            "summary.json",
+            "map.png",
+            "timeline.png",
+        ],
     );
 }
 
@@ -274,7 +280,12 @@ fn eval_twice_writes_the_same_bits() {
         ],
         &[],
         &[],
-        &["metrics.json", "fastslam2.tum", "trajectory.png"],
+        &[
+            "metrics.json",
+            "fastslam2.tum",
+            "trajectory.png",
+            "error.png",
+        ],
     );
 }
 

@@ -7,8 +7,8 @@ use nalgebra::Vector2;
 use rollator::config::LocalizerKind;
 use rollator::dataset::Dataset;
 use rollator::eval::report::{
-    metrics, metrics_table, odometry_source, plot_runs, resolve_odometry, run_localizer,
-    walker_ground_truth, EvalOptions, OdometrySource,
+    metrics, metrics_table, odometry_source, plot_errors_over_time, plot_runs, resolve_odometry,
+    run_localizer, walker_ground_truth, EvalOptions, OdometrySource,
 };
 use rollator::landmarks::MeasurementNoise;
 use rollator::localize::{build_localizer, LocalizerSetup};
@@ -226,6 +226,14 @@ pub fn run_eval(args: &EvalArgs) -> Result<()> {
             .if_empty(&args.dataset.display().to_string())
     );
     plot_runs(&plot_file, &title, gt, &runs)?;
+    let error_file = out.join("error.png");
+    plot_errors_over_time(
+        &error_file,
+        &format!("{title}: error over time (unaligned)"),
+        gt,
+        &runs,
+        opts.offset,
+    )?;
     if args.json {
         println!("{json}");
     } else {
@@ -259,10 +267,11 @@ pub fn run_eval(args: &EvalArgs) -> Result<()> {
             println!("map       {}", m.display());
         }
         println!(
-            "wrote     {}, {}, {}",
+            "wrote     {}, {}, {}, {} (every localizer's error over time)",
             out.join("<localizer>.tum").display(),
             metrics_file.display(),
-            plot_file.display()
+            plot_file.display(),
+            error_file.display()
         );
     }
     Ok(())

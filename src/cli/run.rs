@@ -136,7 +136,7 @@ pub fn run_run(args: &RunArgs) -> Result<()> {
         compare_localizers(&args.out, &run)?;
     }
     println!(
-        "wrote {}: {}summary.json, collisions.txt, map.png (the pipeline's map at the end){}",
+        "wrote {}: {}summary.json, collisions.txt, map.png (the pipeline's map at the end), timeline.png (speed, heading rate, duties, distance ahead and collisions over time){}",
         args.out.display(),
         if args.no_record {
             ""
@@ -262,6 +262,13 @@ pub fn write_run_outputs(out: &Path, run: &ClosedLoopRun, config: &ConfigOrigin)
             truth: &truth,
             collisions: &run.collisions,
         },
+    )?;
+    let moments: Vec<_> = run.track.iter().map(|p| p.moment).collect();
+    rollator::runs::timeline::plot_timeline(
+        &out.join("timeline.png"),
+        &title,
+        &moments,
+        &run.collisions,
     )?;
     if let Some(snap) = &run.strongest {
         let c = snap.report.command;
@@ -412,6 +419,12 @@ pub fn run_replay(args: &ReplayArgs) -> Result<()> {
             collisions: &[],
         },
     )?;
+    rollator::runs::timeline::plot_timeline(
+        &args.out.join("timeline.png"),
+        &title,
+        &r.moments,
+        &[],
+    )?;
     let s = &r.summary;
     println!(
         "replayed {}: {} frames, {} braking ({} controller, {} localizer), fail-safe releases {}",
@@ -429,7 +442,7 @@ pub fn run_replay(args: &ReplayArgs) -> Result<()> {
         );
     }
     println!(
-        "wrote {}: brakes.txt, summary.json, map.png",
+        "wrote {}: brakes.txt, summary.json, map.png, timeline.png (speed, heading rate, duties, distance ahead over time)",
         args.out.display()
     );
     Ok(())

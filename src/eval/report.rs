@@ -564,6 +564,59 @@ pub fn plot_runs(
     Ok(())
 }
 
+/// Every localizer's error against the ground truth over time, position and heading, at each
+/// estimate stamp the ground truth covers (shifted by `offset_s`). Unaligned: every estimate
+/// starts where the truth does, as [`metrics`]' final errors are measured.
+pub fn plot_errors_over_time(
+    file: &Path,
+    title: &str,
+    gt: &Trajectory,
+    runs: &[LocalizerRun],
+    offset_s: f64,
+) -> Result<(), ReportError> {
+    type Curve = Vec<(f64, f64)>;
+    let errors: Vec<(Curve, Curve)> = runs
+        .iter()
+        .map(|r| {
+            let (mut position, mut heading) = (Vec::new(), Vec::new());
+            for (t, p) in r.estimate.stamps.iter().zip(&r.estimate.poses) {
+                if let Some(g) = interpolate_pose(gt, t + offset_s) {
+                    let (e, g) = (pose2_from_pose3(p), pose2_from_pose3(&g));
+                    position.push((*t, (e.translation() - g.translation()).norm()));
+                    heading.push((*t, angle_diff(e.heading, g.heading).abs().to_degrees()));
+                }
+            }
+            (position, heading)
+        })
+        .collect();
+    let curves = |pick: fn(&(Curve, Curve)) -> &Curve| {
+        runs.iter()
+            .zip(&errors)
+            .enumerate()
+            .map(|(i, (r, e))| Series {
+                name: &r.name,
+                points: pick(e),
+                color: PALETTE[i % PALETTE.len()],
+                width: 2,
+            })
+            .collect::<Vec<_>>()
+    };
+    let panels = [
+        crate::plot::TimePanel {
+            y_desc: "position error [m]",
+            series: curves(|e| &e.0),
+            y_range: None,
+        },
+        crate::plot::TimePanel {
+            y_desc: "heading error [deg]",
+            series: curves(|e| &e.1),
+            y_range: None,
+        },
+    ];
+    crate::plot::plot_over_time(file, title, &panels, &[])?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

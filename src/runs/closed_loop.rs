@@ -11,6 +11,7 @@ use crate::pipeline::{
 };
 use crate::progress::Progress;
 use crate::runs::record::{RecordError, Recording};
+use crate::runs::timeline::Moment;
 use crate::sensors::{BrakeCommand, Sample};
 use crate::sim::contact::{CollisionEvent, ContactRecord};
 use crate::sim::simulator::{SimError, SimSettings, Simulator};
@@ -80,6 +81,8 @@ pub struct TrackPoint {
     pub command: BrakeCommand,
     /// Why the predictive law chose that command (other controllers: none).
     pub reason: Option<crate::control::predictive::Reason>,
+    /// The frame as the pipeline saw it: measured motion, duties, what lies ahead.
+    pub moment: crate::runs::timeline::Moment,
 }
 
 /// Everything a closed-loop run leaves: the simulator (collisions, world), the pipeline (map,
@@ -276,6 +279,11 @@ impl Observer for Watch<'_> {
             estimate: step.report.pose,
             command: c,
             reason: step.pipeline.decider().plan().map(|p| p.reason),
+            moment: Moment {
+                left: c.left,
+                right: c.right,
+                ..Moment::of_step(step.input.depth.t, step.report)
+            },
         });
         if let Some(p) = self.progress {
             p.set_position((step.now * 10.0) as u64);
@@ -298,6 +306,7 @@ impl Observer for Shadows {
                 estimate: r.pose,
                 command: r.command,
                 reason: shadow.pipeline.decider().plan().map(|p| p.reason),
+                moment: Moment::of_step(step.input.depth.t, &r),
             });
         }
         Flow::Continue

@@ -10,6 +10,7 @@ mod picture;
 pub mod record;
 pub mod replay;
 pub mod soak;
+pub mod timeline;
 pub mod wall_clock;
 
 pub use picture::{write_dragged_picture, write_map_picture, DraggedScene, MapScene};

@@ -50,6 +50,8 @@ pub struct Replay {
     pub estimate: Vec<(Time, Pose2)>,
     /// Ground truth, if recorded.
     pub truth: Vec<(Time, Pose2)>,
+    /// Every frame as the pipeline saw it (for the plot over time), the commands as sent.
+    pub moments: Vec<crate::runs::timeline::Moment>,
     pub summary: ReplaySummary,
     /// The tag detector's counts, when it ran.
     pub tags: Option<crate::landmarks::RejectionCounts>,
@@ -113,6 +115,7 @@ pub fn replay_pipeline(
         progress,
         estimate: Vec::new(),
         truth: Vec::new(),
+        moments: Vec::new(),
         braking: 0,
     };
     let walk = drive(
@@ -146,6 +149,7 @@ pub fn replay_pipeline(
         commands,
         estimate: path.estimate,
         truth: path.truth,
+        moments: path.moments,
         summary,
         tags: walk.tags,
     })
@@ -156,6 +160,7 @@ struct Paths<'a> {
     progress: &'a dyn Progress,
     estimate: Vec<(Time, Pose2)>,
     truth: Vec<(Time, Pose2)>,
+    moments: Vec<crate::runs::timeline::Moment>,
     braking: u64,
 }
 
@@ -172,6 +177,11 @@ impl Observer for Paths<'_> {
             self.braking += 1;
         }
         self.estimate.push((step.input.depth.t, step.report.pose));
+        self.moments.push(crate::runs::timeline::Moment {
+            left: step.command.left,
+            right: step.command.right,
+            ..crate::runs::timeline::Moment::of_step(step.input.depth.t, step.report)
+        });
         self.progress.inc(1);
         Flow::Continue
     }
