@@ -176,6 +176,11 @@ impl ObstacleExtractor {
         self.accel_used
     }
 
+    /// The last frame's scan (what [`ObstacleExtractor::extract`] last returned).
+    pub fn last_scan(&self) -> &ObstacleScan {
+        &self.scan
+    }
+
     /// Processes one frame. The result borrows the extractor's buffer (reused every frame, hence
     /// no allocation); copy it out if it must outlive the next call.
     pub fn extract(

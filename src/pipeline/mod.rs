@@ -521,6 +521,12 @@ impl Pipeline {
         self.localizer_seconds
     }
 
+    /// The obstacle points (walker frame) of the last frame perceived: this step's when its
+    /// report counts points, an earlier frame's when the step stopped before perception.
+    pub fn last_points(&self) -> &[nalgebra::Vector2<f64>] {
+        &self.extractor.last_scan().points
+    }
+
     pub fn grid(&self) -> &OccupancyGrid {
         &self.grid
     }

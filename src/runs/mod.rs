@@ -6,6 +6,7 @@
 pub mod calibration;
 pub mod closed_loop;
 pub mod evaluate;
+pub mod mcap_export;
 mod picture;
 pub mod record;
 pub mod replay;

@@ -89,10 +89,33 @@ pub fn replay_start(dataset: &Dataset) -> Pose2 {
 /// summary.
 pub fn replay_pipeline(
     dataset: &Dataset,
+    pipeline: Pipeline,
+    tags: Option<TagStage>,
+    controller: &str,
+    progress: &dyn Progress,
+) -> Result<Replay, ReplayError> {
+    replay_observed(
+        dataset,
+        pipeline,
+        tags,
+        controller,
+        progress,
+        &mut Unobserved,
+    )
+}
+
+/// No one watching.
+struct Unobserved;
+impl Observer for Unobserved {}
+
+/// [`replay_pipeline`] with `observer` seeing every sample and step as well.
+pub fn replay_observed(
+    dataset: &Dataset,
     mut pipeline: Pipeline,
     tags: Option<TagStage>,
     controller: &str,
     progress: &dyn Progress,
+    observer: &mut dyn Observer,
 ) -> Result<Replay, ReplayError> {
     if dataset.depth_index().is_empty() {
         let index = dataset.stream_file(crate::dataset::Stream::Depth);
@@ -124,7 +147,7 @@ pub fn replay_pipeline(
         DriveOptions {
             brake: true,
             tags,
-            observers: vec![&mut path],
+            observers: vec![&mut path, observer],
             release_at_end: false,
         },
     );

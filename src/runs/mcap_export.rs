@@ -1,0 +1,401 @@
+//! A recording as an MCAP file for Foxglove (and any MCAP reader): the recorded streams (truth,
+//! depth and colour images, recorded brake commands, landmarks, collisions) and what the
+//! pipeline makes of them when replayed (the estimated pose, the frame's obstacle points, the
+//! map, the commands it sends), all on the recording's clock. Messages are JSON with Foxglove's
+//! well-known schema names, so its 3D, Image, Plot and Log panels read them as they are.
+
+use crate::dataset::{Dataset, ReadOptions};
+use crate::geometry::Pose2;
+use crate::pipeline::{Flow, Observer, Pipeline, StepView, TagStage};
+use crate::progress::Progress;
+use crate::sensors::Sample;
+use base64::Engine;
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The world frame every pose, map and point is in; the cameras' frames for the images.
+pub const WORLD_FRAME: &str = "world";
+
+#[derive(Debug, thiserror::Error)]
+pub enum McapExportError {
+    #[error(transparent)]
+    Replay(#[from] crate::runs::replay::ReplayError),
+    #[error(transparent)]
+    Dataset(#[from] crate::dataset::DatasetError),
+    #[error("{file}: {message}")]
+    Write { file: String, message: String },
+    #[error("{file}:{line}: {message}")]
+    Line {
+        file: String,
+        line: usize,
+        message: String,
+    },
+}
+
+/// What was written: messages per topic, the clock's span.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct McapSummary {
+    pub messages: BTreeMap<String, u64>,
+    pub start_s: f64,
+    pub end_s: f64,
+    pub bytes: u64,
+}
+
+/// A topic: its name and schema (name and JSON Schema).
+struct Topic {
+    name: &'static str,
+    schema: &'static str,
+    definition: Value,
+}
+
+fn topics() -> Vec<Topic> {
+    let time = json!({"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}});
+    let vec3 = json!({"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}});
+    let quat = json!({"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}, "w": {"type": "number"}}});
+    let pose = json!({"type": "object", "properties": {"position": vec3, "orientation": quat}});
+    let bytes = json!({"type": "string", "contentEncoding": "base64"});
+    let field = json!({"type": "object", "properties": {"name": {"type": "string"}, "offset": {"type": "integer"}, "type": {"type": "integer"}}});
+    let pose_in_frame = json!({"type": "object", "properties": {"timestamp": time, "frame_id": {"type": "string"}, "pose": pose}});
+    let raw_image = json!({"type": "object", "properties": {"timestamp": time, "frame_id": {"type": "string"}, "width": {"type": "integer"}, "height": {"type": "integer"}, "encoding": {"type": "string"}, "step": {"type": "integer"}, "data": bytes}});
+    let brakes = json!({"type": "object", "properties": {"timestamp": time, "left": {"type": "number"}, "right": {"type": "number"}}});
+    vec![
+        Topic {
+            name: "/walker/truth",
+            schema: "foxglove.PoseInFrame",
+            definition: pose_in_frame.clone(),
+        },
+        Topic {
+            name: "/walker/estimate",
+            schema: "foxglove.PoseInFrame",
+            definition: pose_in_frame,
+        },
+        Topic {
+            name: "/kinect/depth",
+            schema: "foxglove.RawImage",
+            definition: raw_image.clone(),
+        },
+        Topic {
+            name: "/kinect/rgb",
+            schema: "foxglove.RawImage",
+            definition: raw_image,
+        },
+        Topic {
+            name: "/obstacles",
+            schema: "foxglove.PointCloud",
+            definition: json!({"type": "object", "properties": {"timestamp": time, "frame_id": {"type": "string"}, "pose": pose, "point_stride": {"type": "integer"}, "fields": {"type": "array", "items": field}, "data": bytes}}),
+        },
+        Topic {
+            name: "/map",
+            schema: "foxglove.Grid",
+            definition: json!({"type": "object", "properties": {"timestamp": time, "frame_id": {"type": "string"}, "pose": pose, "column_count": {"type": "integer"}, "cell_size": {"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}}}, "row_stride": {"type": "integer"}, "cell_stride": {"type": "integer"}, "fields": {"type": "array", "items": field}, "data": bytes}}),
+        },
+        Topic {
+            name: "/brakes/recorded",
+            schema: "rollator.BrakeCommand",
+            definition: brakes.clone(),
+        },
+        Topic {
+            name: "/brakes/replayed",
+            schema: "rollator.BrakeCommand",
+            definition: brakes,
+        },
+        Topic {
+            name: "/landmarks",
+            schema: "rollator.LandmarkObservation",
+            definition: json!({"type": "object", "properties": {"timestamp": time, "id": {"type": "integer"}, "range_m": {"type": "number"}, "bearing_rad": {"type": "number"}}}),
+        },
+        Topic {
+            name: "/collisions",
+            schema: "foxglove.Log",
+            definition: json!({"type": "object", "properties": {"timestamp": time, "level": {"type": "integer"}, "message": {"type": "string"}, "name": {"type": "string"}, "file": {"type": "string"}, "line": {"type": "integer"}}}),
+        },
+    ]
+}
+
+/// Seconds on the recording's clock as MCAP's nanoseconds (times before 0 are clamped to 0).
+fn nanos(t: f64) -> u64 {
+    (t.max(0.0) * 1e9).round() as u64
+}
+
+fn stamp(t: f64) -> Value {
+    let ns = nanos(t);
+    json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
+}
+
+fn pose_json(p: &Pose2) -> Value {
+    let (s, c) = (0.5 * p.heading).sin_cos();
+    json!({"position": {"x": p.x, "y": p.y, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": s, "w": c}})
+}
+
+fn b64(bytes: &[u8]) -> String {
+    base64::engine::general_purpose::STANDARD.encode(bytes)
+}
+
+/// One message before it is written: topic index, time, JSON.
+struct Pending {
+    topic: usize,
+    t: f64,
+    json: Value,
+}
+
+/// Collects the replay's messages: the estimate, the points and the commands every frame, the
+/// map every `map_period_s`.
+struct Collector {
+    out: Vec<Pending>,
+    map_period_s: f64,
+    next_map_t: f64,
+}
+
+const ESTIMATE: usize = 1;
+const OBSTACLES: usize = 4;
+const MAP: usize = 5;
+const REPLAYED: usize = 7;
+
+impl Observer for Collector {
+    fn step(&mut self, step: &StepView<'_>) -> Flow {
+        let t = step.input.depth.t;
+        let pose = step.report.pose;
+        self.out.push(Pending {
+            topic: ESTIMATE,
+            t,
+            json: json!({"timestamp": stamp(t), "frame_id": WORLD_FRAME, "pose": pose_json(&pose)}),
+        });
+        if step.report.points > 0 {
+            let mut data = Vec::with_capacity(12 * step.report.points);
+            for p in step.pipeline.last_points() {
+                let w = pose.transform_point(*p);
+                for v in [w.x as f32, w.y as f32, 0.0f32] {
+                    data.extend_from_slice(&v.to_le_bytes());
+                }
+            }
+            self.out.push(Pending {
+                topic: OBSTACLES,
+                t,
+                json: json!({
+                    "timestamp": stamp(t), "frame_id": WORLD_FRAME,
+                    "pose": pose_json(&Pose2::default()), "point_stride": 12,
+                    // foxglove.NumericType FLOAT32 = 7
+                    "fields": [{"name": "x", "offset": 0, "type": 7}, {"name": "y", "offset": 4, "type": 7}, {"name": "z", "offset": 8, "type": 7}],
+                    "data": b64(&data),
+                }),
+            });
+        }
+        self.out.push(Pending {
+            topic: REPLAYED,
+            t,
+            json: json!({"timestamp": stamp(t), "left": step.command.left, "right": step.command.right}),
+        });
+        if t >= self.next_map_t {
+            self.next_map_t = t + self.map_period_s;
+            self.out.push(Pending {
+                topic: MAP,
+                t,
+                json: grid_json(t, step.pipeline),
+            });
+        }
+        Flow::Continue
+    }
+}
+
+/// The pipeline's map as a Foxglove grid: 0 free or unknown, 100 occupied, one byte a cell.
+fn grid_json(t: f64, pipeline: &Pipeline) -> Value {
+    let g = pipeline.grid();
+    let n = g.side();
+    let mut data = vec![0u8; n * n];
+    for iy in 0..n {
+        for ix in 0..n {
+            if g.is_occupied(ix, iy) {
+                data[iy * n + ix] = 100;
+            }
+        }
+    }
+    let corner = g.cell_centre(0, 0) - nalgebra::Vector2::repeat(0.5 * g.cell_m());
+    json!({
+        "timestamp": stamp(t), "frame_id": WORLD_FRAME,
+        "pose": pose_json(&Pose2::new(corner.x, corner.y, 0.0)),
+        "column_count": n, "cell_size": {"x": g.cell_m(), "y": g.cell_m()},
+        "row_stride": n, "cell_stride": 1,
+        // foxglove.NumericType UINT8 = 1
+        "fields": [{"name": "occupied", "offset": 0, "type": 1}],
+        "data": b64(&data),
+    })
+}
+
+/// The recorded streams as messages (samples in time order), collisions from `collisions.txt`.
+fn recorded(dataset: &Dataset, out: &mut Vec<Pending>) -> Result<(), McapExportError> {
+    let options = ReadOptions {
+        rgb: true,
+        landmarks: true,
+        ..ReadOptions::default()
+    };
+    for sample in dataset.samples(options) {
+        match sample? {
+            Sample::GroundTruth(g) => out.push(Pending {
+                topic: 0,
+                t: g.t,
+                json: json!({"timestamp": stamp(g.t), "frame_id": WORLD_FRAME, "pose": pose_json(&crate::geometry::pose2_from_pose3(&g.pose))}),
+            }),
+            Sample::Depth(d) => {
+                // 16UC1, millimetres (the Kinect's own unit), 0 where there is no return.
+                let mut data = Vec::with_capacity(2 * d.image.metres.len());
+                for m in &d.image.metres {
+                    let mm = (f64::from(*m) * 1000.0).round().clamp(0.0, 65535.0) as u16;
+                    data.extend_from_slice(&mm.to_le_bytes());
+                }
+                out.push(Pending {
+                    topic: 2,
+                    t: d.t,
+                    json: json!({"timestamp": stamp(d.t), "frame_id": "kinect_depth", "width": d.image.width, "height": d.image.height, "encoding": "16UC1", "step": 2 * d.image.width, "data": b64(&data)}),
+                });
+            }
+            Sample::Rgb(c) => out.push(Pending {
+                topic: 3,
+                t: c.t,
+                json: json!({"timestamp": stamp(c.t), "frame_id": "kinect_rgb", "width": c.image.width, "height": c.image.height, "encoding": "rgb8", "step": 3 * c.image.width, "data": b64(&c.image.data)}),
+            }),
+            Sample::Landmark(l) => out.push(Pending {
+                topic: 8,
+                t: l.t,
+                json: json!({"timestamp": stamp(l.t), "id": l.id, "range_m": l.range, "bearing_rad": l.bearing}),
+            }),
+            _ => {}
+        }
+    }
+    for b in dataset.brake_commands() {
+        out.push(Pending {
+            topic: 6,
+            t: b.t,
+            json: json!({"timestamp": stamp(b.t), "left": b.left, "right": b.right}),
+        });
+    }
+    let collisions = dataset.dir().join("collisions.txt");
+    if collisions.is_file() {
+        read_collisions(&collisions, out)?;
+    }
+    Ok(())
+}
+
+/// The collision events of a run's `collisions.txt` (lines of class `event`) as warnings.
+fn read_collisions(file: &Path, out: &mut Vec<Pending>) -> Result<(), McapExportError> {
+    let name = file.display().to_string();
+    let text = std::fs::read_to_string(file).map_err(|e| McapExportError::Write {
+        file: name.clone(),
+        message: format!("cannot read: {e}"),
+    })?;
+    for (k, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let f: Vec<&str> = line.split_whitespace().collect();
+        let bad = |message: &str| McapExportError::Line {
+            file: name.clone(),
+            line: k + 1,
+            message: message.to_string(),
+        };
+        if f.len() < 11 {
+            return Err(bad("expected 11 fields: timestamp category x y solid speed_before yaw_rate_before speed_change heading_change class episode"));
+        }
+        let t: f64 = f[0]
+            .parse()
+            .map_err(|_| bad("the timestamp is not a number"))?;
+        if !t.is_finite() {
+            return Err(bad("the timestamp is not finite"));
+        }
+        if f[9] != "event" {
+            continue;
+        }
+        out.push(Pending {
+            topic: 9,
+            t,
+            json: json!({
+                // foxglove.LogLevel WARNING = 3
+                "timestamp": stamp(t), "level": 3, "name": "collision",
+                "message": format!("{} collision event at x {} y {} (obstacle {}), speed before {} m/s", f[1], f[2], f[3], f[4], f[5]),
+                "file": "collisions.txt", "line": k + 1,
+            }),
+        });
+    }
+    Ok(())
+}
+
+/// Writes `dataset` and its replay through `pipeline` (with the tag detector `tags`) to `out`,
+/// the map drawn every `map_period_s`. Messages are written in time order, ties in topic order.
+pub fn export_mcap(
+    dataset: &Dataset,
+    pipeline: Pipeline,
+    tags: Option<TagStage>,
+    controller: &str,
+    map_period_s: f64,
+    out: &Path,
+    progress: &dyn Progress,
+) -> Result<McapSummary, McapExportError> {
+    let mut collector = Collector {
+        out: Vec::new(),
+        map_period_s,
+        next_map_t: f64::NEG_INFINITY,
+    };
+    crate::runs::replay::replay_observed(
+        dataset,
+        pipeline,
+        tags,
+        controller,
+        progress,
+        &mut collector,
+    )?;
+    let mut pending = collector.out;
+    recorded(dataset, &mut pending)?;
+    pending.sort_by(|a, b| a.t.total_cmp(&b.t).then(a.topic.cmp(&b.topic)));
+    write(out, &pending)
+}
+
+fn write(out: &Path, pending: &[Pending]) -> Result<McapSummary, McapExportError> {
+    let file = out.display().to_string();
+    let err = |e: &dyn std::fmt::Display| McapExportError::Write {
+        file: file.clone(),
+        message: e.to_string(),
+    };
+    let f = std::fs::File::create(out).map_err(|e| err(&e))?;
+    let mut w = mcap::WriteOptions::new()
+        .profile("")
+        .library(concat!("rollator ", env!("CARGO_PKG_VERSION")))
+        .create(std::io::BufWriter::new(f))
+        .map_err(|e| err(&e))?;
+    let topics = topics();
+    let mut channels = Vec::new();
+    for t in &topics {
+        let schema = serde_json::to_vec(&t.definition).map_err(|e| err(&e))?;
+        let id = w
+            .add_schema(t.schema, "jsonschema", &schema)
+            .map_err(|e| err(&e))?;
+        channels.push(
+            w.add_channel(id, t.name, "json", &BTreeMap::new())
+                .map_err(|e| err(&e))?,
+        );
+    }
+    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+    let mut sequence = vec![0u32; topics.len()];
+    for p in pending {
+        let data = serde_json::to_vec(&p.json).map_err(|e| err(&e))?;
+        let header = mcap::records::MessageHeader {
+            channel_id: channels[p.topic],
+            sequence: sequence[p.topic],
+            log_time: nanos(p.t),
+            publish_time: nanos(p.t),
+        };
+        sequence[p.topic] += 1;
+        w.write_to_known_channel(&header, &data)
+            .map_err(|e| err(&e))?;
+        *counts.entry(topics[p.topic].name.to_string()).or_default() += 1;
+    }
+    w.finish().map_err(|e| err(&e))?;
+    drop(w);
+    let bytes = std::fs::metadata(out).map_err(|e| err(&e))?.len();
+    Ok(McapSummary {
+        messages: counts,
+        start_s: pending.first().map_or(0.0, |p| p.t),
+        end_s: pending.last().map_or(0.0, |p| p.t),
+        bytes,
+    })
+}
