@@ -152,8 +152,8 @@ fn a_run_with_the_tag_detector_on_its_thread_is_reproducible() {
 }
 
 /// Every file under `dir` (relative path and bytes), but the wall-clock files (`*.timing.json`,
-/// `*.timing.md`):
-/// what a run measured about this machine is never the same twice.
+/// `*.timing.md`) and the wall-clock fields of the trials files' lines (`*.jsonl`, split off as
+/// the JSON files' are): what a run measured about this machine is never the same twice.
 fn results_under(dir: &Path) -> Vec<(String, Vec<u8>)> {
     fn walk(root: &Path, dir: &Path, out: &mut Vec<(String, Vec<u8>)>) {
         let mut entries: Vec<_> = std::fs::read_dir(dir)
@@ -166,7 +166,21 @@ fn results_under(dir: &Path) -> Vec<(String, Vec<u8>)> {
                 walk(root, &p, out);
             } else if !p.to_string_lossy().contains(".timing.") {
                 let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
-                out.push((rel, std::fs::read(&p).unwrap()));
+                let bytes = std::fs::read(&p).unwrap();
+                let bytes = if rel.ends_with(".jsonl") {
+                    let text = String::from_utf8(bytes).unwrap();
+                    let results: Vec<String> = text
+                        .lines()
+                        .map(|l| {
+                            let value: serde_json::Value = serde_json::from_str(l).unwrap();
+                            rollator::runs::wall_clock::split(value).0.to_string()
+                        })
+                        .collect();
+                    results.join("\n").into_bytes()
+                } else {
+                    bytes
+                };
+                out.push((rel, bytes));
             }
         }
     }
