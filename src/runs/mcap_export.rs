@@ -222,46 +222,43 @@ fn grid_json(t: f64, pipeline: &Pipeline) -> Value {
     })
 }
 
-/// The recorded streams as messages (samples in time order), collisions from `collisions.txt`.
-fn recorded(dataset: &Dataset, out: &mut Vec<Pending>) -> Result<(), McapExportError> {
-    let options = ReadOptions {
-        rgb: true,
-        landmarks: true,
-        ..ReadOptions::default()
-    };
-    for sample in dataset.samples(options) {
-        match sample? {
-            Sample::GroundTruth(g) => out.push(Pending {
-                topic: 0,
-                t: g.t,
-                json: json!({"timestamp": stamp(g.t), "frame_id": WORLD_FRAME, "pose": pose_json(&crate::geometry::pose2_from_pose3(&g.pose))}),
-            }),
-            Sample::Depth(d) => {
-                // 16UC1, millimetres (the Kinect's own unit), 0 where there is no return.
-                let mut data = Vec::with_capacity(2 * d.image.metres.len());
-                for m in &d.image.metres {
-                    let mm = (f64::from(*m) * 1000.0).round().clamp(0.0, 65535.0) as u16;
-                    data.extend_from_slice(&mm.to_le_bytes());
-                }
-                out.push(Pending {
-                    topic: 2,
-                    t: d.t,
-                    json: json!({"timestamp": stamp(d.t), "frame_id": "kinect_depth", "width": d.image.width, "height": d.image.height, "encoding": "16UC1", "step": 2 * d.image.width, "data": b64(&data)}),
-                });
+/// A recorded sample as its message, if it has one.
+fn sample_message(sample: Sample) -> Option<Pending> {
+    match sample {
+        Sample::GroundTruth(g) => Some(Pending {
+            topic: 0,
+            t: g.t,
+            json: json!({"timestamp": stamp(g.t), "frame_id": WORLD_FRAME, "pose": pose_json(&crate::geometry::pose2_from_pose3(&g.pose))}),
+        }),
+        Sample::Depth(d) => {
+            // 16UC1, millimetres (the Kinect's own unit), 0 where there is no return.
+            let mut data = Vec::with_capacity(2 * d.image.metres.len());
+            for m in &d.image.metres {
+                let mm = (f64::from(*m) * 1000.0).round().clamp(0.0, 65535.0) as u16;
+                data.extend_from_slice(&mm.to_le_bytes());
             }
-            Sample::Rgb(c) => out.push(Pending {
-                topic: 3,
-                t: c.t,
-                json: json!({"timestamp": stamp(c.t), "frame_id": "kinect_rgb", "width": c.image.width, "height": c.image.height, "encoding": "rgb8", "step": 3 * c.image.width, "data": b64(&c.image.data)}),
-            }),
-            Sample::Landmark(l) => out.push(Pending {
-                topic: 8,
-                t: l.t,
-                json: json!({"timestamp": stamp(l.t), "id": l.id, "range_m": l.range, "bearing_rad": l.bearing}),
-            }),
-            _ => {}
+            Some(Pending {
+                topic: 2,
+                t: d.t,
+                json: json!({"timestamp": stamp(d.t), "frame_id": "kinect_depth", "width": d.image.width, "height": d.image.height, "encoding": "16UC1", "step": 2 * d.image.width, "data": b64(&data)}),
+            })
         }
+        Sample::Rgb(c) => Some(Pending {
+            topic: 3,
+            t: c.t,
+            json: json!({"timestamp": stamp(c.t), "frame_id": "kinect_rgb", "width": c.image.width, "height": c.image.height, "encoding": "rgb8", "step": 3 * c.image.width, "data": b64(&c.image.data)}),
+        }),
+        Sample::Landmark(l) => Some(Pending {
+            topic: 8,
+            t: l.t,
+            json: json!({"timestamp": stamp(l.t), "id": l.id, "range_m": l.range, "bearing_rad": l.bearing}),
+        }),
+        _ => None,
     }
+}
+
+/// The recorded brake commands, and the collision events of `collisions.txt`.
+fn recorded_events(dataset: &Dataset, out: &mut Vec<Pending>) -> Result<(), McapExportError> {
     for b in dataset.brake_commands() {
         out.push(Pending {
             topic: 6,
@@ -322,6 +319,8 @@ fn read_collisions(file: &Path, out: &mut Vec<Pending>) -> Result<(), McapExport
 
 /// Writes `dataset` and its replay through `pipeline` (with the tag detector `tags`) to `out`,
 /// the map drawn every `map_period_s`. Messages are written in time order, ties in topic order.
+/// The replay's messages and the recorded events are small and held; the recorded samples
+/// (the images) are streamed, one at a time, between them.
 pub fn export_mcap(
     dataset: &Dataset,
     pipeline: Pipeline,
@@ -344,58 +343,119 @@ pub fn export_mcap(
         progress,
         &mut collector,
     )?;
-    let mut pending = collector.out;
-    recorded(dataset, &mut pending)?;
-    pending.sort_by(|a, b| a.t.total_cmp(&b.t).then(a.topic.cmp(&b.topic)));
-    write(out, &pending)
+    let mut held = collector.out;
+    recorded_events(dataset, &mut held)?;
+    let order = |a: &Pending, b: &Pending| a.t.total_cmp(&b.t).then(a.topic.cmp(&b.topic));
+    held.sort_by(order);
+    let mut w = McapWriter::create(out)?;
+    let mut held = held.into_iter().peekable();
+    let options = ReadOptions {
+        rgb: true,
+        landmarks: true,
+        ..ReadOptions::default()
+    };
+    for sample in dataset.samples(options) {
+        let Some(m) = sample_message(sample?) else {
+            continue;
+        };
+        while let Some(h) = held.next_if(|h| order(h, &m).is_lt()) {
+            w.put(&h)?;
+        }
+        w.put(&m)?;
+    }
+    for h in held {
+        w.put(&h)?;
+    }
+    w.finish(out)
 }
 
-fn write(out: &Path, pending: &[Pending]) -> Result<McapSummary, McapExportError> {
-    let file = out.display().to_string();
-    let err = |e: &dyn std::fmt::Display| McapExportError::Write {
-        file: file.clone(),
-        message: e.to_string(),
-    };
-    let f = std::fs::File::create(out).map_err(|e| err(&e))?;
-    let mut w = mcap::WriteOptions::new()
-        .profile("")
-        .library(concat!("rollator ", env!("CARGO_PKG_VERSION")))
-        .create(std::io::BufWriter::new(f))
-        .map_err(|e| err(&e))?;
-    let topics = topics();
-    let mut channels = Vec::new();
-    for t in &topics {
-        let schema = serde_json::to_vec(&t.definition).map_err(|e| err(&e))?;
-        let id = w
-            .add_schema(t.schema, "jsonschema", &schema)
-            .map_err(|e| err(&e))?;
-        channels.push(
-            w.add_channel(id, t.name, "json", &BTreeMap::new())
-                .map_err(|e| err(&e))?,
-        );
+/// The MCAP file being written: its channels, a sequence number and a count per topic.
+struct McapWriter {
+    writer: mcap::Writer<std::io::BufWriter<std::fs::File>>,
+    file: String,
+    channels: Vec<u16>,
+    names: Vec<&'static str>,
+    sequence: Vec<u32>,
+    counts: BTreeMap<String, u64>,
+    span: Option<(f64, f64)>,
+}
+
+impl McapWriter {
+    fn error(&self, e: &dyn std::fmt::Display) -> McapExportError {
+        McapExportError::Write {
+            file: self.file.clone(),
+            message: e.to_string(),
+        }
     }
-    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
-    let mut sequence = vec![0u32; topics.len()];
-    for p in pending {
-        let data = serde_json::to_vec(&p.json).map_err(|e| err(&e))?;
+
+    fn create(out: &Path) -> Result<Self, McapExportError> {
+        let file = out.display().to_string();
+        let err = |e: &dyn std::fmt::Display| McapExportError::Write {
+            file: file.clone(),
+            message: e.to_string(),
+        };
+        let f = std::fs::File::create(out).map_err(|e| err(&e))?;
+        let mut writer = mcap::WriteOptions::new()
+            .profile("")
+            .library(concat!("rollator ", env!("CARGO_PKG_VERSION")))
+            .create(std::io::BufWriter::new(f))
+            .map_err(|e| err(&e))?;
+        let topics = topics();
+        let mut channels = Vec::new();
+        for t in &topics {
+            let schema = serde_json::to_vec(&t.definition).map_err(|e| err(&e))?;
+            let id = writer
+                .add_schema(t.schema, "jsonschema", &schema)
+                .map_err(|e| err(&e))?;
+            channels.push(
+                writer
+                    .add_channel(id, t.name, "json", &BTreeMap::new())
+                    .map_err(|e| err(&e))?,
+            );
+        }
+        Ok(McapWriter {
+            writer,
+            file,
+            channels,
+            names: topics.iter().map(|t| t.name).collect(),
+            sequence: vec![0; topics.len()],
+            counts: BTreeMap::new(),
+            span: None,
+        })
+    }
+
+    fn put(&mut self, p: &Pending) -> Result<(), McapExportError> {
+        let data = serde_json::to_vec(&p.json).map_err(|e| self.error(&e))?;
         let header = mcap::records::MessageHeader {
-            channel_id: channels[p.topic],
-            sequence: sequence[p.topic],
+            channel_id: self.channels[p.topic],
+            sequence: self.sequence[p.topic],
             log_time: nanos(p.t),
             publish_time: nanos(p.t),
         };
-        sequence[p.topic] += 1;
-        w.write_to_known_channel(&header, &data)
-            .map_err(|e| err(&e))?;
-        *counts.entry(topics[p.topic].name.to_string()).or_default() += 1;
+        self.sequence[p.topic] += 1;
+        self.writer
+            .write_to_known_channel(&header, &data)
+            .map_err(|e| McapExportError::Write {
+                file: self.file.clone(),
+                message: e.to_string(),
+            })?;
+        *self
+            .counts
+            .entry(self.names[p.topic].to_string())
+            .or_default() += 1;
+        self.span = Some(self.span.map_or((p.t, p.t), |(a, _)| (a, p.t)));
+        Ok(())
     }
-    w.finish().map_err(|e| err(&e))?;
-    drop(w);
-    let bytes = std::fs::metadata(out).map_err(|e| err(&e))?.len();
-    Ok(McapSummary {
-        messages: counts,
-        start_s: pending.first().map_or(0.0, |p| p.t),
-        end_s: pending.last().map_or(0.0, |p| p.t),
-        bytes,
-    })
+
+    fn finish(mut self, out: &Path) -> Result<McapSummary, McapExportError> {
+        self.writer.finish().map_err(|e| self.error(&e))?;
+        let bytes = std::fs::metadata(out).map_err(|e| self.error(&e))?.len();
+        let (start_s, end_s) = self.span.unwrap_or((0.0, 0.0));
+        Ok(McapSummary {
+            messages: self.counts,
+            start_s,
+            end_s,
+            bytes,
+        })
+    }
 }
