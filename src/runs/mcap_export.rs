@@ -459,3 +459,47 @@ impl McapWriter {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn collision_events_become_warnings_and_a_bad_line_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("collisions.txt");
+        std::fs::write(
+            &file,
+            "# header\n2.5 wheel 1.0 2.0 7 0.8 0.1 -0.5 0.2 event 0\n3.0 wheel 1.0 2.0 7 0.1 0.0 -0.1 0.0 repeat 0\n",
+        )
+        .unwrap();
+        let mut out = Vec::new();
+        read_collisions(&file, &mut out).unwrap();
+        // Only the event; the repeat of its episode is not another one.
+        assert_eq!(out.len(), 1);
+        assert_eq!(nanos(out[0].t), 2_500_000_000);
+        assert_eq!(out[0].json["level"], 3);
+        assert!(out[0].json["message"]
+            .as_str()
+            .unwrap()
+            .starts_with("wheel collision event"));
+        std::fs::write(&file, "# header\n2.5 wheel 1.0\n").unwrap();
+        let e = read_collisions(&file, &mut out).unwrap_err().to_string();
+        assert!(e.starts_with(&format!("{}:2:", file.display())), "{e}");
+        std::fs::write(&file, "x wheel 1 2 7 0 0 0 0 event 0\n").unwrap();
+        let e = read_collisions(&file, &mut out).unwrap_err().to_string();
+        assert!(e.contains(":1: the timestamp is not a number"), "{e}");
+    }
+
+    #[test]
+    fn poses_become_quaternions_about_z_and_times_nanoseconds() {
+        let p = pose_json(&Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2));
+        let (z, w) = (
+            p["orientation"]["z"].as_f64().unwrap(),
+            p["orientation"]["w"].as_f64().unwrap(),
+        );
+        assert!((z - 0.5f64.sqrt()).abs() < 1e-12 && (w - 0.5f64.sqrt()).abs() < 1e-12);
+        assert_eq!(stamp(1.25), json!({"sec": 1, "nsec": 250_000_000}));
+        assert_eq!(nanos(-1.0), 0);
+    }
+}
