@@ -232,14 +232,44 @@ pub fn standard_normal3<R: Rng + ?Sized>(rng: &mut R) -> Vector3<f64> {
 }
 
 /// A factor `L` with `L L^T = m` for drawing `L z`: the Cholesky factor where `m` is positive
-/// definite (a few multiplications), else [`symmetric_sqrt`] (an eigen decomposition, which
-/// also takes singular and zero covariances).
+/// definite (a few multiplications); where it is only semi-definite (a wheel-driven walker's
+/// motion has no sideways noise of its own, so its covariance is often singular or nearly so)
+/// the Cholesky factor with the zero pivots' columns dropped; failing both, [`symmetric_sqrt`]
+/// (an eigen decomposition, about ten times the cost).
 pub fn draw_factor(m: &Matrix3<f64>) -> Matrix3<f64> {
     let sym = 0.5 * (m + m.transpose());
     match sym.cholesky() {
         Some(c) if c.l_dirty().iter().all(|v| v.is_finite()) => c.unpack(),
-        _ => symmetric_sqrt(m),
+        _ => semidefinite_cholesky(&sym).unwrap_or_else(|| symmetric_sqrt(m)),
     }
+}
+
+/// The lower-triangular `L` with `L L^T = a` for a symmetric positive semi-definite `a`: a pivot
+/// at round-off level (1e-12 of the largest diagonal) counts as zero and its column is left
+/// zero. `None` when `a` is not finite or `L L^T` does not give `a` back to 1e-9 of its scale
+/// (not semi-definite).
+fn semidefinite_cholesky(a: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    if !a.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let scale = a[(0, 0)].max(a[(1, 1)]).max(a[(2, 2)]);
+    if scale <= 0.0 {
+        return None;
+    }
+    let mut l = Matrix3::zeros();
+    for j in 0..3 {
+        let pivot = a[(j, j)] - (0..j).map(|k| l[(j, k)] * l[(j, k)]).sum::<f64>();
+        if pivot <= 1e-12 * scale {
+            continue;
+        }
+        let root = pivot.sqrt();
+        l[(j, j)] = root;
+        for i in j + 1..3 {
+            let s = a[(i, j)] - (0..j).map(|k| l[(i, k)] * l[(j, k)]).sum::<f64>();
+            l[(i, j)] = s / root;
+        }
+    }
+    ((l * l.transpose() - a).abs().max() <= 1e-9 * scale).then_some(l)
 }
 
 /// A square root `L` with `L L^T = m` of a symmetric positive semi-definite matrix, through its
@@ -273,6 +303,43 @@ mod tests {
         let l = draw_factor(&singular);
         assert!((l * l.transpose() - singular).abs().max() < 1e-12);
         assert_eq!(draw_factor(&Matrix3::zeros()), Matrix3::zeros());
+    }
+
+    /// The semi-definite Cholesky factor (no eigen decomposition) on the singular and nearly
+    /// singular covariances a walker's motion makes, and its refusal of what is not one.
+    #[test]
+    fn singular_covariances_are_factored_without_an_eigen_decomposition() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..1000 {
+            // Rank 1 and 2 (each column a random direction), and rank 3 at 1e-14 in one direction.
+            let mut a = Matrix3::zeros();
+            let rank = rng.random_range(1..=3);
+            for r in 0..rank {
+                let v = Vector3::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                );
+                let size = if r == 2 {
+                    1e-14
+                } else {
+                    rng.random_range(1e-6..1e-2)
+                };
+                a += v * v.transpose() * size;
+            }
+            let l = semidefinite_cholesky(&a).expect("semi-definite");
+            let scale = a.diagonal().max();
+            assert!((l * l.transpose() - a).abs().max() <= 1e-9 * scale, "{a}");
+            assert!(l[(0, 1)] == 0.0 && l[(0, 2)] == 0.0 && l[(1, 2)] == 0.0);
+            let d = draw_factor(&a);
+            assert!((d * d.transpose() - a).abs().max() <= 1e-9 * scale, "{a}");
+        }
+        let indefinite = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0);
+        assert_eq!(semidefinite_cholesky(&indefinite), None);
+        assert_eq!(
+            semidefinite_cholesky(&(Matrix3::identity() * f64::NAN)),
+            None
+        );
     }
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
