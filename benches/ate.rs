@@ -61,7 +61,7 @@ fn bench(c: &mut Criterion) {
 /// decimals as TUM writes them) and of a SLAM estimate of it (2,900 poses, 6-7 decimals).
 fn tum_texts() -> (String, String) {
     let mut rng = ChaCha8Rng::seed_from_u64(2);
-    let t0 = 1_311_868_164.3632;
+    let t0 = 1_311_868_164.363_2;
     let pose = |s: f64| {
         let t = [
             1.2 * (0.05 * s).sin() + 0.3 * (0.31 * s).sin(),

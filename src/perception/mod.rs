@@ -97,9 +97,8 @@ pub struct ObstacleExtractor {
     col_x: Vec<f32>,
     col_y: Vec<f32>,
     col_z: Vec<f32>,
-    /// Per column, the walker-frame (x, y) of the last point kept this frame (NaN: none yet).
-    last_x: Vec<f32>,
-    last_y: Vec<f32>,
+    /// The current row's depths and per-pixel results.
+    row: RowScratch,
     accel_rejected: u64,
     accel_used: u64,
 }
@@ -149,8 +148,7 @@ impl ObstacleExtractor {
             col_x: Vec::with_capacity(columns),
             col_y: Vec::with_capacity(columns),
             col_z: Vec::with_capacity(columns),
-            last_x: Vec::with_capacity(columns),
-            last_y: Vec::with_capacity(columns),
+            row: RowScratch::default(),
             scan,
             accel_rejected: 0,
             accel_used: 0,
@@ -229,13 +227,9 @@ impl ObstacleExtractor {
             self.col_y.push(ry[0] * ax);
             self.col_z.push(rz[0] * ax);
         }
-        self.last_x.clear();
-        self.last_x.resize(pr.ray_x.len(), f32::NAN);
-        self.last_y.clear();
-        self.last_y.resize(pr.ray_x.len(), f32::NAN);
+        self.row.out.start_frame(pr.ray_x.len());
         // Strictly within: 0 merges nothing (and NaN, no point kept yet, is never near).
         let merge_sq = (self.merge_m * self.merge_m) as f32;
-        let (last_x, last_y) = (&mut self.last_x[..], &mut self.last_y[..]);
         let scan = &mut self.scan;
         scan.points.clear();
         scan.floor_source = floor.source;
@@ -245,55 +239,241 @@ impl ObstacleExtractor {
             sampled: pr.sampled_pixels(),
             ..ScanCounts::default()
         };
-        let cols = (&pr.cols, &self.col_x, &self.col_y, &self.col_z);
+        let kernel = RowKernel {
+            range: (rmin, rmax),
+            band: (lo, hi),
+            t: (tx, ty, tz),
+            merge_sq,
+        };
+        let row = &mut self.row;
+        row.depths.resize(pr.cols.len(), 0.0);
         for (&row_start, &ay) in pr.rows.iter().zip(&pr.ray_y) {
             let line = &image.metres[row_start..row_start + pr.width];
-            let (bx, by, bz) = (rx[1] * ay + rx[2], ry[1] * ay + ry[2], rz[1] * ay + rz[2]);
-            let mut visit = |j: usize, d: f32, kx: f32, ky: f32, kz: f32| {
-                // One comparison pair rejects 0, negatives, NaN and out-of-range depths alike;
-                // the rare rejects are classified afterwards.
-                if d >= rmin && d <= rmax {
-                    c.valid += 1;
-                    let z = d * (kz + bz) + tz;
-                    if z < lo {
-                        c.out_of_band_low += 1;
-                    } else if z > hi {
-                        c.out_of_band_high += 1;
-                    } else {
-                        let x = d * (kx + bx) + tx;
-                        let y = d * (ky + by) + ty;
-                        let (dx, dy) = (x - last_x[j], y - last_y[j]);
-                        if dx * dx + dy * dy < merge_sq {
-                            c.merged += 1;
-                        } else {
-                            (last_x[j], last_y[j]) = (x, y);
-                            scan.points.push(Vector2::new(x as f64, y as f64));
-                        }
-                    }
-                } else if d == 0.0 {
-                    c.no_return += 1;
-                } else if d.is_finite() && d > 0.0 {
-                    c.out_of_range += 1;
-                } else {
-                    c.invalid += 1;
-                }
-            };
-            if pr.decimation == 1 {
-                let columns = line.iter().zip(cols.1).zip(cols.2).zip(cols.3);
-                for (j, (((&d, &kx), &ky), &kz)) in columns.enumerate() {
-                    visit(j, d, kx, ky, kz);
-                }
+            let depths = if pr.decimation == 1 {
+                line
             } else {
-                let columns = cols.0.iter().zip(cols.1).zip(cols.2).zip(cols.3);
-                for (j, (((&u, &kx), &ky), &kz)) in columns.enumerate() {
-                    visit(j, line[u], kx, ky, kz);
+                for (d, &u) in row.depths.iter_mut().zip(&pr.cols) {
+                    *d = line[u];
                 }
-            }
+                &row.depths[..]
+            };
+            let b = (rx[1] * ay + rx[2], ry[1] * ay + ry[2], rz[1] * ay + rz[2]);
+            let cols = (&self.col_x[..], &self.col_y[..], &self.col_z[..]);
+            kernel.row(depths, cols, b, &mut row.out, &mut c);
+            row.out.append_kept(&mut scan.points);
         }
         c.obstacle = scan.points.len() + c.merged;
         scan.counts = c;
         Ok(&self.scan)
     }
+}
+
+/// The per-frame constants of [`RowKernel::row`]: range limits, height band, the translation of
+/// `walker_from_camera`, the merge distance squared.
+struct RowKernel {
+    range: (f32, f32),
+    band: (f32, f32),
+    t: (f32, f32, f32),
+    merge_sq: f32,
+}
+
+/// A row's depths gathered from the sampled columns (decimation above 1) and the kernel's
+/// results, reused from row to row.
+#[derive(Debug, Clone, Default)]
+struct RowScratch {
+    depths: Vec<f32>,
+    out: RowOutput,
+}
+
+/// The kernel's per-pixel results for one row, and each column's last kept point.
+#[derive(Debug, Clone, Default)]
+struct RowOutput {
+    /// Per column, the walker-frame (x, y) of the last point kept this frame (NaN: none yet),
+    /// as of the rows before this one.
+    last_x: Vec<f32>,
+    last_y: Vec<f32>,
+    /// The same after this row. Written whole, not updated in place: a store under a condition
+    /// is scalarised, a store of a blend vectorises.
+    next_x: Vec<f32>,
+    next_y: Vec<f32>,
+    x: Vec<f32>,
+    y: Vec<f32>,
+    /// 1 where column j's point (x[j], y[j]) is in the band and not merged: a point of the scan.
+    keep: Vec<u32>,
+    /// One run of kept points, packed.
+    packed: Vec<Vector2<f64>>,
+}
+
+impl RowOutput {
+    /// No column has a point yet.
+    fn start_frame(&mut self, columns: usize) {
+        for v in [
+            &mut self.last_x,
+            &mut self.last_y,
+            &mut self.next_x,
+            &mut self.next_y,
+        ] {
+            v.clear();
+            v.resize(columns, f32::NAN);
+        }
+    }
+
+    /// Appends the kept points in column order. Kept points are mostly sparse (most returns
+    /// are floor, ceiling or merged), so runs of 16 columns with none are skipped whole; the
+    /// others are packed by index arithmetic instead of a branch per pixel (in a frame of noisy
+    /// walls which pixels are kept is as unpredictable as which merge).
+    fn append_kept(&mut self, points: &mut Vec<Vector2<f64>>) {
+        let n = self.keep.len();
+        let (xs, ys, keep) = (&self.x[..n], &self.y[..n], &self.keep[..n]);
+        self.packed.resize(16, Vector2::zeros());
+        let packed = &mut self.packed[..16];
+        for ((run, run_x), run_y) in keep.chunks(16).zip(xs.chunks(16)).zip(ys.chunks(16)) {
+            if run.iter().sum::<u32>() == 0 {
+                continue;
+            }
+            let mut k = 0;
+            for ((&kept, &x), &y) in run.iter().zip(run_x).zip(run_y) {
+                packed[k & 15] = Vector2::new(x as f64, y as f64);
+                k += kept as usize;
+            }
+            points.extend_from_slice(&packed[..k]);
+        }
+    }
+}
+
+impl RowKernel {
+    /// One image row through the range, band and merge tests with no branch per pixel, so that
+    /// the compiler vectorises it: in a frame of walls most pixels are in the band and whether
+    /// each merges is as good as random to a branch predictor. The columns of one row are
+    /// independent (each merges only with its own last point), so they can go side by side.
+    /// `cols` are the per-column terms, `b` the row's.
+    fn row(
+        &self,
+        depths: &[f32],
+        cols: (&[f32], &[f32], &[f32]),
+        b: (f32, f32, f32),
+        out: &mut RowOutput,
+        c: &mut ScanCounts,
+    ) {
+        let n = depths.len();
+        out.x.resize(n, 0.0);
+        out.y.resize(n, 0.0);
+        out.keep.resize(n, 0);
+        let row = RowSlices {
+            depths: &depths[..n],
+            kx: &cols.0[..n],
+            ky: &cols.1[..n],
+            kz: &cols.2[..n],
+            b,
+            last_x: &out.last_x[..n],
+            last_y: &out.last_y[..n],
+            next_x: &mut out.next_x[..n],
+            next_y: &mut out.next_y[..n],
+            xs: &mut out.x[..n],
+            ys: &mut out.y[..n],
+            keep: &mut out.keep[..n],
+        };
+        let [valid, low, high, merged, no_return, out_of_range] = self.pixels(row);
+        c.valid += valid as usize;
+        c.out_of_band_low += low as usize;
+        c.out_of_band_high += high as usize;
+        c.merged += merged as usize;
+        c.no_return += no_return as usize;
+        c.out_of_range += out_of_range as usize;
+        c.invalid += (n as u32 - valid - no_return - out_of_range) as usize;
+        std::mem::swap(&mut out.last_x, &mut out.next_x);
+        std::mem::swap(&mut out.last_y, &mut out.next_y);
+    }
+
+    /// The per-pixel loop, with AVX2's 8 lanes where the CPU has them (the build targets plain
+    /// x86-64, whose SSE2 has 4). The same operations in the same order: the same bits.
+    fn pixels(&self, row: RowSlices<'_>) -> [u32; 6] {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, just checked; `pixels_avx2` is `pixels_portable`
+            // compiled with it.
+            return unsafe { self.pixels_avx2(row) };
+        }
+        self.pixels_portable(row)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn pixels_avx2(&self, row: RowSlices<'_>) -> [u32; 6] {
+        self.pixels_portable(row)
+    }
+
+    /// Counts of (valid, below the band, above it, merged, no return, out of range).
+    #[inline(always)]
+    fn pixels_portable(&self, row: RowSlices<'_>) -> [u32; 6] {
+        let RowSlices {
+            depths,
+            kx,
+            ky,
+            kz,
+            b,
+            last_x,
+            last_y,
+            next_x,
+            next_y,
+            xs,
+            ys,
+            keep,
+        } = row;
+        let n = depths.len();
+        let (kx, ky, kz, last_x, last_y) =
+            (&kx[..n], &ky[..n], &kz[..n], &last_x[..n], &last_y[..n]);
+        let (next_x, next_y, xs, ys, keep) = (
+            &mut next_x[..n],
+            &mut next_y[..n],
+            &mut xs[..n],
+            &mut ys[..n],
+            &mut keep[..n],
+        );
+        let ((rmin, rmax), (lo, hi), (tx, ty, tz)) = (self.range, self.band, self.t);
+        let (mut valid, mut low, mut high, mut merged, mut no_return, mut out_of_range) =
+            (0u32, 0u32, 0u32, 0u32, 0u32, 0u32);
+        for j in 0..n {
+            let d = depths[j];
+            // One comparison pair rejects 0, negatives, NaN and out-of-range depths alike.
+            let is_valid = (d >= rmin) & (d <= rmax);
+            let z = d * (kz[j] + b.2) + tz;
+            let (below, above) = (z < lo, z > hi);
+            let in_band = is_valid & !below & !above;
+            let x = d * (kx[j] + b.0) + tx;
+            let y = d * (ky[j] + b.1) + ty;
+            // Strictly within: 0 merges nothing (and NaN, no point kept yet, is never near).
+            let (dx, dy) = (x - last_x[j], y - last_y[j]);
+            let near = dx * dx + dy * dy < self.merge_sq;
+            let kept = in_band & !near;
+            next_x[j] = if kept { x } else { last_x[j] };
+            next_y[j] = if kept { y } else { last_y[j] };
+            (xs[j], ys[j], keep[j]) = (x, y, u32::from(kept));
+            valid += u32::from(is_valid);
+            low += u32::from(is_valid & below);
+            high += u32::from(is_valid & !below & above);
+            merged += u32::from(in_band & near);
+            no_return += u32::from(!is_valid & (d == 0.0));
+            out_of_range += u32::from(!is_valid & (d > 0.0) & d.is_finite());
+        }
+        [valid, low, high, merged, no_return, out_of_range]
+    }
+}
+
+/// One row's inputs and outputs for [`RowKernel::pixels`], all of one length.
+struct RowSlices<'a> {
+    depths: &'a [f32],
+    kx: &'a [f32],
+    ky: &'a [f32],
+    kz: &'a [f32],
+    b: (f32, f32, f32),
+    last_x: &'a [f32],
+    last_y: &'a [f32],
+    next_x: &'a mut [f32],
+    next_y: &'a mut [f32],
+    xs: &'a mut [f32],
+    ys: &'a mut [f32],
+    keep: &'a mut [u32],
 }
 
 #[cfg(test)]

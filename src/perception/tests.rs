@@ -276,3 +276,175 @@ fn merging_loses_no_return_farther_than_merge_m_from_a_kept_point_of_its_column(
         }
     }
 }
+
+/// The plain per-pixel reading the row kernel replaced: each pixel classified by branches,
+/// merged into its column's last kept point. Its arithmetic is the kernel's (the same f32
+/// expressions), so the two must agree bit for bit.
+fn reference_scan(
+    ex: &ObstacleExtractor,
+    image: &DepthImage,
+    walker_from_camera: &Pose3,
+) -> (Vec<Vector2<f64>>, ScanCounts) {
+    let m = walker_from_camera
+        .rotation
+        .to_rotation_matrix()
+        .into_inner();
+    let t = walker_from_camera.translation.vector;
+    let r = |i: usize, j: usize| m[(i, j)] as f32;
+    let pr = &ex.projector;
+    let (lo, hi) = (ex.min_height_m as f32, ex.max_height_m as f32);
+    let merge_sq = (ex.merge_m * ex.merge_m) as f32;
+    let mut last = vec![(f32::NAN, f32::NAN); pr.cols.len()];
+    let mut points = Vec::new();
+    let mut c = ScanCounts {
+        sampled: pr.sampled_pixels(),
+        ..ScanCounts::default()
+    };
+    for (&row_start, &ay) in pr.rows.iter().zip(&pr.ray_y) {
+        for (j, (&u, &ax)) in pr.cols.iter().zip(&pr.ray_x).enumerate() {
+            let d = image.metres[row_start + u];
+            if !(d >= pr.min_range_m && d <= pr.max_range_m) {
+                if d == 0.0 {
+                    c.no_return += 1;
+                } else if d.is_finite() && d > 0.0 {
+                    c.out_of_range += 1;
+                } else {
+                    c.invalid += 1;
+                }
+                continue;
+            }
+            c.valid += 1;
+            let coord = |i: usize| d * (r(i, 0) * ax + (r(i, 1) * ay + r(i, 2))) + t[i] as f32;
+            let z = coord(2);
+            if z < lo {
+                c.out_of_band_low += 1;
+                continue;
+            }
+            if z > hi {
+                c.out_of_band_high += 1;
+                continue;
+            }
+            c.obstacle += 1;
+            let (x, y) = (coord(0), coord(1));
+            let (dx, dy) = (x - last[j].0, y - last[j].1);
+            if dx * dx + dy * dy < merge_sq {
+                c.merged += 1;
+            } else {
+                last[j] = (x, y);
+                points.push(Vector2::new(x as f64, y as f64));
+            }
+        }
+    }
+    (points, c)
+}
+
+#[test]
+fn the_row_kernel_reads_every_pixel_as_the_plain_per_pixel_reading_does() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(18);
+    for (trial, (merge_m, decimation)) in [(0.0, 1), (0.02, 1), (0.02, 3), (0.05, 4)]
+        .into_iter()
+        .enumerate()
+    {
+        // A pitched, rolled camera so that height varies along rows and columns; depths over
+        // and beyond the range, with no-returns, NaN, infinities and negatives mixed in.
+        let pose = mount(0.2, 0.05, -0.03).walker_from_camera();
+        let config = PerceptionConfig {
+            decimation,
+            merge_m,
+            ..PerceptionConfig::default()
+        };
+        let mut ex = ObstacleExtractor::new(&camera(), pose, &config).unwrap();
+        let mut img = DepthImage::new(640, 480);
+        for (k, d) in img.metres.iter_mut().enumerate() {
+            *d = match rng.random_range(0..40) {
+                0 => 0.0,
+                1 => f32::NAN,
+                2 => f32::INFINITY,
+                3 => -1.0,
+                4 => 6.0,
+                // Rows of a smooth surface with noise, so that merging happens.
+                _ => 1.0 + 2.5 * ((k % 640) as f32 / 640.0) + rng.random_range(-0.01..0.01),
+            };
+        }
+        let floor = FloorEstimate::nominal(&pose);
+        let (points, counts) = reference_scan(&ex, &img, &pose);
+        let scan = ex.extract_with_floor(&img, &floor).unwrap();
+        assert_eq!(scan.counts, counts, "trial {trial}");
+        assert!(
+            counts.merged > 0 || merge_m == 0.0,
+            "trial {trial}: {counts:?}"
+        );
+        assert!(counts.invalid > 0 && counts.no_return > 0 && counts.out_of_range > 0);
+        assert_eq!(scan.points.len(), points.len(), "trial {trial}");
+        for (a, b) in scan.points.iter().zip(&points) {
+            assert_eq!(
+                (a.x.to_bits(), a.y.to_bits()),
+                (b.x.to_bits(), b.y.to_bits()),
+                "trial {trial}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_wide_and_the_portable_pixel_loops_agree_bit_for_bit() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let kernel = RowKernel {
+        range: (0.8, 4.0),
+        band: (0.05, 0.9),
+        t: (0.41, 0.0, 0.495),
+        merge_sq: 1.0,
+    };
+    let n = 637; // not a multiple of any vector width
+    let mut random =
+        |lo: f32, hi: f32| -> Vec<f32> { (0..n).map(|_| rng.random_range(lo..hi)).collect() };
+    let mut depths = random(-0.5, 5.0);
+    depths[3] = f32::NAN;
+    depths[4] = 0.0;
+    depths[5] = f32::INFINITY;
+    let (kx, ky, kz) = (random(-0.5, 0.5), random(-0.5, 0.5), random(-0.5, 0.5));
+    let (mut last_x, last_y) = (random(0.0, 4.0), random(-2.0, 2.0));
+    last_x[7] = f32::NAN;
+    let run = |wide: bool| {
+        let (mut next_x, mut next_y, mut xs, mut ys) =
+            (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let mut keep = vec![0u32; n];
+        let row = RowSlices {
+            depths: &depths,
+            kx: &kx,
+            ky: &ky,
+            kz: &kz,
+            b: (0.3, -0.2, 0.1),
+            last_x: &last_x,
+            last_y: &last_y,
+            next_x: &mut next_x,
+            next_y: &mut next_y,
+            xs: &mut xs,
+            ys: &mut ys,
+            keep: &mut keep,
+        };
+        let counts = if wide {
+            kernel.pixels(row)
+        } else {
+            kernel.pixels_portable(row)
+        };
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        (
+            counts,
+            bits(&next_x),
+            bits(&next_y),
+            bits(&xs),
+            bits(&ys),
+            keep,
+        )
+    };
+    let (wide, portable) = (run(true), run(false));
+    assert_eq!(wide, portable);
+    assert!(
+        portable.0.iter().all(|&c| c > 0),
+        "every outcome occurs: {:?}",
+        portable.0
+    );
+}
