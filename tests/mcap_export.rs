@@ -198,3 +198,58 @@ fn a_simulated_run_exports_its_collisions_as_warnings_at_their_times() {
     );
     assert!(!dir.path().join("x.mcap").exists());
 }
+
+/// Copies a directory tree (the shipped recording, to damage a copy of it).
+fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        let target = to.join(entry.file_name());
+        if entry.file_type().unwrap().is_dir() {
+            copy_tree(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), &target).unwrap();
+        }
+    }
+}
+
+#[test]
+fn an_export_that_fails_half_way_leaves_no_file_and_an_older_one_untouched() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = dir.path().join("corner");
+    copy_tree(&common::root().join("datasets/corner-dusty"), &ds);
+    // A colour frame near the end cut short: the export fails there, after most of the file
+    // has been written.
+    let rgb: Vec<String> = std::fs::read_to_string(ds.join("rgb.txt"))
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| l.split_whitespace().nth(1).unwrap().to_string())
+        .collect();
+    let victim = ds.join(&rgb[rgb.len() - 5]);
+    let bytes = std::fs::read(&victim).unwrap();
+    std::fs::write(&victim, &bytes[..bytes.len() / 3]).unwrap();
+    let out = dir.path().join("walk.mcap");
+    std::fs::write(&out, b"an older export").unwrap();
+    let run = rollator(&[
+        "export",
+        "mcap",
+        "--dataset",
+        ds.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!run.status.success());
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(stderr.contains(&rgb[rgb.len() - 5]), "{stderr}");
+    assert_eq!(std::fs::read(&out).unwrap(), b"an older export");
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(
+        left.len(),
+        2,
+        "only the dataset and the older file: {left:?}"
+    );
+}

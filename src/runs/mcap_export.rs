@@ -347,6 +347,40 @@ pub fn export_mcap(
     recorded_events(dataset, &mut held)?;
     let order = |a: &Pending, b: &Pending| a.t.total_cmp(&b.t).then(a.topic.cmp(&b.topic));
     held.sort_by(order);
+    // Written beside `out` under another name and renamed once complete: an export that fails
+    // half way leaves nothing behind, and an older file at `out` stays as it was until then.
+    let partial = partial_path(out);
+    let written = write_messages(dataset, held, &partial).and_then(|summary| {
+        std::fs::rename(&partial, out).map_err(|e| write_error(out, &e))?;
+        Ok(summary)
+    });
+    if written.is_err() {
+        let _ = std::fs::remove_file(&partial);
+    }
+    written
+}
+
+/// `out` with `.partial` appended to its file name.
+fn partial_path(out: &Path) -> std::path::PathBuf {
+    let mut name = out.file_name().unwrap_or_default().to_os_string();
+    name.push(".partial");
+    out.with_file_name(name)
+}
+
+fn write_error(file: &Path, e: &dyn std::fmt::Display) -> McapExportError {
+    McapExportError::Write {
+        file: file.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// The held messages and the recorded samples, merged in time order, into `out`.
+fn write_messages(
+    dataset: &Dataset,
+    held: Vec<Pending>,
+    out: &Path,
+) -> Result<McapSummary, McapExportError> {
+    let order = |a: &Pending, b: &Pending| a.t.total_cmp(&b.t).then(a.topic.cmp(&b.topic));
     let mut w = McapWriter::create(out)?;
     let mut held = held.into_iter().peekable();
     let options = ReadOptions {
@@ -366,13 +400,13 @@ pub fn export_mcap(
     for h in held {
         w.put(&h)?;
     }
-    w.finish(out)
+    w.finish()
 }
 
 /// The MCAP file being written: its channels, a sequence number and a count per topic.
 struct McapWriter {
     writer: mcap::Writer<std::io::BufWriter<std::fs::File>>,
-    file: String,
+    file: std::path::PathBuf,
     channels: Vec<u16>,
     names: Vec<&'static str>,
     sequence: Vec<u32>,
@@ -382,18 +416,11 @@ struct McapWriter {
 
 impl McapWriter {
     fn error(&self, e: &dyn std::fmt::Display) -> McapExportError {
-        McapExportError::Write {
-            file: self.file.clone(),
-            message: e.to_string(),
-        }
+        write_error(&self.file, e)
     }
 
     fn create(out: &Path) -> Result<Self, McapExportError> {
-        let file = out.display().to_string();
-        let err = |e: &dyn std::fmt::Display| McapExportError::Write {
-            file: file.clone(),
-            message: e.to_string(),
-        };
+        let err = |e: &dyn std::fmt::Display| write_error(out, e);
         let f = std::fs::File::create(out).map_err(|e| err(&e))?;
         let mut writer = mcap::WriteOptions::new()
             .profile("")
@@ -415,7 +442,7 @@ impl McapWriter {
         }
         Ok(McapWriter {
             writer,
-            file,
+            file: out.to_path_buf(),
             channels,
             names: topics.iter().map(|t| t.name).collect(),
             sequence: vec![0; topics.len()],
@@ -433,12 +460,9 @@ impl McapWriter {
             publish_time: nanos(p.t),
         };
         self.sequence[p.topic] += 1;
-        self.writer
-            .write_to_known_channel(&header, &data)
-            .map_err(|e| McapExportError::Write {
-                file: self.file.clone(),
-                message: e.to_string(),
-            })?;
+        if let Err(e) = self.writer.write_to_known_channel(&header, &data) {
+            return Err(self.error(&e));
+        }
         *self
             .counts
             .entry(self.names[p.topic].to_string())
@@ -447,9 +471,11 @@ impl McapWriter {
         Ok(())
     }
 
-    fn finish(mut self, out: &Path) -> Result<McapSummary, McapExportError> {
+    fn finish(mut self) -> Result<McapSummary, McapExportError> {
         self.writer.finish().map_err(|e| self.error(&e))?;
-        let bytes = std::fs::metadata(out).map_err(|e| self.error(&e))?.len();
+        let bytes = std::fs::metadata(&self.file)
+            .map_err(|e| self.error(&e))?
+            .len();
         let (start_s, end_s) = self.span.unwrap_or((0.0, 0.0));
         Ok(McapSummary {
             messages: self.counts,
