@@ -214,24 +214,17 @@ fn field_text(line: &str, k: usize) -> &str {
     fields.get(k).copied().unwrap_or("")
 }
 
-/// Splits a line at ASCII whitespace and commas, keeping the first `out.len()` fields; returns
-/// how many fields the line has. One pass over the bytes, nothing allocated.
+/// Splits a line at whitespace (any Unicode whitespace, as this reader always has) and commas,
+/// keeping the first `out.len()` fields; returns how many fields the line has. For the lines
+/// [`plain_line`] does not take; nothing allocated.
 fn split_fields<'a>(line: &'a str, out: &mut [&'a str]) -> usize {
-    let bytes = line.as_bytes();
-    let is_separator = |b: u8| b.is_ascii_whitespace() || b == b',';
-    let (mut count, mut i) = (0, 0);
-    while i < bytes.len() {
-        if is_separator(bytes[i]) {
-            i += 1;
-            continue;
-        }
-        let start = i;
-        while i < bytes.len() && !is_separator(bytes[i]) {
-            i += 1;
-        }
+    let fields = line
+        .split(|c: char| c.is_whitespace() || c == ',')
+        .filter(|f| !f.is_empty());
+    let mut count = 0;
+    for field in fields {
         if let Some(slot) = out.get_mut(count) {
-            // Both ends are at ASCII bytes or the line's ends: char boundaries.
-            *slot = &line[start..i];
+            *slot = field;
         }
         count += 1;
     }
@@ -417,6 +410,9 @@ mod tests {
         assert_eq!(split_fields("a, b\tc  d", &mut out), 4);
         assert_eq!(out, ["a", "b", "c"]);
         assert_eq!(split_fields(" ,, ", &mut out), 0);
+        // Non-ASCII whitespace separates too (such lines leave the one-pass reading).
+        assert_eq!(split_fields("1\u{a0}2", &mut out), 2);
+        assert_eq!(out[..2], ["1", "2"]);
     }
 
     proptest::proptest! {
