@@ -62,4 +62,17 @@ pub trait Scene: Sync {
             *o = self.raycast(origin, d, max_distance);
         }
     }
+
+    /// [`Scene::raycast_batch`] for a depth image, which needs the hits' distances and normals
+    /// only: a scene may leave [`SceneHit::tag`] `None` (the world then skips looking up the tag
+    /// under every hit). The default is `raycast_batch`.
+    fn raycast_batch_geometry(
+        &self,
+        origin: &Point3<f64>,
+        directions: &[Vector3<f64>],
+        max_distance: f64,
+        out: &mut [Option<SceneHit>],
+    ) {
+        self.raycast_batch(origin, directions, max_distance, out);
+    }
 }

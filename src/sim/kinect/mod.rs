@@ -681,7 +681,7 @@ impl KinectRenderer {
         for u in 0..w {
             rays.pixel_column(u, &mut dirs, &mut norms);
             let n_max = norms.iter().fold(1.0f64, |a, &b| a.max(b));
-            scene.raycast_batch(&rays.origin, &dirs, cast_z * n_max, &mut hits);
+            scene.raycast_batch_geometry(&rays.origin, &dirs, cast_z * n_max, &mut hits);
             for (v, hit) in hits.iter().enumerate() {
                 if let Some(z) = pixel_depth(hit, &dirs[v], norms[v], cast_z, o.min_incidence_cos) {
                     img.metres[v * w + u] = z;
@@ -779,7 +779,7 @@ impl KinectRenderer {
         for (c, &u) in cols.iter().enumerate() {
             let n_max = rays.column_max_norm(u);
             rays.column(u as f64, pys.iter().copied(), &mut dirs, &mut norms);
-            scene.raycast_batch(&rays.origin, &dirs, cast_z * n_max, &mut hits);
+            scene.raycast_batch_geometry(&rays.origin, &dirs, cast_z * n_max, &mut hits);
             for (r, &v) in rows.iter().enumerate() {
                 if let Some(z) =
                     pixel_depth(&hits[r], &dirs[r], norms[r], cast_z, o.min_incidence_cos)
@@ -800,7 +800,7 @@ impl KinectRenderer {
             hits.truncate(rows.len());
             rays.column(u as f64, pys.iter().copied(), &mut dirs, &mut norms);
             let n_max = rays.column_max_norm(u);
-            scene.raycast_batch(&rays.origin, &dirs, cast_z * n_max, &mut hits);
+            scene.raycast_batch_geometry(&rays.origin, &dirs, cast_z * n_max, &mut hits);
             for (r, z) in right_of_last.iter_mut().enumerate() {
                 *z = hit_z(&hits[r], norms[r], cast_z).unwrap_or(0.0);
             }
@@ -901,7 +901,7 @@ impl KinectRenderer {
                     &mut norms,
                 );
                 hits.resize(group.len(), None);
-                scene.raycast_batch(&rays.origin, &dirs, cast_z * n_max, &mut hits);
+                scene.raycast_batch_geometry(&rays.origin, &dirs, cast_z * n_max, &mut hits);
                 for ((r, hit), &n) in group.iter().zip(&hits).zip(&norms) {
                     // Grazing or not, a neighbour occludes by its |z|.
                     let near = hit_z(hit, n, cast_z).unwrap_or(0.0);

@@ -709,7 +709,7 @@ impl World {
                 }
             }
         }
-        self.finish_hit(origin, direction, best, plane, t_max)
+        self.finish_hit(origin, direction, best, plane, t_max, true)
     }
 
     /// The nearer of floor and ceiling within range: `(range, Some(normal z, albedo))`.
@@ -765,13 +765,14 @@ impl World {
         solid: Option<(f64, u32, u8, bool)>,
         plane: Option<(f64, f32)>,
         t_plane: f64,
+        tags: bool,
     ) -> Option<SceneHit> {
         if let Some((t, i, code, enter)) = solid {
             let p = &self.grid.prisms[i as usize];
             let mut tag = None;
             let (z_lo, z_hi) = self.grid.tag_band[i as usize];
             let z = origin.z + direction.z * t;
-            if enter && z >= z_lo && z <= z_hi {
+            if tags && enter && z >= z_lo && z <= z_hi {
                 if let Some(face) = face_of(p, code) {
                     let hit = origin.coords + direction * t;
                     if let Some((k, u, v)) = self.grid.tag_at(i, face, &hit) {
@@ -871,6 +872,18 @@ impl World {
         directions: &[Vector3<f64>],
         max_distance: f64,
         out: &mut [Option<SceneHit>],
+    ) -> usize {
+        self.raycast_coherent_with(origin, directions, max_distance, out, true)
+    }
+
+    /// [`Self::raycast_coherent`], looking up the tag under each hit only with `tags`.
+    fn raycast_coherent_with(
+        &self,
+        origin: &Point3<f64>,
+        directions: &[Vector3<f64>],
+        max_distance: f64,
+        out: &mut [Option<SceneHit>],
+        tags: bool,
     ) -> usize {
         // Horizontal length of each ray (no overflow to fear in a unit vector: plain sqrt, not
         // the much slower hypot); 0 marks a ray cast on its own.
@@ -1020,7 +1033,7 @@ impl World {
                     best = Some((hit.0, sp.solid, hit.1, hit.2));
                 }
             }
-            *o = self.finish_hit(origin, d, best, plane, t_best);
+            *o = self.finish_hit(origin, d, best, plane, t_best, tags);
         }
         coherent
     }
@@ -1039,7 +1052,7 @@ impl Scene for World {
         );
         let (t_max, plane) = self.planes(&r.o, &r.d, max_distance);
         let solid = self.grid.cast(&r, t_max);
-        self.finish_hit(origin, direction, solid, plane, t_max)
+        self.finish_hit(origin, direction, solid, plane, t_max, true)
     }
 
     fn raycast_batch(
@@ -1051,5 +1064,16 @@ impl Scene for World {
     ) {
         assert_eq!(directions.len(), out.len(), "one output per direction");
         self.raycast_coherent(origin, directions, max_distance, out);
+    }
+
+    fn raycast_batch_geometry(
+        &self,
+        origin: &Point3<f64>,
+        directions: &[Vector3<f64>],
+        max_distance: f64,
+        out: &mut [Option<SceneHit>],
+    ) {
+        assert_eq!(directions.len(), out.len(), "one output per direction");
+        self.raycast_coherent_with(origin, directions, max_distance, out, false);
     }
 }

@@ -1,5 +1,5 @@
 use super::*;
-use crate::sim::scene::Scene;
+use crate::sim::scene::{Scene, SceneHit};
 use nalgebra::{Point3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -290,6 +290,15 @@ fn batched_columns_agree_with_single_rays_in_every_builtin_world() {
             let mut public = vec![None; dirs.len()];
             w.raycast_batch(&origin, &dirs, max, &mut public);
             assert_eq!(batch, public);
+            // The depth image's cast: the same hits, but for the tags, which it may skip.
+            let mut geometry = vec![None; dirs.len()];
+            w.raycast_batch_geometry(&origin, &dirs, max, &mut geometry);
+            let untagged = |hits: &[Option<SceneHit>]| -> Vec<Option<SceneHit>> {
+                hits.iter()
+                    .map(|h| h.map(|h| SceneHit { tag: None, ..h }))
+                    .collect()
+            };
+            assert_eq!(untagged(&geometry), untagged(&public));
             for (v, (d, got)) in dirs.iter().zip(&batch).enumerate() {
                 let want = w.raycast(&origin, d, max);
                 let (got, want) = match (got, want) {
