@@ -141,7 +141,9 @@ fn parse_tum(
 
 /// The common line in one pass: eight plain decimals (see [`parse_decimal`]) between ASCII
 /// whitespace and commas, parsed as they are scanned. `None` for anything else, which
-/// [`general_line`] then reads or refuses with a reason.
+/// [`general_line`] then reads or refuses with a reason. The digit loop repeats
+/// `parse_decimal`'s with the separator test fused in: a shared helper measured 5-25 % slower
+/// (2026-12-24), and the tests hold the two to the same bits.
 fn plain_line(bytes: &[u8]) -> Option<[f64; 8]> {
     let is_separator = |b: u8| b.is_ascii_whitespace() || b == b',';
     let mut v = [0.0; 8];
