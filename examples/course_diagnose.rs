@@ -7,8 +7,22 @@ use rollator::config::{ControllerKind, LoadedConfig};
 use rollator::experiment::{run_trial_whole, Trial};
 use rollator::sim::population::{ComplianceClass, Population};
 use rollator::sim::simulator::Floor;
+use std::io::Write;
 
 fn main() -> anyhow::Result<()> {
+    // Piped into `head`, the reader may close early: that ends the output, not in a panic.
+    match diagnose(&mut std::io::stdout().lock()) {
+        Err(e)
+            if e.downcast_ref::<std::io::Error>().map(std::io::Error::kind)
+                == Some(std::io::ErrorKind::BrokenPipe) =>
+        {
+            Ok(())
+        }
+        other => other,
+    }
+}
+
+fn diagnose(out: &mut impl Write) -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let arg = |i: usize, d: &str| args.get(i).cloned().unwrap_or_else(|| d.to_string());
     let world = arg(0, "thesis-course");
@@ -42,7 +56,7 @@ fn main() -> anyhow::Result<()> {
     };
     let run = run_trial_whole(&trial, &calibration, &rollator::progress::Silent)?;
     let s = &run.summary;
-    println!(
+    writeln!(out,
         "{} seed {seed} compliance {:.2}: {:.1} s, completed {}, events {} (front {}, side {}, wheel {}), braking {:.0}%",
         s.controller,
         trial.user.brake_compliance,
@@ -53,16 +67,17 @@ fn main() -> anyhow::Result<()> {
         s.collisions_side,
         s.collisions_wheel,
         100.0 * s.braking_steps as f64 / s.steps.max(1) as f64
-    );
+    )?;
     if arg(4, "") == "track" {
         // The whole walk, a pose every 2 s.
         for p in run.track.iter().step_by(60) {
-            println!("  track {}", pose_and_brakes(p));
+            writeln!(out, "  track {}", pose_and_brakes(p))?;
         }
     }
     let solids = run.sim.world().solids();
     for c in &run.contacts {
-        println!(
+        writeln!(
+            out,
             "{:7.2} s {:?} {:?} {} at ({:.2}, {:.2}) v {:.2} w {:.2}",
             c.t,
             c.category,
@@ -72,14 +87,14 @@ fn main() -> anyhow::Result<()> {
             c.y,
             c.speed_before,
             c.yaw_rate_before
-        );
+        )?;
         for p in run
             .track
             .iter()
             .filter(|p| p.t > c.t - 3.0 && p.t <= c.t + 0.1)
             .step_by(3)
         {
-            println!("    {}", pose_and_brakes(p));
+            writeln!(out, "    {}", pose_and_brakes(p))?;
         }
     }
     Ok(())
