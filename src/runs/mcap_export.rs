@@ -345,8 +345,7 @@ pub fn export_mcap(
     )?;
     let mut held = collector.out;
     recorded_events(dataset, &mut held)?;
-    let order = |a: &Pending, b: &Pending| a.t.total_cmp(&b.t).then(a.topic.cmp(&b.topic));
-    held.sort_by(order);
+    held.sort_by(time_order);
     // Written beside `out` under another name and renamed once complete: an export that fails
     // half way leaves nothing behind, and an older file at `out` stays as it was until then.
     let partial = partial_path(out);
@@ -358,6 +357,11 @@ pub fn export_mcap(
         let _ = std::fs::remove_file(&partial);
     }
     written
+}
+
+/// The file's message order: time, ties in topic order.
+fn time_order(a: &Pending, b: &Pending) -> std::cmp::Ordering {
+    a.t.total_cmp(&b.t).then(a.topic.cmp(&b.topic))
 }
 
 /// `out` with `.partial` appended to its file name.
@@ -380,7 +384,6 @@ fn write_messages(
     held: Vec<Pending>,
     out: &Path,
 ) -> Result<McapSummary, McapExportError> {
-    let order = |a: &Pending, b: &Pending| a.t.total_cmp(&b.t).then(a.topic.cmp(&b.topic));
     let mut w = McapWriter::create(out)?;
     let mut held = held.into_iter().peekable();
     let options = ReadOptions {
@@ -392,7 +395,7 @@ fn write_messages(
         let Some(m) = sample_message(sample?) else {
             continue;
         };
-        while let Some(h) = held.next_if(|h| order(h, &m).is_lt()) {
+        while let Some(h) = held.next_if(|h| time_order(h, &m).is_lt()) {
             w.put(&h)?;
         }
         w.put(&m)?;

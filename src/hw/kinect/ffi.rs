@@ -29,8 +29,9 @@ pub const FREENECT_LOG_ERROR: c_int = 1;
 // `#define FREENECT_COUNTS_PER_G 819` (line 42).
 pub const FREENECT_COUNTS_PER_G: f64 = 819.0;
 
-/// `freenect_frame_mode` (lines 130-145). The anonymous union of `int32_t dummy`,
-/// `freenect_video_format` and `freenect_depth_format` (lines 133-137) is one 32-bit int here.
+/// `freenect_frame_mode` (lines 130-145). Its anonymous union (lines 133-137: an `int32_t`,
+/// which libfreenect names `dummy`, a `freenect_video_format` and a `freenect_depth_format`) is
+/// the one 32-bit `format` field here.
 /// 24 bytes; passed and returned by value.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
