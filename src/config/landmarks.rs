@@ -47,6 +47,80 @@ pub struct LandmarkConfig {
     /// Bearing sigma = bearing_sigma_rad + bearing_sigma_per_m * range.
     pub bearing_sigma_rad: f64,
     pub bearing_sigma_per_m: f64,
+    /// `[landmarks.regions]`: searching only where mapped tags should appear.
+    pub regions: RegionConfig,
+}
+
+/// `[landmarks.regions]`: where the localizer has a map, each colour frame is searched only in
+/// the rectangles where mapped tags should appear (projected through the pose and its
+/// uncertainty), each at the decimation the tag's predicted size allows; the whole frame every
+/// `full_search_every` frames (to find new tags) and after a frame that found none of the tags
+/// it expected.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RegionConfig {
+    /// `false`: every frame is searched whole.
+    pub enabled: bool,
+    /// A whole-frame search at least this often (frames; 1 = every frame).
+    pub full_search_every: u32,
+    /// The region holds the tag anywhere within this many standard deviations of its predicted
+    /// position.
+    pub sigmas: f64,
+    /// Floors on the pose's standard deviation (a filter's particle spread can be much smaller
+    /// than its error).
+    pub min_position_sigma_m: f64,
+    pub min_heading_sigma_rad: f64,
+    /// A region is searched at the coarsest decimation (up to 4) that leaves the tag's smallest
+    /// predicted side at least this many pixels.
+    pub min_decimated_side_px: f64,
+    /// Regions covering more of the frame than this: the whole frame is searched at once.
+    pub max_area_fraction: f64,
+    /// Mapped tags predicted farther than this (m) are not searched for (the periodic
+    /// whole-frame search still finds them).
+    pub max_range_m: f64,
+    /// Heights (m) a tag never detected may have its centre at; once detected its height is
+    /// known.
+    pub unseen_height_m: [f64; 2],
+}
+
+impl Default for RegionConfig {
+    fn default() -> Self {
+        RegionConfig {
+            enabled: true,
+            full_search_every: 15,
+            sigmas: 3.0,
+            min_position_sigma_m: 0.05,
+            min_heading_sigma_rad: 0.035,
+            min_decimated_side_px: 20.0,
+            max_area_fraction: 0.5,
+            max_range_m: 5.0,
+            unseen_height_m: [0.0, 2.5],
+        }
+    }
+}
+
+impl RegionConfig {
+    pub fn validate(&self, v: &mut Validator) {
+        v.check(
+            (1..=10_000).contains(&self.full_search_every),
+            "full_search_every",
+            "an integer in [1, 10000]",
+            self.full_search_every,
+        );
+        v.within("sigmas", self.sigmas, 1.0, 10.0);
+        v.within("min_position_sigma_m", self.min_position_sigma_m, 0.0, 10.0);
+        v.within("min_heading_sigma_rad", self.min_heading_sigma_rad, 0.0, 1.0);
+        v.within("min_decimated_side_px", self.min_decimated_side_px, 4.0, 1000.0);
+        v.within("max_area_fraction", self.max_area_fraction, 0.0, 1.0);
+        v.within("max_range_m", self.max_range_m, 0.5, 100.0);
+        let [lo, hi] = self.unseen_height_m;
+        v.check(
+            lo.is_finite() && hi.is_finite() && lo <= hi && (-1.0..=10.0).contains(&lo) && hi <= 10.0,
+            "unseen_height_m",
+            "[low, high] with -1 <= low <= high <= 10",
+            format!("{:?}", self.unseen_height_m),
+        );
+    }
 }
 
 impl Default for LandmarkConfig {
@@ -66,6 +140,7 @@ impl Default for LandmarkConfig {
             range_sigma_per_m: 0.02,
             bearing_sigma_rad: 0.01,
             bearing_sigma_per_m: 0.005,
+            regions: RegionConfig::default(),
         }
     }
 }
@@ -109,6 +184,7 @@ impl LandmarkConfig {
         v.non_negative("range_sigma_per_m", self.range_sigma_per_m);
         v.positive("bearing_sigma_rad", self.bearing_sigma_rad);
         v.non_negative("bearing_sigma_per_m", self.bearing_sigma_per_m);
+        v.section("regions", |v| self.regions.validate(v));
     }
 }
 

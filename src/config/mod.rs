@@ -10,7 +10,7 @@ mod tags;
 
 pub use calibration::*;
 pub use discover::{ConfigOrigin, CONFIG_FILE_NAME};
-pub use landmarks::{LandmarkConfig, TAG_FAMILIES};
+pub use landmarks::{LandmarkConfig, RegionConfig, TAG_FAMILIES};
 pub use load::{
     line_of_key, load_toml, parse_toml, parse_toml_with, ConfigError, Problem, Validate, Validator,
 };

@@ -88,6 +88,54 @@ impl<'a> GrayView<'a> {
     pub fn row(&self, y: usize) -> &'a [u8] {
         &self.data[y * self.stride..y * self.stride + self.width]
     }
+
+    /// The rectangle `region` of this image, sharing its pixels (no copy). Refused when it does
+    /// not lie inside the image or is smaller than [`MIN_IMAGE_SIDE_PX`].
+    pub fn sub(&self, region: &Region) -> Result<GrayView<'a>, LandmarkError> {
+        let fits = |start: usize, len: usize, total: usize| {
+            start.checked_add(len).is_some_and(|end| end <= total)
+        };
+        if !(fits(region.x, region.width, self.width) && fits(region.y, region.height, self.height))
+        {
+            return Err(LandmarkError::BadImage {
+                reason: format!(
+                    "region {} x {} px at ({}, {}) is not inside the {} x {} px image",
+                    region.width, region.height, region.x, region.y, self.width, self.height
+                ),
+            });
+        }
+        let start = region.y * self.stride + region.x;
+        GrayView::new(region.width, region.height, self.stride, &self.data[start..])
+    }
+}
+
+/// A rectangle of an image searched for tags at its own quad decimation (pixels `x..x + width`,
+/// `y..y + height`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Region {
+    pub x: usize,
+    pub y: usize,
+    pub width: usize,
+    pub height: usize,
+    /// The library's `quad_decimate` for this region (1 = full resolution).
+    pub decimation: f32,
+}
+
+impl Region {
+    /// The whole of a `width` x `height` image.
+    pub fn whole(width: usize, height: usize, decimation: f32) -> Region {
+        Region {
+            x: 0,
+            y: 0,
+            width,
+            height,
+            decimation,
+        }
+    }
+
+    pub fn area(&self) -> usize {
+        self.width * self.height
+    }
 }
 
 /// An owned 8-bit grey image, rows packed (stride = width).
@@ -114,6 +162,18 @@ pub fn rgb_to_gray(rgb: &RgbImage) -> Result<GrayImage, LandmarkError> {
 
 /// [`rgb_to_gray`] into an existing image, reusing its allocation (one per frame otherwise).
 pub fn rgb_to_gray_into(rgb: &RgbImage, out: &mut GrayImage) -> Result<(), LandmarkError> {
+    let whole = Region::whole(rgb.width, rgb.height, 1.0);
+    rgb_to_gray_regions_into(rgb, std::slice::from_ref(&whole), out)
+}
+
+/// [`rgb_to_gray`] of the pixels inside `regions` only, into `out` sized as the whole image
+/// (its other pixels are left as they were: zero in a new image). Refuses an image whose data
+/// does not hold `width * height` pixels, or a region not inside it.
+pub fn rgb_to_gray_regions_into(
+    rgb: &RgbImage,
+    regions: &[Region],
+    out: &mut GrayImage,
+) -> Result<(), LandmarkError> {
     let n = rgb.width.checked_mul(rgb.height);
     let bytes = n.and_then(|n| n.checked_mul(3));
     match bytes {
@@ -129,14 +189,34 @@ pub fn rgb_to_gray_into(rgb: &RgbImage, out: &mut GrayImage) -> Result<(), Landm
             })
         }
     }
-    out.width = rgb.width;
-    out.height = rgb.height;
-    out.data.clear();
-    out.data.extend(
-        rgb.data
-            .chunks_exact(3)
-            .map(|p| ((77 * p[0] as u32 + 150 * p[1] as u32 + 29 * p[2] as u32 + 128) >> 8) as u8),
-    );
+    for r in regions {
+        let inside = r.x.checked_add(r.width).is_some_and(|e| e <= rgb.width)
+            && r.y.checked_add(r.height).is_some_and(|e| e <= rgb.height);
+        if !inside {
+            return Err(LandmarkError::BadImage {
+                reason: format!(
+                    "region {} x {} px at ({}, {}) is not inside the {} x {} px image",
+                    r.width, r.height, r.x, r.y, rgb.width, rgb.height
+                ),
+            });
+        }
+    }
+    if (out.width, out.height) != (rgb.width, rgb.height) {
+        out.width = rgb.width;
+        out.height = rgb.height;
+        out.data.clear();
+        out.data.resize(rgb.width * rgb.height, 0);
+    }
+    let luma = |p: &[u8]| ((77 * p[0] as u32 + 150 * p[1] as u32 + 29 * p[2] as u32 + 128) >> 8) as u8;
+    for r in regions {
+        for y in r.y..r.y + r.height {
+            let src = &rgb.data[3 * (y * rgb.width + r.x)..3 * (y * rgb.width + r.x + r.width)];
+            let dst = &mut out.data[y * rgb.width + r.x..y * rgb.width + r.x + r.width];
+            for (d, p) in dst.iter_mut().zip(src.chunks_exact(3)) {
+                *d = luma(p);
+            }
+        }
+    }
     Ok(())
 }
 
@@ -200,10 +280,9 @@ pub struct TagDetection {
 pub struct TagDetector {
     // Field order matters: the detector is dropped (and stops using the family) before the
     // family is destroyed.
-    detector: apriltag::Detector,
+    detector: OwnedDetector,
     // Held only to be destroyed after the detector.
     _family: OwnedFamily,
-    buffer: Option<apriltag::Image>,
     tag_size_m: f64,
     config: LandmarkConfig,
 }
@@ -233,6 +312,50 @@ fn family_functions(name: &str) -> Option<(FamilyCreate, FamilyDestroy)> {
 struct OwnedFamily {
     raw: *mut sys::apriltag_family_t,
     destroy: FamilyDestroy,
+}
+
+/// The C detector, driven directly so that it can search a view into a caller's buffer (the
+/// `apriltag` crate's `detect` takes only its own image type, which owns its pixels).
+struct OwnedDetector {
+    raw: std::ptr::NonNull<sys::apriltag_detector_t>,
+}
+
+impl Drop for OwnedDetector {
+    fn drop(&mut self) {
+        // SAFETY: `raw` came from `apriltag_detector_create` and is destroyed once, here.
+        unsafe { sys::apriltag_detector_destroy(self.raw.as_ptr()) }
+    }
+}
+
+impl OwnedDetector {
+    /// Every quad the library decodes in `view`, searched at `decimation`.
+    fn detect(&mut self, view: &GrayView, decimation: f32) -> Vec<apriltag::Detection> {
+        let mut image = sys::image_u8_t {
+            // GrayView::new checked that each fits an i32 and that the rows lie in the slice.
+            width: view.width as i32,
+            height: view.height as i32,
+            stride: view.stride as i32,
+            buf: view.data.as_ptr() as *mut u8,
+        };
+        // SAFETY: the detector is valid (owned); the library reads the image only (its blurs,
+        // decimations and debug copies go to new images) and only inside width x height with
+        // the given stride, which the view guarantees to be in its slice. The result is a
+        // zarray of detections that the library hands over: the `ZArray` frees the array and
+        // each `Detection` its detection.
+        unsafe {
+            let td = self.raw.as_ptr();
+            (*td).quad_decimate = decimation;
+            let found = sys::apriltag_detector_detect(td, &mut image);
+            if found.is_null() {
+                return Vec::new();
+            }
+            let found = apriltag::ZArray::<*mut sys::apriltag_detection_t>::from_raw(found);
+            found
+                .iter()
+                .map(|&d| apriltag::Detection::from_raw(d))
+                .collect()
+        }
+    }
 }
 
 impl Drop for OwnedFamily {
@@ -283,26 +406,26 @@ impl TagDetector {
             )));
         }
         let family = OwnedFamily { raw, destroy };
-        // SAFETY: a fresh detector (or null, checked); the family outlives it (field order of
-        // `TagDetector`), and `from_raw` takes ownership of the detector pointer.
-        let mut detector = unsafe {
+        // SAFETY: a fresh detector (or null, checked), owned from here by `OwnedDetector`; the
+        // family outlives it (field order of `TagDetector`). The settings are plain fields the
+        // library reads at each detection.
+        let detector = unsafe {
             let td = sys::apriltag_detector_create();
-            if td.is_null() {
+            let Some(raw) = std::ptr::NonNull::new(td) else {
                 return Err(LandmarkError::Detector(
                     "apriltag_detector_create failed".to_string(),
                 ));
-            }
+            };
             sys::apriltag_detector_add_family_bits(td, family.raw, config.max_hamming as c_int);
-            apriltag::Detector::from_raw(td)
+            (*td).quad_decimate = config.decimation as f32;
+            (*td).quad_sigma = config.sigma as f32;
+            (*td).nthreads = config.threads.min(64) as c_int;
+            (*td).refine_edges = config.refine_edges as c_int;
+            OwnedDetector { raw }
         };
-        detector.set_decimation(config.decimation as f32);
-        detector.set_sigma(config.sigma as f32);
-        detector.set_thread_number(config.threads.min(u8::MAX as u32) as u8);
-        detector.set_refine_edges(config.refine_edges);
         Ok(TagDetector {
             detector,
             _family: family,
-            buffer: None,
             tag_size_m: config.tag_size_m,
             config: config.clone(),
         })
@@ -325,39 +448,45 @@ impl TagDetector {
         gray: &GrayView,
         intrinsics: Option<&PinholeIntrinsics>,
     ) -> Vec<TagDetection> {
-        let (w, h) = (gray.width(), gray.height());
-        let reuse = matches!(&self.buffer, Some(b) if b.width() == w && b.height() == h);
-        if !reuse {
-            self.buffer = apriltag::Image::zeros_with_alignment(w, h, 96).ok();
-        }
-        let Some(image) = self.buffer.as_mut() else {
-            return Vec::new();
-        };
-        // Both images have their own stride: copy row by row.
-        let stride = image.stride();
-        let dst = image.as_slice_mut();
-        for y in 0..h {
-            dst[y * stride..y * stride + w].copy_from_slice(gray.row(y));
-        }
+        let decimation = self.config.decimation as f32;
+        let whole = Region::whole(gray.width(), gray.height(), decimation);
+        self.detect_region(gray, &whole, intrinsics)
+            .unwrap_or_default()
+    }
+
+    /// The tags decoded inside `region` of `gray`, searched at the region's decimation, in the
+    /// whole image's pixel coordinates (and with `intrinsics`, those of the whole image, the
+    /// pose). A tag only partly inside the region is not found. Refused when the region does not
+    /// lie inside the image or is too small to search.
+    pub fn detect_region(
+        &mut self,
+        gray: &GrayView,
+        region: &Region,
+        intrinsics: Option<&PinholeIntrinsics>,
+    ) -> Result<Vec<TagDetection>, LandmarkError> {
+        let view = gray.sub(region)?;
+        let (dx, dy) = (region.x as f64, region.y as f64);
+        // The region's own principal point: the pose maths then runs on its pixels unchanged.
         let params = intrinsics.map(|k| apriltag::TagParams {
             tagsize: self.tag_size_m,
             fx: k.fx_px,
             fy: k.fy_px,
-            cx: k.cx_px + 0.5,
-            cy: k.cy_px + 0.5,
+            cx: k.cx_px + 0.5 - dx,
+            cy: k.cy_px + 0.5 - dy,
         });
-        let found = self.detector.detect(image);
-        found
+        let shift = |[x, y]: [f64; 2]| [x + dx, y + dy];
+        let found = self.detector.detect(&view, region.decimation.max(1.0));
+        Ok(found
             .iter()
             .map(|d| TagDetection {
                 id: d.id() as u32,
                 hamming: d.hamming() as u32,
                 decision_margin: d.decision_margin() as f64,
-                corners: d.corners(),
-                center: d.center(),
+                corners: d.corners().map(shift),
+                center: shift(d.center()),
                 pose: params.as_ref().and_then(|p| estimate_pose(d, p)),
             })
-            .collect()
+            .collect())
     }
 }
 

@@ -5,7 +5,10 @@
 //! the range at the tag centre, and the change to the walker frame, where the range is
 //! horizontal (the landmark map is 2-D).
 
-use super::detect::{check_config, rgb_to_gray_into, GrayImage, TagDetection, TagDetector};
+use super::detect::{
+    check_config, rgb_to_gray_regions_into, GrayImage, Region, TagDetection, TagDetector,
+};
+use super::regions::{Height, RegionPlan, RegionPlanner, TagForecast};
 use super::LandmarkError;
 use crate::config::{KinectCalibration, LandmarkConfig, Validate, Validator};
 use crate::geometry::Pose3;
@@ -27,6 +30,37 @@ const DEPTH_WINDOW_HALF_PX: i64 = 2;
 const DEPTH_WINDOW_MAX_HALF_PX: i64 = 8;
 /// Fewer valid depths than this in the window: no depth for the tag.
 const MIN_DEPTH_SAMPLES: usize = 3;
+/// Half the span a detected tag's remembered height is searched over (its detections' mean,
+/// give or take the pose estimate's and the mount's errors), metres.
+const KNOWN_HEIGHT_HALF_SPAN_M: f64 = 0.1;
+
+/// How the frames were searched (see `[landmarks.regions]`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct SearchCounts {
+    /// Frames searched whole.
+    pub whole_frames: u64,
+    /// Frames searched in predicted regions only.
+    pub region_frames: u64,
+    /// Frames in which no mapped tag was expected in view: nothing searched.
+    pub idle_frames: u64,
+    /// Regions searched, over all region frames.
+    pub regions: u64,
+    /// Pixels searched in regions, over all region frames.
+    pub region_pixels: u64,
+    /// Region frames that found none of the tags they expected: the next frame is searched whole.
+    pub lost: u64,
+}
+
+impl SearchCounts {
+    pub fn add(&mut self, o: &SearchCounts) {
+        self.whole_frames += o.whole_frames;
+        self.region_frames += o.region_frames;
+        self.idle_frames += o.idle_frames;
+        self.regions += o.regions;
+        self.region_pixels += o.region_pixels;
+        self.lost += o.lost;
+    }
+}
 
 /// Why a detection is not used.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
@@ -245,6 +279,8 @@ pub struct FrameTags {
     pub rejects: Vec<RejectedTag>,
     /// This frame's counts.
     pub rejected: RejectionCounts,
+    /// How this frame was searched.
+    pub search: SearchCounts,
 }
 
 /// Turns Kinect frames into landmark observations. The RGB and depth cameras are taken to share
@@ -257,6 +293,16 @@ pub struct TagFrontEnd {
     walker_from_camera: Pose3,
     gray: GrayImage,
     counts: RejectionCounts,
+    planner: RegionPlanner,
+    /// Per id: the sum of its detections' heights above the floor and their number.
+    heights: HashMap<u32, (f64, u32)>,
+    /// Frames since the last whole-frame search.
+    since_whole: u32,
+    /// Found in the last frame searched: the tags being tracked.
+    tracked: Vec<u32>,
+    /// The last region search found none of the tracked tags it expected.
+    lost: bool,
+    search: SearchCounts,
 }
 
 impl TagFrontEnd {
@@ -266,12 +312,25 @@ impl TagFrontEnd {
         kinect.validate(&mut v);
         v.finish(Path::new("kinect calibration"), "")
             .map_err(|e| LandmarkError::Config(e.to_string()))?;
+        let walker_from_camera = kinect.mount.walker_from_camera();
         Ok(TagFrontEnd {
             detector: TagDetector::new(config)?,
             kinect: *kinect,
-            walker_from_camera: kinect.mount.walker_from_camera(),
+            walker_from_camera,
             gray: GrayImage::default(),
             counts: RejectionCounts::default(),
+            planner: RegionPlanner::new(
+                &config.regions,
+                &kinect.rgb,
+                &walker_from_camera,
+                config.tag_size_m,
+                config.min_border_px,
+            ),
+            heights: HashMap::new(),
+            since_whole: u32::MAX,
+            tracked: Vec::new(),
+            lost: false,
+            search: SearchCounts::default(),
         })
     }
 
@@ -287,18 +346,65 @@ impl TagFrontEnd {
     /// The tags of one RGB frame, their ranges refined by `depth` where it is usable. Bad input
     /// gives an empty result and a count, never a panic.
     pub fn observe(&mut self, rgb: &RgbFrame, depth: Option<&DepthFrame>) -> FrameTags {
+        self.observe_forecast(rgb, depth, None)
+    }
+
+    /// How the frames have been searched so far.
+    pub fn search_counts(&self) -> &SearchCounts {
+        &self.search
+    }
+
+    /// [`Self::observe`], searching only where `forecasts` (the mapped tags as the walker
+    /// expects to see them) say tags are, when `[landmarks.regions]` is enabled and no
+    /// whole-frame search is due. `None`: no map or no pose, the whole frame is searched.
+    pub fn observe_forecast(
+        &mut self,
+        rgb: &RgbFrame,
+        depth: Option<&DepthFrame>,
+        forecasts: Option<&[TagForecast]>,
+    ) -> FrameTags {
         let mut out = FrameTags::default();
-        self.observe_into(rgb, depth, &mut out);
+        self.observe_into(rgb, depth, forecasts, &mut out);
         self.counts.add(&out.rejected);
+        self.search.add(&out.search);
         out
     }
 
-    fn observe_into(&mut self, rgb: &RgbFrame, depth: Option<&DepthFrame>, out: &mut FrameTags) {
+    /// What to search: `None` for the whole frame.
+    fn plan(&self, forecasts: Option<&[TagForecast]>) -> Option<RegionPlan> {
+        let config = &self.detector.config().regions;
+        let due = self.since_whole.saturating_add(1) >= config.full_search_every;
+        let forecasts = forecasts.filter(|_| config.enabled && !due && !self.lost)?;
+        let plan = self.planner.plan(forecasts, |id| self.height(id));
+        (!plan.whole_frame).then_some(plan)
+    }
+
+    /// A detected tag's height: the mean of its detections'.
+    fn height(&self, id: u32) -> Option<Height> {
+        let &(sum, n) = self.heights.get(&id)?;
+        Some(Height {
+            mean_m: sum / n as f64,
+            half_span_m: KNOWN_HEIGHT_HALF_SPAN_M,
+        })
+    }
+
+    fn observe_into(
+        &mut self,
+        rgb: &RgbFrame,
+        depth: Option<&DepthFrame>,
+        forecasts: Option<&[TagForecast]>,
+        out: &mut FrameTags,
+    ) {
         let k = self.kinect.rgb;
         let (w, h) = (rgb.image.width, rgb.image.height);
-        if (w, h) != (k.width_px as usize, k.height_px as usize)
-            || rgb_to_gray_into(&rgb.image, &mut self.gray).is_err()
-        {
+        if (w, h) != (k.width_px as usize, k.height_px as usize) {
+            out.rejected.bad_image += 1;
+            return;
+        }
+        let plan = self.plan(forecasts);
+        let whole = [Region::whole(w, h, self.detector.config().decimation as f32)];
+        let regions: &[Region] = plan.as_ref().map_or(&whole, |p| &p.regions);
+        if rgb_to_gray_regions_into(&rgb.image, regions, &mut self.gray).is_err() {
             out.rejected.bad_image += 1;
             return;
         }
@@ -306,7 +412,42 @@ impl TagFrontEnd {
             out.rejected.bad_image += 1;
             return;
         };
-        let found = self.detector.detect_with_pose(&view, Some(&k));
+        let mut found = Vec::new();
+        for r in regions {
+            // Regions lie inside the image (planned so, and checked by the grey conversion).
+            if let Ok(mut f) = self.detector.detect_region(&view, r, Some(&k)) {
+                found.append(&mut f);
+            }
+        }
+        match &plan {
+            None => {
+                out.search.whole_frames += 1;
+                self.since_whole = 0;
+                self.lost = false;
+            }
+            Some(p) => {
+                self.since_whole = self.since_whole.saturating_add(1);
+                if p.regions.is_empty() {
+                    out.search.idle_frames += 1;
+                } else {
+                    out.search.region_frames += 1;
+                    out.search.regions += p.regions.len() as u64;
+                    out.search.region_pixels += p.area() as u64;
+                }
+                // Lost: tags found last frame were expected again and none of the expected
+                // was found. (A mapped tag never found, say behind a wall, does not count.)
+                let was_tracked = p.expected.iter().any(|id| self.tracked.contains(id));
+                let any_expected = found.iter().any(|d| p.expected.contains(&d.id));
+                if was_tracked && !any_expected {
+                    out.search.lost += 1;
+                    self.lost = true;
+                }
+            }
+        }
+        if !regions.is_empty() {
+            self.tracked.clear();
+            self.tracked.extend(found.iter().map(|d| d.id));
+        }
         let verdicts = screen(self.detector.config(), &found, w, h, true);
         let depth = match depth.map(|d| &d.image) {
             Some(d) if self.depth_usable(d) => Some(d),
@@ -344,6 +485,11 @@ impl TagFrontEnd {
             }
             match walker_range_bearing(&self.walker_from_camera, &p) {
                 Some((range, bearing)) => {
+                    let z = (self.walker_from_camera * Point3::from(p)).z;
+                    if z.is_finite() {
+                        let e = self.heights.entry(d.id).or_insert((0.0, 0));
+                        *e = (e.0 + z, e.1 + 1);
+                    }
                     out.observations.push(LandmarkObservation {
                         t: rgb.t,
                         id: d.id,

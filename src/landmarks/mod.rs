@@ -8,16 +8,19 @@ mod frontend;
 mod image_file;
 mod noise;
 mod pjpeg_guard;
+mod regions;
 
 pub use bitmap::{tag_bitmap, TagBitmap, TagFamily};
 pub use detect::{
-    rgb_to_gray, rgb_to_gray_into, GrayImage, GrayView, TagDetection, TagDetector, TagPose,
+    rgb_to_gray, rgb_to_gray_into, rgb_to_gray_regions_into, GrayImage, GrayView, Region, TagDetection, TagDetector, TagPose,
     MIN_IMAGE_SIDE_PX,
 };
 pub use frontend::{
-    screen, walker_range_bearing, FrameTags, RejectedTag, Rejection, RejectionCounts, TagFrontEnd,
+    screen, walker_range_bearing, FrameTags, RejectedTag, Rejection, RejectionCounts, SearchCounts,
+    TagFrontEnd,
 };
 pub use image_file::read_gray_image;
+pub use regions::{merge_regions, Height, RegionPlan, RegionPlanner, TagForecast};
 pub use noise::MeasurementNoise;
 
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

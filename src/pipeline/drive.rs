@@ -248,7 +248,7 @@ impl Walk<'_, '_> {
         if let Some(stage) = self.tags.as_mut() {
             if stage.handoff() == Handoff::SameFrame {
                 if let Some((rgb, depth)) = rgb.take() {
-                    stage.submit(rgb, depth, arrived);
+                    stage.submit(rgb, depth, arrived, Some(pipeline.localizer()));
                 }
             }
             detected = stage.take();
@@ -262,7 +262,7 @@ impl Walk<'_, '_> {
         };
         let stop = stepped?;
         if let (Some(stage), Some(rgb)) = (self.tags.as_mut(), rgb) {
-            stage.submit(rgb, &depth, arrived);
+            stage.submit(rgb, &depth, arrived, Some(pipeline.localizer()));
         }
         let depth = Sample::Depth(depth);
         if stop | self.tell_sample(&depth) {

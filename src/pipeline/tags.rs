@@ -8,8 +8,9 @@
 //! - [`Handoff::WhenReady`] (the devices): a step takes whatever the detector has finished and
 //!   never waits; a colour frame that comes while the detector is busy is skipped (counted).
 
-use crate::config::{KinectCalibration, LandmarkConfig};
-use crate::landmarks::{LandmarkError, RejectionCounts, TagFrontEnd};
+use crate::config::{KinectCalibration, LandmarkConfig, RegionConfig};
+use crate::landmarks::{LandmarkError, RejectionCounts, SearchCounts, TagForecast, TagFrontEnd};
+use crate::localize::Localizer;
 use crate::sensors::{DepthFrame, LandmarkObservation, RgbFrame};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError};
 use std::thread::JoinHandle;
@@ -39,17 +40,23 @@ pub struct DetectionStats {
     pub detect_seconds: f64,
     /// Wall-clock ms from a colour frame's arrival to its tags being used by a step.
     pub latency_ms: Vec<f64>,
+    /// How the frames were searched (whole, in predicted regions, not at all), as of the last
+    /// result used.
+    pub search: SearchCounts,
 }
 
 struct Job {
     rgb: RgbFrame,
     depth: DepthFrame,
+    /// The mapped tags as the walker expects to see them (`None`: search the whole frame).
+    forecasts: Option<Vec<TagForecast>>,
     arrived: Instant,
 }
 
 struct Done {
     observations: Vec<LandmarkObservation>,
     counts: RejectionCounts,
+    search: SearchCounts,
     seconds: f64,
     arrived: Instant,
 }
@@ -62,6 +69,7 @@ pub struct TagStage {
     in_flight: bool,
     counts: RejectionCounts,
     stats: DetectionStats,
+    regions: RegionConfig,
 }
 
 impl TagStage {
@@ -75,6 +83,7 @@ impl TagStage {
         let (jobs_tx, jobs_rx) = sync_channel::<Job>(1);
         let (done_tx, done_rx) = sync_channel::<Done>(1);
         let (ready_tx, ready_rx) = sync_channel::<Result<(), LandmarkError>>(1);
+        let regions = config.regions.clone();
         let (config, kinect) = (config.clone(), *kinect);
         let worker = std::thread::Builder::new()
             .name("tag-detector".into())
@@ -91,10 +100,15 @@ impl TagStage {
                 };
                 for job in jobs_rx {
                     let clock = Instant::now();
-                    let tags = front_end.observe(&job.rgb, Some(&job.depth));
+                    let tags = front_end.observe_forecast(
+                        &job.rgb,
+                        Some(&job.depth),
+                        job.forecasts.as_deref(),
+                    );
                     let done = Done {
                         observations: tags.observations,
                         counts: *front_end.counts(),
+                        search: *front_end.search_counts(),
                         seconds: clock.elapsed().as_secs_f64(),
                         arrived: job.arrived,
                     };
@@ -121,6 +135,7 @@ impl TagStage {
             in_flight: false,
             counts: RejectionCounts::default(),
             stats: DetectionStats::default(),
+            regions,
         })
     }
 
@@ -155,6 +170,7 @@ impl TagStage {
             return Vec::new();
         };
         self.counts = done.counts;
+        self.stats.search = done.search;
         self.stats.used += 1;
         self.stats.detect_seconds += done.seconds;
         self.stats
@@ -163,8 +179,15 @@ impl TagStage {
         done.observations
     }
 
-    /// Hands a colour frame (and the depth frame that refines its ranges) to the detector.
-    pub fn submit(&mut self, rgb: RgbFrame, depth: &DepthFrame, arrived: Instant) {
+    /// Hands a colour frame (and the depth frame that refines its ranges) to the detector, with
+    /// where `localizer` (its pose estimate and map, as of this frame) expects the mapped tags.
+    pub fn submit(
+        &mut self,
+        rgb: RgbFrame,
+        depth: &DepthFrame,
+        arrived: Instant,
+        localizer: Option<&dyn Localizer>,
+    ) {
         if self.in_flight {
             // Only when ready: the previous frame's tags are not taken yet.
             self.stats.skipped_busy += 1;
@@ -174,6 +197,7 @@ impl TagStage {
         let job = Job {
             rgb,
             depth: depth.clone(),
+            forecasts: localizer.map(|l| forecasts(l, &self.regions)),
             arrived,
         };
         if jobs.send(job).is_ok() {
@@ -194,6 +218,25 @@ impl TagStage {
     pub fn stats(&self) -> &DetectionStats {
         &self.stats
     }
+}
+
+/// The localizer's mapped tags as the walker expects to see them from its pose estimate.
+pub fn forecasts(localizer: &dyn Localizer, config: &RegionConfig) -> Vec<TagForecast> {
+    let estimate = localizer.estimate();
+    localizer
+        .landmarks()
+        .iter()
+        .map(|(id, l)| {
+            TagForecast::from_map(
+                &estimate.pose,
+                &estimate.covariance,
+                *id,
+                &l.mean,
+                &l.covariance,
+                config,
+            )
+        })
+        .collect()
 }
 
 impl Drop for TagStage {
@@ -238,9 +281,9 @@ mod tests {
     fn when_ready_a_busy_detector_skips_the_frame_and_a_step_never_waits_for_it() {
         let mut s = stage(Handoff::WhenReady);
         let (rgb, depth) = frames(0.0);
-        s.submit(rgb.clone(), &depth, Instant::now());
+        s.submit(rgb.clone(), &depth, Instant::now(), None);
         // Its result not taken yet: the next colour frame is skipped, not queued.
-        s.submit(rgb, &depth, Instant::now());
+        s.submit(rgb, &depth, Instant::now(), None);
         assert_eq!((s.stats().submitted, s.stats().skipped_busy), (1, 1));
         // Steps take whatever is finished; the blank frame's result comes, with no tags.
         let mut polls = 0;
@@ -259,7 +302,7 @@ mod tests {
         assert!(s.take().is_empty(), "nothing submitted, nothing waited for");
         for k in 0..3 {
             let (rgb, depth) = frames(k as f64);
-            s.submit(rgb, &depth, Instant::now());
+            s.submit(rgb, &depth, Instant::now(), None);
             s.take();
         }
         assert_eq!((s.stats().submitted, s.stats().used), (3, 3));
