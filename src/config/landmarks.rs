@@ -91,7 +91,7 @@ impl Default for RegionConfig {
             sigmas: 3.0,
             min_position_sigma_m: 0.05,
             min_heading_sigma_rad: 0.035,
-            min_decimated_side_px: 20.0,
+            min_decimated_side_px: 12.0,
             max_area_fraction: 0.5,
             max_range_m: 5.0,
             unseen_height_m: [0.0, 2.5],

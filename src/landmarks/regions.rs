@@ -90,7 +90,11 @@ pub struct Height {
 pub struct RegionPlan {
     /// The rectangles to search, none overlapping.
     pub regions: Vec<Region>,
-    /// The tags expected inside them.
+    /// The tags searched for: wherever they are within their uncertainty, some of them is in
+    /// the frame.
+    pub searched: Vec<u32>,
+    /// The tags that should be found: wherever they are within their uncertainty, the whole of
+    /// them is in the frame (a tag leaving the frame at its edge is searched for, not expected).
     pub expected: Vec<u32>,
     /// The forecasts cannot be bounded in the image (a tag beside the camera) or the regions
     /// would cover more than `max_area_fraction` of it: search the whole frame instead.
@@ -164,19 +168,24 @@ impl RegionPlanner {
                 Bound::Outside => {}
                 Bound::Unbounded => {
                     plan.whole_frame = true;
-                    plan.expected.push(f.id);
+                    plan.searched.push(f.id);
                 }
                 Bound::Inside(b) => {
                     let clipped = b.clip(w, h);
                     if clipped.x1 > clipped.x0 && clipped.y1 > clipped.y0 {
                         boxes.push(clipped);
-                        plan.expected.push(f.id);
+                        plan.searched.push(f.id);
+                        if clipped == b {
+                            plan.expected.push(f.id);
+                        }
                     }
                 }
             }
         }
-        plan.expected.sort_unstable();
-        plan.expected.dedup();
+        for ids in [&mut plan.searched, &mut plan.expected] {
+            ids.sort_unstable();
+            ids.dedup();
+        }
         if plan.whole_frame {
             return plan;
         }
@@ -449,6 +458,7 @@ mod tests {
         let plan = p.plan(&[exact(3, 2.0, 0.3)], known(1.0));
         assert!(!plan.whole_frame);
         assert_eq!(plan.expected, vec![3]);
+        assert_eq!(plan.searched, vec![3]);
         assert_eq!(plan.regions.len(), 1);
         let r = plan.regions[0];
         for c in corners_px(&p, 2.0, 0.3, 1.0) {
@@ -468,7 +478,7 @@ mod tests {
         let loose = p.plan(&[f], known(1.0)).regions[0];
         assert!(loose.width > tight.width + 50, "{tight:?} {loose:?}");
         let near = p.plan(&[exact(1, 1.2, 0.0)], known(1.0)).regions[0];
-        let far = p.plan(&[exact(1, 6.0, 0.0)], known(1.0)).regions[0];
+        let far = p.plan(&[exact(1, 4.8, 0.0)], known(1.0)).regions[0];
         assert!(near.decimation > far.decimation, "{near:?} {far:?}");
         assert_eq!(far.decimation, 1.0);
     }
@@ -477,9 +487,15 @@ mod tests {
     fn tags_behind_or_beside_the_camera_get_no_region_or_the_whole_frame() {
         let p = planner();
         let behind = p.plan(&[exact(1, -2.0, 0.0)], known(1.0));
-        assert!(behind.regions.is_empty() && behind.expected.is_empty() && !behind.whole_frame);
+        assert!(behind.regions.is_empty() && behind.searched.is_empty() && !behind.whole_frame);
         let beside = p.plan(&[exact(1, 0.3, 3.0)], known(1.0));
-        assert!(beside.regions.is_empty() && beside.expected.is_empty(), "{beside:?}");
+        assert!(beside.regions.is_empty() && beside.searched.is_empty(), "{beside:?}");
+        // Beyond max_range_m (5 m): left to the whole-frame search.
+        let far = p.plan(&[exact(1, 6.0, 0.0)], known(1.0));
+        assert!(far.regions.is_empty() && far.searched.is_empty(), "{far:?}");
+        // At the edge of the view: searched for, not expected.
+        let edge = p.plan(&[exact(1, 2.0, 1.0)], known(0.4));
+        assert_eq!((edge.searched.len(), edge.expected.len()), (1, 0), "{edge:?}");
         // Straddling the camera plane right ahead: bounded, and so large the whole frame is
         // searched.
         let camera = p.camera_from_walker.inverse().translation.vector;
