@@ -4,22 +4,22 @@
 //!
 //! `tags_walk`: the front-end over 130 colour frames along the obstacle course's route (every
 //! 0.25 m of its first 33 m), searching the whole frame every frame, or the regions where the
-//! tags mapped so far should appear (pose estimate off by 0.05 m and 2 degrees, its stated
-//! uncertainty) with the whole frame every 15 frames. The figure is the median over the walk
+//! tags mapped so far should appear (pose estimate off by 0.04 m and 1 degree, its stated
+//! uncertainty, as FastSLAM's relative spread; the floors added) with the whole frame every 30 frames. The figure is the median over the walk
 //! divided by its 130 frames.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use rollator::config::{load_toml, KinectCalibration, LandmarkConfig};
-use rollator::geometry::Pose2;
 use nalgebra::{Matrix3, Vector2, Vector3};
 use rand::Rng;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
+use rollator::config::{load_toml, KinectCalibration, LandmarkConfig};
+use rollator::geometry::Pose2;
 use rollator::landmarks::{rgb_to_gray, TagDetector, TagForecast, TagFrontEnd};
-use rollator::sim::world::World;
 use rollator::sensors::{DepthFrame, RgbFrame};
 use rollator::sim::kinect::{test_scenes, KinectRenderer, RenderOptions};
+use rollator::sim::world::World;
 use std::hint::black_box;
 use std::path::Path;
 
@@ -95,10 +95,14 @@ fn walk_bench(c: &mut Criterion) {
     let world = World::builtin("obstacle-course").expect("a built-in world");
     let map = world.surveyed_tags(0.02);
     let mut config = LandmarkConfig::default();
-    if let Ok(v) = std::env::var("MINSIDE") { config.regions.min_decimated_side_px = v.parse().unwrap(); }
-    if let Ok(v) = std::env::var("SIGMAS") { config.regions.sigmas = v.parse().unwrap(); }
+    if let Ok(v) = std::env::var("MINSIDE") {
+        config.regions.min_decimated_side_px = v.parse().unwrap();
+    }
+    if let Ok(v) = std::env::var("SIGMAS") {
+        config.regions.sigmas = v.parse().unwrap();
+    }
     let mut rng = ChaCha8Rng::seed_from_u64(7);
-    let sd = [0.05, 0.05, 2f64.to_radians()];
+    let sd = [0.04, 0.04, 1f64.to_radians()];
     let pose_cov = Matrix3::from_diagonal(&Vector3::from(sd.map(|s| s * s)));
     // The frames, and each frame's forecasts: the tags found before it (a mapping filter's map)
     // seen from a pose estimate off by the stated uncertainty.
@@ -108,7 +112,8 @@ fn walk_bench(c: &mut Criterion) {
     for (k, truth) in walk(&world, 0.25, 130).iter().enumerate() {
         let cam = renderer.world_from_camera(truth);
         let rgb = RgbFrame {
-            t: k as f64 / 30.0,
+            // At the trials' colour rate (10 Hz).
+            t: k as f64 / 10.0,
             image: renderer.render_rgb(&world, &renderer.world_from_rgb_camera(&cam), &mut rng),
         };
         let e = Vector3::from_fn(|i, _| sd[i] * rng.sample::<f64, _>(StandardNormal));
@@ -142,11 +147,17 @@ fn walk_bench(c: &mut Criterion) {
     };
     for regions in [false, true] {
         let (n, s) = run(regions);
-        eprintln!("regions {regions}: {n} observations over {} frames; {s:?}", frames.len());
+        eprintln!(
+            "regions {regions}: {n} observations over {} frames; {s:?}",
+            frames.len()
+        );
     }
     let mut group = c.benchmark_group("tags_walk");
     group.sample_size(10);
-    for (name, regions) in [("whole_frame_every_frame", false), ("predicted_regions", true)] {
+    for (name, regions) in [
+        ("whole_frame_every_frame", false),
+        ("predicted_regions", true),
+    ] {
         group.bench_function(format!("obstacle_course_130_frames_{name}"), |b| {
             b.iter_batched(
                 || TagFrontEnd::new(&config, &calib).expect("default config"),

@@ -132,6 +132,9 @@ pub fn run_run(args: &RunArgs) -> Result<()> {
     }
     write_run_outputs(&args.out, &run, &origin)?;
     print_summary(&run.summary);
+    if let (Some(tags), Some(d)) = (&run.tags, &run.detection) {
+        print_tag_search(tags, d);
+    }
     if !run.shadows.is_empty() {
         compare_localizers(&args.out, &run)?;
     }
@@ -329,6 +332,27 @@ pub fn print_summary(s: &ClosedLoopSummary) {
     println!(
         "  {} frames, {} braking; fail-safe releases {}; pipeline step {:.2} ms mean, {:.2} ms max; {:.1}x real time",
         s.steps, s.braking_steps, s.faults.total(), s.step_ms_mean, s.step_ms_max, s.real_time_factor
+    );
+}
+
+/// One line on the tag detector: what it accepted and how it searched the colour frames.
+pub fn print_tag_search(
+    tags: &rollator::landmarks::RejectionCounts,
+    d: &rollator::pipeline::DetectionStats,
+) {
+    let s = &d.search;
+    let per_region = s.region_pixels as f64 / s.region_frames.max(1) as f64;
+    println!(
+        "  tags: {} accepted, {} rejected in {} colour frames: {} searched whole, {} in predicted regions ({:.0} px each), {} with no mapped tag in view; {} lost; detector {:.2} ms a frame",
+        tags.accepted,
+        tags.rejected(),
+        d.used,
+        s.whole_frames,
+        s.region_frames,
+        per_region,
+        s.idle_frames,
+        s.lost,
+        1e3 * d.detect_seconds / d.used.max(1) as f64
     );
 }
 

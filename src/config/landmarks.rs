@@ -54,27 +54,29 @@ pub struct LandmarkConfig {
 /// `[landmarks.regions]`: where the localizer has a map, each colour frame is searched only in
 /// the rectangles where mapped tags should appear (projected through the pose and its
 /// uncertainty), each at the decimation the tag's predicted size allows; the whole frame every
-/// `full_search_every` frames (to find new tags) and after a frame that found none of the tags
+/// `full_search_interval_s` (to find new tags) and after a frame that found none of the tags
 /// it expected.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RegionConfig {
     /// `false`: every frame is searched whole.
     pub enabled: bool,
-    /// A whole-frame search at least this often (frames; 1 = every frame).
-    pub full_search_every: u32,
+    /// A whole-frame search at least this often (seconds of the frames' clock; 0 = every
+    /// frame).
+    pub full_search_interval_s: f64,
     /// The region holds the tag anywhere within this many standard deviations of its predicted
     /// position.
     pub sigmas: f64,
-    /// Floors on the pose's standard deviation (a filter's particle spread can be much smaller
-    /// than its error).
+    /// A pose error no filter models (the mount, the frame's timing; a particle spread can be
+    /// much smaller than the filter's error), added to the localizer's.
     pub min_position_sigma_m: f64,
     pub min_heading_sigma_rad: f64,
     /// A region is searched at the coarsest decimation (up to 4) that leaves the tag's smallest
     /// predicted side at least this many pixels.
     pub min_decimated_side_px: f64,
-    /// Regions covering more of the frame than this: the whole frame is searched at once.
-    pub max_area_fraction: f64,
+    /// Regions costing more than this fraction of a whole-frame search (the library's time goes
+    /// with the pixels over the decimation squared): the whole frame is searched at once.
+    pub max_cost_fraction: f64,
     /// Mapped tags predicted farther than this (m) are not searched for (the periodic
     /// whole-frame search still finds them).
     pub max_range_m: f64,
@@ -87,12 +89,12 @@ impl Default for RegionConfig {
     fn default() -> Self {
         RegionConfig {
             enabled: true,
-            full_search_every: 15,
+            full_search_interval_s: 1.0,
             sigmas: 3.0,
             min_position_sigma_m: 0.05,
             min_heading_sigma_rad: 0.035,
             min_decimated_side_px: 12.0,
-            max_area_fraction: 0.5,
+            max_cost_fraction: 0.5,
             max_range_m: 5.0,
             unseen_height_m: [0.0, 2.5],
         }
@@ -101,21 +103,35 @@ impl Default for RegionConfig {
 
 impl RegionConfig {
     pub fn validate(&self, v: &mut Validator) {
-        v.check(
-            (1..=10_000).contains(&self.full_search_every),
-            "full_search_every",
-            "an integer in [1, 10000]",
-            self.full_search_every,
+        v.within(
+            "full_search_interval_s",
+            self.full_search_interval_s,
+            0.0,
+            3600.0,
         );
         v.within("sigmas", self.sigmas, 1.0, 10.0);
         v.within("min_position_sigma_m", self.min_position_sigma_m, 0.0, 10.0);
-        v.within("min_heading_sigma_rad", self.min_heading_sigma_rad, 0.0, 1.0);
-        v.within("min_decimated_side_px", self.min_decimated_side_px, 4.0, 1000.0);
-        v.within("max_area_fraction", self.max_area_fraction, 0.0, 1.0);
+        v.within(
+            "min_heading_sigma_rad",
+            self.min_heading_sigma_rad,
+            0.0,
+            1.0,
+        );
+        v.within(
+            "min_decimated_side_px",
+            self.min_decimated_side_px,
+            4.0,
+            1000.0,
+        );
+        v.within("max_cost_fraction", self.max_cost_fraction, 0.0, 1.0);
         v.within("max_range_m", self.max_range_m, 0.5, 100.0);
         let [lo, hi] = self.unseen_height_m;
         v.check(
-            lo.is_finite() && hi.is_finite() && lo <= hi && (-1.0..=10.0).contains(&lo) && hi <= 10.0,
+            lo.is_finite()
+                && hi.is_finite()
+                && lo <= hi
+                && (-1.0..=10.0).contains(&lo)
+                && hi <= 10.0,
             "unseen_height_m",
             "[low, high] with -1 <= low <= high <= 10",
             format!("{:?}", self.unseen_height_m),

@@ -1,7 +1,7 @@
 //! Planar rigid transforms SE(2): the walker's pose on the floor.
 
 use super::{angle_diff, wrap_angle};
-use nalgebra::{Matrix3, Vector2};
+use nalgebra::{Matrix2, Matrix2x3, Matrix3, Vector2};
 use std::ops::Mul;
 
 /// A planar pose: position in metres and heading in radians (counter-clockwise from +x),
@@ -68,6 +68,24 @@ impl Pose2 {
         let (s, c) = self.heading.sin_cos();
         let d = p - self.translation();
         Vector2::new(c * d.x + s * d.y, -s * d.x + c * d.y)
+    }
+
+    /// [`Self::inverse_transform_point`] with uncertainty, linearised: the body-frame point and
+    /// its covariance when this pose has covariance `pose_cov` (x, y, heading) and the point
+    /// `point_cov`, the two independent.
+    pub fn inverse_transform_point_with_covariance(
+        &self,
+        p: Vector2<f64>,
+        pose_cov: &Matrix3<f64>,
+        point_cov: &Matrix2<f64>,
+    ) -> (Vector2<f64>, Matrix2<f64>) {
+        let q = self.inverse_transform_point(p);
+        let (s, c) = self.heading.sin_cos();
+        // q = R^T (p - t): d q / d t = -R^T, d q / d heading = (q.y, -q.x), d q / d p = R^T.
+        let rt = Matrix2::new(c, s, -s, c);
+        let j = Matrix2x3::new(-c, -s, q.y, s, -c, -q.x);
+        let cov = j * pose_cov * j.transpose() + rt * point_cov * rt.transpose();
+        (q, 0.5 * (cov + cov.transpose()))
     }
 
     /// Interpolates between two poses: translation linearly, heading along the shorter arc.

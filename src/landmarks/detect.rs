@@ -105,7 +105,12 @@ impl<'a> GrayView<'a> {
             });
         }
         let start = region.y * self.stride + region.x;
-        GrayView::new(region.width, region.height, self.stride, &self.data[start..])
+        GrayView::new(
+            region.width,
+            region.height,
+            self.stride,
+            &self.data[start..],
+        )
     }
 }
 
@@ -207,7 +212,8 @@ pub fn rgb_to_gray_regions_into(
         out.data.clear();
         out.data.resize(rgb.width * rgb.height, 0);
     }
-    let luma = |p: &[u8]| ((77 * p[0] as u32 + 150 * p[1] as u32 + 29 * p[2] as u32 + 128) >> 8) as u8;
+    let luma =
+        |p: &[u8]| ((77 * p[0] as u32 + 150 * p[1] as u32 + 29 * p[2] as u32 + 128) >> 8) as u8;
     for r in regions {
         for y in r.y..r.y + r.height {
             let src = &rgb.data[3 * (y * rgb.width + r.x)..3 * (y * rgb.width + r.x + r.width)];

@@ -8,7 +8,7 @@
 use super::detect::{
     check_config, rgb_to_gray_regions_into, GrayImage, Region, TagDetection, TagDetector,
 };
-use super::regions::{Height, RegionPlan, RegionPlanner, TagForecast};
+use super::regions::{RegionPlan, RegionPlanner, TagForecast, TagPrior};
 use super::LandmarkError;
 use crate::config::{KinectCalibration, LandmarkConfig, Validate, Validator};
 use crate::geometry::Pose3;
@@ -32,7 +32,18 @@ const DEPTH_WINDOW_MAX_HALF_PX: i64 = 8;
 const MIN_DEPTH_SAMPLES: usize = 3;
 /// Half the span a detected tag's remembered height is searched over (its detections' mean,
 /// give or take the pose estimate's and the mount's errors), metres.
-const KNOWN_HEIGHT_HALF_SPAN_M: f64 = 0.1;
+const KNOWN_HEIGHT_HALF_SPAN_M: f64 = 0.06;
+/// The foreshortening last seen, scaled by this: the view turns a little between frames.
+const FORESHORTENING_MARGIN: f64 = 0.8;
+
+/// What the front-end remembers of a tag it has accepted.
+#[derive(Debug, Clone, Copy, Default)]
+struct Remembered {
+    height_sum_m: f64,
+    detections: u32,
+    /// The last detection's shortest side over a facing tag's side at its depth.
+    foreshortening: f64,
+}
 
 /// How the frames were searched (see `[landmarks.regions]`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
@@ -294,10 +305,10 @@ pub struct TagFrontEnd {
     gray: GrayImage,
     counts: RejectionCounts,
     planner: RegionPlanner,
-    /// Per id: the sum of its detections' heights above the floor and their number.
-    heights: HashMap<u32, (f64, u32)>,
-    /// Frames since the last whole-frame search.
-    since_whole: u32,
+    /// Per id, from its accepted detections.
+    remembered: HashMap<u32, Remembered>,
+    /// The time of the last whole-frame search.
+    last_whole_t: Option<f64>,
     /// Found in the last frame searched: the tags being tracked.
     tracked: Vec<u32>,
     /// The last region search found none of the tracked tags it expected.
@@ -319,15 +330,9 @@ impl TagFrontEnd {
             walker_from_camera,
             gray: GrayImage::default(),
             counts: RejectionCounts::default(),
-            planner: RegionPlanner::new(
-                &config.regions,
-                &kinect.rgb,
-                &walker_from_camera,
-                config.tag_size_m,
-                config.min_border_px,
-            ),
-            heights: HashMap::new(),
-            since_whole: u32::MAX,
+            planner: RegionPlanner::new(config, &kinect.rgb, &walker_from_camera),
+            remembered: HashMap::new(),
+            last_whole_t: None,
             tracked: Vec::new(),
             lost: false,
             search: SearchCounts::default(),
@@ -371,21 +376,47 @@ impl TagFrontEnd {
     }
 
     /// What to search: `None` for the whole frame.
-    fn plan(&self, forecasts: Option<&[TagForecast]>) -> Option<RegionPlan> {
+    fn plan(&self, t: f64, forecasts: Option<&[TagForecast]>) -> Option<RegionPlan> {
         let config = &self.detector.config().regions;
-        let due = self.since_whole.saturating_add(1) >= config.full_search_every;
+        // Also due when the clock went back or is not a number.
+        let due = self
+            .last_whole_t
+            .is_none_or(|t0| !(0.0..config.full_search_interval_s).contains(&(t - t0)));
         let forecasts = forecasts.filter(|_| config.enabled && !due && !self.lost)?;
-        let plan = self.planner.plan(forecasts, |id| self.height(id));
+        let plan = self.planner.plan(forecasts, |id| self.prior(id));
         (!plan.whole_frame).then_some(plan)
     }
 
-    /// A detected tag's height: the mean of its detections'.
-    fn height(&self, id: u32) -> Option<Height> {
-        let &(sum, n) = self.heights.get(&id)?;
-        Some(Height {
-            mean_m: sum / n as f64,
-            half_span_m: KNOWN_HEIGHT_HALF_SPAN_M,
+    /// What the accepted detections of a tag tell: their mean height, the last one's
+    /// foreshortening.
+    fn prior(&self, id: u32) -> Option<TagPrior> {
+        let r = self.remembered.get(&id)?;
+        Some(TagPrior {
+            height_m: r.height_sum_m / r.detections as f64,
+            height_half_span_m: KNOWN_HEIGHT_HALF_SPAN_M,
+            foreshortening: FORESHORTENING_MARGIN * r.foreshortening,
         })
+    }
+
+    /// Remembers an accepted detection of a tag whose centre is at `p` in the camera frame.
+    fn remember(&mut self, d: &TagDetection, p: &Vector3<f64>) {
+        let z = (self.walker_from_camera * Point3::from(*p)).z;
+        let k = &self.kinect.rgb;
+        let facing_px = k.fx_px.min(k.fy_px) * self.detector.config().tag_size_m / p.z;
+        let shortest = (0..4)
+            .map(|i| {
+                let (a, b) = (d.corners[i], d.corners[(i + 1) % 4]);
+                (a[0] - b[0]).hypot(a[1] - b[1])
+            })
+            .fold(f64::INFINITY, f64::min);
+        let foreshortening = shortest / facing_px;
+        if !(z.is_finite() && foreshortening.is_finite()) {
+            return;
+        }
+        let r = self.remembered.entry(d.id).or_default();
+        r.height_sum_m += z;
+        r.detections += 1;
+        r.foreshortening = foreshortening.clamp(0.05, 1.0);
     }
 
     fn observe_into(
@@ -401,8 +432,12 @@ impl TagFrontEnd {
             out.rejected.bad_image += 1;
             return;
         }
-        let plan = self.plan(forecasts);
-        let whole = [Region::whole(w, h, self.detector.config().decimation as f32)];
+        let plan = self.plan(rgb.t, forecasts);
+        let whole = [Region::whole(
+            w,
+            h,
+            self.detector.config().decimation as f32,
+        )];
         let regions: &[Region] = plan.as_ref().map_or(&whole, |p| &p.regions);
         if rgb_to_gray_regions_into(&rgb.image, regions, &mut self.gray).is_err() {
             out.rejected.bad_image += 1;
@@ -422,11 +457,10 @@ impl TagFrontEnd {
         match &plan {
             None => {
                 out.search.whole_frames += 1;
-                self.since_whole = 0;
+                self.last_whole_t = Some(rgb.t);
                 self.lost = false;
             }
             Some(p) => {
-                self.since_whole = self.since_whole.saturating_add(1);
                 if p.regions.is_empty() {
                     out.search.idle_frames += 1;
                 } else {
@@ -485,11 +519,7 @@ impl TagFrontEnd {
             }
             match walker_range_bearing(&self.walker_from_camera, &p) {
                 Some((range, bearing)) => {
-                    let z = (self.walker_from_camera * Point3::from(p)).z;
-                    if z.is_finite() {
-                        let e = self.heights.entry(d.id).or_insert((0.0, 0));
-                        *e = (e.0 + z, e.1 + 1);
-                    }
+                    self.remember(&d, &p);
                     out.observations.push(LandmarkObservation {
                         t: rgb.t,
                         id: d.id,

@@ -12,16 +12,18 @@ mod regions;
 
 pub use bitmap::{tag_bitmap, TagBitmap, TagFamily};
 pub use detect::{
-    rgb_to_gray, rgb_to_gray_into, rgb_to_gray_regions_into, GrayImage, GrayView, Region, TagDetection, TagDetector, TagPose,
-    MIN_IMAGE_SIDE_PX,
+    rgb_to_gray, rgb_to_gray_into, rgb_to_gray_regions_into, GrayImage, GrayView, Region,
+    TagDetection, TagDetector, TagPose, MIN_IMAGE_SIDE_PX,
 };
 pub use frontend::{
     screen, walker_range_bearing, FrameTags, RejectedTag, Rejection, RejectionCounts, SearchCounts,
     TagFrontEnd,
 };
 pub use image_file::read_gray_image;
-pub use regions::{merge_regions, Height, RegionPlan, RegionPlanner, TagForecast};
 pub use noise::MeasurementNoise;
+pub use regions::{
+    merge_regions, RegionPlan, RegionPlanner, TagForecast, TagPrior, UNSEEN_FORESHORTENING,
+};
 
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum LandmarkError {

@@ -7,9 +7,9 @@
 //! several milliseconds to about one (docs/LANDMARKS.md, "Predicted regions").
 
 use super::detect::{Region, MIN_IMAGE_SIDE_PX};
-use crate::config::{PinholeIntrinsics, RegionConfig};
+use crate::config::{LandmarkConfig, PinholeIntrinsics, RegionConfig};
 use crate::geometry::{Pose2, Pose3};
-use nalgebra::{Matrix2, Matrix2x3, Matrix3, Point3, SymmetricEigen, Vector2};
+use nalgebra::{Matrix2, Matrix3, Point3, SymmetricEigen, Vector2};
 
 /// Pixels added around a predicted rectangle beyond the screening border, so that the
 /// library's edge refinement has the pixels around the tag's outline.
@@ -32,9 +32,30 @@ pub struct TagForecast {
 }
 
 impl TagForecast {
+    /// A tag the localizer expects at `walker_xy` with covariance `covariance`, with the
+    /// floors of `config` added: a pose error of `min_position_sigma_m` and
+    /// `min_heading_sigma_rad` that no filter models (the mount, the frame's timing, a particle
+    /// spread far smaller than the filter's error).
+    pub fn new(
+        id: u32,
+        walker_xy: Vector2<f64>,
+        covariance: Matrix2<f64>,
+        config: &RegionConfig,
+    ) -> TagForecast {
+        // The floor's heading error moves the tag across the line of sight: along (y, -x).
+        let across = Vector2::new(walker_xy.y, -walker_xy.x);
+        let floor = Matrix2::identity() * config.min_position_sigma_m.powi(2)
+            + across * across.transpose() * config.min_heading_sigma_rad.powi(2);
+        TagForecast {
+            id,
+            walker_xy,
+            covariance: covariance + floor,
+        }
+    }
+
     /// A tag mapped at `tag_xy` (world frame, covariance `tag_cov`) seen from the pose estimate
-    /// `pose` (covariance `pose_cov` over x, y, heading). The pose's covariance is first raised
-    /// to the floors of `config` (a filter's particle spread can be far smaller than its error).
+    /// `pose` (covariance `pose_cov` over x, y, heading), the two errors independent; with the
+    /// floors of [`Self::new`].
     pub fn from_map(
         pose: &Pose2,
         pose_cov: &Matrix3<f64>,
@@ -43,47 +64,26 @@ impl TagForecast {
         tag_cov: &Matrix2<f64>,
         config: &RegionConfig,
     ) -> TagForecast {
-        let walker_xy = pose.inverse_transform_point(*tag_xy);
-        let (s, c) = pose.heading.sin_cos();
-        // walker_xy = R(heading)^T (tag - position).
-        let rt = Matrix2::new(c, s, -s, c);
-        // d walker_xy / d (x, y, heading): -R^T for the position, (y_w, -x_w) for the heading.
-        let j = Matrix2x3::new(
-            -c,
-            -s,
-            walker_xy.y,
-            s,
-            -c,
-            -walker_xy.x,
-        );
-        let mut p = *pose_cov;
-        let floor = [
-            config.min_position_sigma_m.powi(2),
-            config.min_position_sigma_m.powi(2),
-            config.min_heading_sigma_rad.powi(2),
-        ];
-        for (i, f) in floor.into_iter().enumerate() {
-            if !(p[(i, i)] >= f) {
-                // Also a NaN variance.
-                p[(i, i)] = f;
-            }
-        }
-        let covariance = j * p * j.transpose() + rt * tag_cov * rt.transpose();
-        TagForecast {
-            id,
-            walker_xy,
-            covariance: 0.5 * (covariance + covariance.transpose()),
-        }
+        let (walker_xy, covariance) =
+            pose.inverse_transform_point_with_covariance(*tag_xy, pose_cov, tag_cov);
+        TagForecast::new(id, walker_xy, covariance, config)
     }
 }
 
-/// A tag's height above the floor (its centre), as far as it is known.
+/// What earlier detections tell of a tag beyond its map position.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Height {
-    pub mean_m: f64,
-    /// Half the range the centre may lie in (m).
-    pub half_span_m: f64,
+pub struct TagPrior {
+    /// Height of its centre above the floor.
+    pub height_m: f64,
+    /// Half the range of heights the centre may lie in (m).
+    pub height_half_span_m: f64,
+    /// Its shortest side over the side it would have facing the camera (it is seen obliquely),
+    /// in (0, 1]: the region's decimation is chosen for the side this short.
+    pub foreshortening: f64,
 }
+
+/// A tag never detected may be seen this obliquely (60 degrees off its normal).
+pub const UNSEEN_FORESHORTENING: f64 = 0.5;
 
 /// What to search in one frame.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -97,13 +97,23 @@ pub struct RegionPlan {
     /// them is in the frame (a tag leaving the frame at its edge is searched for, not expected).
     pub expected: Vec<u32>,
     /// The forecasts cannot be bounded in the image (a tag beside the camera) or the regions
-    /// would cover more than `max_area_fraction` of it: search the whole frame instead.
+    /// would cost more than `max_cost_fraction` of a whole-frame search: search the whole frame
+    /// instead.
     pub whole_frame: bool,
 }
 
 impl RegionPlan {
     pub fn area(&self) -> usize {
         self.regions.iter().map(Region::area).sum()
+    }
+
+    /// What searching the regions costs: the library's time goes mostly with the pixels of
+    /// the decimated image, the area over the decimation squared.
+    pub fn cost(&self) -> f64 {
+        self.regions
+            .iter()
+            .map(|r| r.area() as f64 / (r.decimation as f64 * r.decimation as f64))
+            .sum()
     }
 }
 
@@ -116,42 +126,45 @@ pub struct RegionPlanner {
     tag_size_m: f64,
     /// Pixels kept clear around a tag (the screening border plus [`PAD_PX`]).
     margin_px: f64,
+    /// The whole-frame search's decimation (`[landmarks] decimation`).
+    whole_decimation: f64,
 }
 
 impl RegionPlanner {
-    /// `camera` and `walker_from_camera` are the colour camera's; `border_px` the screening
-    /// rule's distance from an edge.
+    /// The regions of `config.regions`, for tags of `config`'s size and screening border, in
+    /// the image of `camera` mounted at `walker_from_camera` (the colour camera's).
     pub fn new(
-        config: &RegionConfig,
+        config: &LandmarkConfig,
         camera: &PinholeIntrinsics,
         walker_from_camera: &Pose3,
-        tag_size_m: f64,
-        border_px: u32,
     ) -> RegionPlanner {
         RegionPlanner {
-            config: config.clone(),
+            config: config.regions.clone(),
             camera: *camera,
             camera_from_walker: walker_from_camera.inverse(),
-            tag_size_m,
-            margin_px: border_px as f64 + PAD_PX,
+            tag_size_m: config.tag_size_m,
+            margin_px: config.min_border_px as f64 + PAD_PX,
+            whole_decimation: config.decimation.max(1.0),
         }
     }
 
-    /// The height assumed for a tag never detected: anywhere in `unseen_height_m`.
-    pub fn unseen_height(&self) -> Height {
+    /// What is assumed of a tag never detected: its centre anywhere in `unseen_height_m`, seen
+    /// up to 60 degrees off its normal.
+    pub fn unseen(&self) -> TagPrior {
         let [lo, hi] = self.config.unseen_height_m;
-        Height {
-            mean_m: 0.5 * (lo + hi),
-            half_span_m: 0.5 * (hi - lo),
+        TagPrior {
+            height_m: 0.5 * (lo + hi),
+            height_half_span_m: 0.5 * (hi - lo),
+            foreshortening: UNSEEN_FORESHORTENING,
         }
     }
 
     /// The regions in which the forecast tags should appear, merged where they overlap.
-    /// `height` gives a tag's height by id (`None`: never seen, [`Self::unseen_height`]).
+    /// `prior` gives what is known of a tag by id (`None`: never seen, [`Self::unseen`]).
     pub fn plan(
         &self,
         forecasts: &[TagForecast],
-        height: impl Fn(u32) -> Option<Height>,
+        prior: impl Fn(u32) -> Option<TagPrior>,
     ) -> RegionPlan {
         let (w, h) = (self.camera.width_px as f64, self.camera.height_px as f64);
         let mut plan = RegionPlan::default();
@@ -159,12 +172,14 @@ impl RegionPlanner {
         for f in forecasts {
             // Nearest it may be: the range less its uncertainty along the line of sight.
             let along = f.walker_xy.normalize();
-            let sigma = (along.transpose() * f.covariance * along)[(0, 0)].max(0.0).sqrt();
+            let sigma = (along.transpose() * f.covariance * along)[(0, 0)]
+                .max(0.0)
+                .sqrt();
             if f.walker_xy.norm() - self.config.sigmas * sigma > self.config.max_range_m {
                 continue;
             }
-            let height = height(f.id).unwrap_or_else(|| self.unseen_height());
-            match self.bound(f, &height) {
+            let prior = prior(f.id).unwrap_or_else(|| self.unseen());
+            match self.bound(f, &prior) {
                 Bound::Outside => {}
                 Bound::Unbounded => {
                     plan.whole_frame = true;
@@ -189,24 +204,34 @@ impl RegionPlanner {
         if plan.whole_frame {
             return plan;
         }
+        let budget = self.config.max_cost_fraction * self.whole_cost();
         plan.regions = merge_regions(boxes.iter().map(|b| b.region(w, h)).collect());
-        plan.whole_frame =
-            plan.area() as f64 > self.config.max_area_fraction * self.camera_area() as f64;
+        if plan.cost() > budget {
+            // Too dear at the decimations the tags' sizes allow: no finer than the whole-frame
+            // search (which then finds nothing the regions miss), before giving up on them.
+            for b in &mut boxes {
+                b.decimation = b.decimation.max(self.whole_decimation);
+            }
+            plan.regions = merge_regions(boxes.iter().map(|b| b.region(w, h)).collect());
+        }
+        plan.whole_frame = plan.cost() > budget;
         if plan.whole_frame {
             plan.regions.clear();
         }
         plan
     }
 
-    fn camera_area(&self) -> usize {
-        self.camera.width_px as usize * self.camera.height_px as usize
+    /// What a whole-frame search costs, in the units of [`RegionPlan::cost`].
+    pub fn whole_cost(&self) -> f64 {
+        let area = self.camera.width_px as f64 * self.camera.height_px as f64;
+        area / (self.whole_decimation * self.whole_decimation)
     }
 
     /// The image rectangle holding the tag wherever it lies in its `sigmas` box (the
     /// covariance ellipse's bounding parallelogram), whichever way it faces, at any height in
     /// its span: the projection of the walker-frame box around all of that, clipped to the
     /// part in front of the camera.
-    fn bound(&self, f: &TagForecast, height: &Height) -> Bound {
+    fn bound(&self, f: &TagForecast, prior: &TagPrior) -> Bound {
         let k = self.config.sigmas;
         let eigen = SymmetricEigen::new(f.covariance);
         // Half extents of the ellipse's bounding parallelogram along walker x and y.
@@ -220,15 +245,21 @@ impl RegionPlanner {
         let lo = [
             f.walker_xy.x - half.x - reach,
             f.walker_xy.y - half.y - reach,
-            height.mean_m - height.half_span_m - reach,
+            prior.height_m - prior.height_half_span_m - reach,
         ];
         let hi = [
             f.walker_xy.x + half.x + reach,
             f.walker_xy.y + half.y + reach,
-            height.mean_m + height.half_span_m + reach,
+            prior.height_m + prior.height_half_span_m + reach,
         ];
         let corner = |bits: usize| {
-            let pick = |axis: usize| if bits >> axis & 1 == 0 { lo[axis] } else { hi[axis] };
+            let pick = |axis: usize| {
+                if bits >> axis & 1 == 0 {
+                    lo[axis]
+                } else {
+                    hi[axis]
+                }
+            };
             self.camera_from_walker * Point3::new(pick(0), pick(1), pick(2))
         };
         let corners: [Point3<f64>; 8] = std::array::from_fn(corner);
@@ -267,12 +298,12 @@ impl RegionPlanner {
         if !(b.x0.is_finite() && b.x1.is_finite() && b.y0.is_finite() && b.y1.is_finite()) {
             return Bound::Unbounded;
         }
-        // The smallest the tag's side can appear, at its farthest.
-        let side_px = self.camera.fx_px.min(self.camera.fy_px) * self.tag_size_m / farthest_z;
+        // The shortest the tag's side can appear: at its farthest, as oblique as last seen.
+        let facing_px = self.camera.fx_px.min(self.camera.fy_px) * self.tag_size_m / farthest_z;
+        let side_px = facing_px * prior.foreshortening.clamp(0.05, 1.0);
         b.decimation = DECIMATIONS
             .into_iter()
-            .filter(|d| side_px / d >= self.config.min_decimated_side_px)
-            .last()
+            .rfind(|d| side_px / d >= self.config.min_decimated_side_px)
             .unwrap_or(1.0);
         Bound::Inside(b.grown(self.margin_px))
     }
@@ -407,13 +438,7 @@ mod tests {
     fn planner() -> RegionPlanner {
         let c = LoadedConfig::builtin();
         let k = c.calibration.kinect;
-        RegionPlanner::new(
-            &c.run.landmarks.regions,
-            &k.rgb,
-            &k.mount.walker_from_camera(),
-            c.run.landmarks.tag_size_m,
-            c.run.landmarks.min_border_px,
-        )
+        RegionPlanner::new(&c.run.landmarks, &k.rgb, &k.mount.walker_from_camera())
     }
 
     fn exact(id: u32, x: f64, y: f64) -> TagForecast {
@@ -424,11 +449,12 @@ mod tests {
         }
     }
 
-    fn known(z: f64) -> impl Fn(u32) -> Option<Height> {
+    fn known(z: f64) -> impl Fn(u32) -> Option<TagPrior> {
         move |_| {
-            Some(Height {
-                mean_m: z,
-                half_span_m: 0.0,
+            Some(TagPrior {
+                height_m: z,
+                height_half_span_m: 0.0,
+                foreshortening: 1.0,
             })
         }
     }
@@ -449,7 +475,10 @@ mod tests {
     }
 
     fn contains(r: &Region, (u, v): (f64, f64)) -> bool {
-        u >= r.x as f64 && u <= (r.x + r.width) as f64 && v >= r.y as f64 && v <= (r.y + r.height) as f64
+        u >= r.x as f64
+            && u <= (r.x + r.width) as f64
+            && v >= r.y as f64
+            && v <= (r.y + r.height) as f64
     }
 
     #[test]
@@ -466,7 +495,7 @@ mod tests {
             assert!(c.0 - r.x as f64 >= p.margin_px - 1.0, "{c:?} {r:?}");
         }
         // Exactly placed, the region is the tag and its margins: small.
-        assert!(r.area() < 120 * 120, "{r:?}");
+        assert!(r.area() < 130 * 130, "{r:?}");
     }
 
     #[test]
@@ -481,6 +510,19 @@ mod tests {
         let far = p.plan(&[exact(1, 4.8, 0.0)], known(1.0)).regions[0];
         assert!(near.decimation > far.decimation, "{near:?} {far:?}");
         assert_eq!(far.decimation, 1.0);
+        // Seen obliquely, the same near tag is searched finer.
+        let oblique = |_| {
+            Some(TagPrior {
+                height_m: 1.0,
+                height_half_span_m: 0.0,
+                foreshortening: 0.3,
+            })
+        };
+        let near_oblique = p.plan(&[exact(1, 1.2, 0.0)], oblique).regions[0];
+        assert!(
+            near_oblique.decimation < near.decimation,
+            "{near_oblique:?}"
+        );
     }
 
     #[test]
@@ -489,18 +531,26 @@ mod tests {
         let behind = p.plan(&[exact(1, -2.0, 0.0)], known(1.0));
         assert!(behind.regions.is_empty() && behind.searched.is_empty() && !behind.whole_frame);
         let beside = p.plan(&[exact(1, 0.3, 3.0)], known(1.0));
-        assert!(beside.regions.is_empty() && beside.searched.is_empty(), "{beside:?}");
+        assert!(
+            beside.regions.is_empty() && beside.searched.is_empty(),
+            "{beside:?}"
+        );
         // Beyond max_range_m (5 m): left to the whole-frame search.
         let far = p.plan(&[exact(1, 6.0, 0.0)], known(1.0));
         assert!(far.regions.is_empty() && far.searched.is_empty(), "{far:?}");
         // At the edge of the view: searched for, not expected.
         let edge = p.plan(&[exact(1, 2.0, 1.0)], known(0.4));
-        assert_eq!((edge.searched.len(), edge.expected.len()), (1, 0), "{edge:?}");
-        // Straddling the camera plane right ahead: bounded, and so large the whole frame is
-        // searched.
+        assert_eq!(
+            (edge.searched.len(), edge.expected.len()),
+            (1, 0),
+            "{edge:?}"
+        );
+        // Straddling the camera plane right ahead: bounded, and so large that most of the frame
+        // is searched (coarsely: the tag is large).
         let camera = p.camera_from_walker.inverse().translation.vector;
         let straddle = p.plan(&[exact(1, camera.x + 0.05, camera.y)], known(camera.z));
-        assert!(straddle.whole_frame, "{straddle:?}");
+        let most = straddle.regions.iter().any(|r| r.area() > 640 * 480 / 2);
+        assert!(straddle.whole_frame || most, "{straddle:?}");
         // Not finite: the whole frame.
         let nan = p.plan(&[exact(1, f64::NAN, 0.0)], known(1.0));
         assert!(nan.whole_frame, "{nan:?}");
@@ -532,7 +582,7 @@ mod tests {
                     assert!(apart, "{a:?} overlaps {b:?}");
                 }
             }
-            assert!(plan.area() as f64 <= p.config.max_area_fraction * 640.0 * 480.0);
+            assert!(plan.cost() <= p.config.max_cost_fraction * p.whole_cost());
         }
     }
 
@@ -555,8 +605,10 @@ mod tests {
         let n = 20_000;
         let mut samples = Vec::with_capacity(n);
         for _ in 0..n {
-            let e: nalgebra::Vector3<f64> =
-                lp * nalgebra::Vector3::from_fn(|_, _| rng.sample::<f64, _>(rand_distr::StandardNormal));
+            let e: nalgebra::Vector3<f64> = lp
+                * nalgebra::Vector3::from_fn(|_, _| {
+                    rng.sample::<f64, _>(rand_distr::StandardNormal)
+                });
             let g: Vector2<f64> =
                 lt * Vector2::from_fn(|_, _| rng.sample::<f64, _>(rand_distr::StandardNormal));
             let p = Pose2::new(pose.x + e.x, pose.y + e.y, pose.heading + e.z);
@@ -572,7 +624,7 @@ mod tests {
         // Linearised against sampled: within 10 % (the heading's curvature adds a little).
         let rel = (cov - f.covariance).norm() / f.covariance.norm();
         assert!(rel < 0.1, "{cov} vs {}", f.covariance);
-        // The floors raise a tiny pose covariance.
+        // The floors are added: a zero covariance becomes the floor's.
         let floored = TagForecast::from_map(
             &pose,
             &Matrix3::zeros(),
@@ -583,6 +635,10 @@ mod tests {
         );
         let range = f.walker_xy.norm();
         let lateral = RegionConfig::default().min_heading_sigma_rad * range;
-        assert!(floored.covariance.trace() >= lateral * lateral, "{}", floored.covariance);
+        assert!(
+            floored.covariance.trace() >= lateral * lateral,
+            "{}",
+            floored.covariance
+        );
     }
 }

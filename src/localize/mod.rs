@@ -45,7 +45,7 @@ use crate::geometry::Pose2;
 use crate::landmarks::MeasurementNoise;
 use crate::map::OccupancyGrid;
 use crate::sensors::{LandmarkObservation, Time};
-use nalgebra::{Matrix3, Vector2};
+use nalgebra::{Matrix2, Matrix3, Vector2};
 
 /// A pose with its uncertainty. Covariance order: x, y, heading (m^2, m^2 rad, rad^2).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -133,6 +133,37 @@ pub trait Localizer: Send {
     fn landmarks(&self) -> Vec<(u32, LandmarkEstimate)> {
         Vec::new()
     }
+    /// The mapped landmarks as the walker should see them: each one's position in the walker
+    /// frame, mean and covariance (what the tag detector searches around). By default from
+    /// [`Self::estimate`] and [`Self::landmarks`], their errors taken as independent; a filter
+    /// whose map and pose err together (SLAM) gives the spread of the landmark relative to the
+    /// pose, far smaller than the two added.
+    fn landmarks_from_walker(&self) -> Vec<WalkerLandmark> {
+        let e = self.estimate();
+        self.landmarks()
+            .into_iter()
+            .map(|(id, l)| {
+                let (mean, covariance) = e.pose.inverse_transform_point_with_covariance(
+                    l.mean,
+                    &e.covariance,
+                    &l.covariance,
+                );
+                WalkerLandmark {
+                    id,
+                    mean,
+                    covariance,
+                }
+            })
+            .collect()
+    }
+}
+
+/// A mapped landmark in the walker frame (x forward, y left, metres).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WalkerLandmark {
+    pub id: u32,
+    pub mean: Vector2<f64>,
+    pub covariance: Matrix2<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -17,7 +17,7 @@ pub use assemble::FrameAssembler;
 pub use drive::{drive, DriveOptions, DriveSummary, Flow, Observer, StepView};
 pub use gravity::GravityFilter;
 pub use motion::MotionEstimator;
-pub use tags::{DetectionStats, Handoff, TagStage};
+pub use tags::{tag_forecasts, DetectionStats, Handoff, TagStage};
 
 use crate::config::{Calibration, RunConfig};
 use crate::control::{BrakeController, BrakeDuties, Decider, Decision, Motion, OpenSpace};

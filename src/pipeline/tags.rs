@@ -197,7 +197,7 @@ impl TagStage {
         let job = Job {
             rgb,
             depth: depth.clone(),
-            forecasts: localizer.map(|l| forecasts(l, &self.regions)),
+            forecasts: localizer.map(|l| tag_forecasts(l, &self.regions)),
             arrived,
         };
         if jobs.send(job).is_ok() {
@@ -220,22 +220,12 @@ impl TagStage {
     }
 }
 
-/// The localizer's mapped tags as the walker expects to see them from its pose estimate.
-pub fn forecasts(localizer: &dyn Localizer, config: &RegionConfig) -> Vec<TagForecast> {
-    let estimate = localizer.estimate();
+/// The localizer's mapped tags as the walker expects to see them.
+pub fn tag_forecasts(localizer: &dyn Localizer, config: &RegionConfig) -> Vec<TagForecast> {
     localizer
-        .landmarks()
-        .iter()
-        .map(|(id, l)| {
-            TagForecast::from_map(
-                &estimate.pose,
-                &estimate.covariance,
-                *id,
-                &l.mean,
-                &l.covariance,
-                config,
-            )
-        })
+        .landmarks_from_walker()
+        .into_iter()
+        .map(|l| TagForecast::new(l.id, l.mean, l.covariance, config))
         .collect()
 }
 

@@ -103,6 +103,8 @@ pub struct ClosedLoopRun {
     pub shadows: Vec<ShadowRun>,
     /// The tag detector's counts, when it ran.
     pub tags: Option<crate::landmarks::RejectionCounts>,
+    /// How the tag detector searched its frames and what it cost, when it ran.
+    pub detection: Option<crate::pipeline::DetectionStats>,
 }
 
 /// A pipeline that saw every frame of a run but did not drive the brakes.
@@ -232,6 +234,7 @@ pub fn run_closed_loop_with_shadows(
         strongest: watch.strongest,
         shadows: others.0,
         tags: walk.tags,
+        detection: walk.detection,
     })
 }
 

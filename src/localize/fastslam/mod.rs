@@ -41,6 +41,7 @@ use super::particles::{normalize_log_weights, resample_below, weighted_pose_afte
 use super::range_bearing;
 use super::{
     CorrectionReport, Localizer, LocalizerCounts, Observations, OdometryDelta, PoseEstimate,
+    WalkerLandmark,
 };
 use crate::config::{FastSlamConfig, TagMap};
 use crate::geometry::Pose2;
@@ -688,6 +689,53 @@ impl Localizer for FastSlam {
 
     fn landmarks(&self) -> Vec<(u32, LandmarkEstimate)> {
         self.particles[self.best()].map.iter()
+    }
+
+    /// Each landmark of the best particle's map relative to each particle that holds it (moved
+    /// by the motion not yet drawn), as a weighted mixture: map and pose drift together in a
+    /// particle, so this spread is what the walker sees, not the pose's and the map's added.
+    fn landmarks_from_walker(&self) -> Vec<WalkerLandmark> {
+        let pending = self.motion_so_far();
+        let weights: Vec<f64> = self.log_w.iter().map(|l| l.exp()).collect();
+        let mut seen: Vec<(f64, Vector2<f64>, Matrix2<f64>)> = Vec::new();
+        self.particles[self.best()]
+            .map
+            .iter()
+            .into_iter()
+            .filter_map(|(id, _)| {
+                seen.clear();
+                for (p, &w) in self.particles.iter().zip(&weights) {
+                    let Some(l) = p.map.get(id) else { continue };
+                    let (before, cov) = p.pose.inverse_transform_point_with_covariance(
+                        l.mean,
+                        &Matrix3::zeros(),
+                        &l.covariance,
+                    );
+                    let (r, c) = pending.relative.inverse_transform_point_with_covariance(
+                        before,
+                        &pending.covariance,
+                        &cov,
+                    );
+                    seen.push((w, r, c));
+                }
+                let total: f64 = seen.iter().map(|s| s.0).sum();
+                // Also a NaN total.
+                if total.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+                    return None;
+                }
+                let mean = seen.iter().map(|(w, r, _)| r * *w).sum::<Vector2<f64>>() / total;
+                let covariance = seen
+                    .iter()
+                    .map(|(w, r, c)| (c + (r - mean) * (r - mean).transpose()) * *w)
+                    .sum::<Matrix2<f64>>()
+                    / total;
+                Some(WalkerLandmark {
+                    id,
+                    mean,
+                    covariance,
+                })
+            })
+            .collect()
     }
 }
 

@@ -109,6 +109,17 @@ struct Walk {
 /// Drives `f` around the loop: odometry from the measured wheels (the left one under-reading by
 /// `slip` while "braked" on the straights), a frame of observations every 10 steps.
 fn walk(f: &mut FastSlam, slip: f64, measurement_noise: bool, seed: u64) -> Walk {
+    walk_with(f, slip, measurement_noise, seed, |_, _| {})
+}
+
+/// [`walk`], calling `after_frame` with the filter and the true pose after each frame.
+fn walk_with(
+    f: &mut FastSlam,
+    slip: f64,
+    measurement_noise: bool,
+    seed: u64,
+    mut after_frame: impl FnMut(&FastSlam, &Pose2),
+) -> Walk {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let lms = room_landmarks();
     let noise = MeasurementNoise::default();
@@ -146,6 +157,7 @@ fn walk(f: &mut FastSlam, slip: f64, measurement_noise: bool, seed: u64) -> Walk
                 ..Default::default()
             });
             check_invariants(f);
+            after_frame(f, &truth);
             w.truth.push(truth);
             w.estimate.push(f.estimate().pose);
             w.dead_reckoning.push(dr);
@@ -213,6 +225,71 @@ fn zero_motion_noise_and_perfect_measurements_reproduce_the_true_path() {
 /// FastSLAM's error is a small fraction of dead reckoning's at the median, and no seed loses
 /// itself. (A particle filter has a tail: on one seed in twenty FastSLAM 2.0 ends near half
 /// of dead reckoning's error.)
+/// What the tag detector is told to look for: the mapped landmarks in view relative to the
+/// walker. Over seeds of walks with and without slip, the true relative positions lie within
+/// the stated spread with the detector's floors added (the normalised error's tail beyond
+/// chi-square's 99.7 % is small), and that spread is a small fraction of the pose's and the
+/// map's covariances added, which ignore that the two drift together.
+#[test]
+fn landmarks_from_the_walker_state_the_spread_of_the_map_relative_to_the_pose() {
+    let lms = room_landmarks();
+    let floors = crate::config::RegionConfig::default();
+    for slip in [0.0, 0.05] {
+        let (mut n, mut relative_trace, mut added_trace) = (0usize, 0.0, 0.0);
+        let (mut beyond, mut beyond_floored) = (0usize, 0usize);
+        for seed in 0..8 {
+            let mut f = filter(FastSlamVersion::Two, MotionNoiseConfig::default(), seed);
+            walk_with(&mut f, slip, true, seed, |f, truth| {
+                let e = f.estimate();
+                let best: std::collections::HashMap<u32, LandmarkEstimate> =
+                    f.landmarks().into_iter().collect();
+                for l in f.landmarks_from_walker() {
+                    let true_xy = lms.iter().find(|(id, _)| *id == l.id).unwrap().1;
+                    let seen = truth.inverse_transform_point(true_xy);
+                    // Those in view (as `observe` sees them).
+                    if seen.norm() > 4.0 || seen.y.atan2(seen.x).abs() > 0.52 {
+                        continue;
+                    }
+                    let d = seen - l.mean;
+                    let nees =
+                        |c: &Matrix2<f64>| (d.transpose() * c.try_inverse().unwrap() * d)[(0, 0)];
+                    n += 1;
+                    beyond += (nees(&l.covariance) > 11.62) as usize;
+                    let floored =
+                        crate::landmarks::TagForecast::new(l.id, l.mean, l.covariance, &floors);
+                    beyond_floored += (nees(&floored.covariance) > 11.62) as usize;
+                    relative_trace += l.covariance.trace();
+                    let m = &best[&l.id];
+                    let (_, added) = e.pose.inverse_transform_point_with_covariance(
+                        m.mean,
+                        &e.covariance,
+                        &m.covariance,
+                    );
+                    added_trace += added.trace();
+                }
+            });
+        }
+        let tail = |k: usize| k as f64 / n as f64;
+        println!(
+            "slip {slip}: {n} landmark-frames in view; beyond 99.7 %: {:.2} % ({:.2} % with the floors); mean trace {:.5} m^2 relative, {:.5} added",
+            100.0 * tail(beyond),
+            100.0 * tail(beyond_floored),
+            relative_trace / n as f64,
+            added_trace / n as f64
+        );
+        assert!(n > 3000, "{n}");
+        assert!(
+            tail(beyond_floored) < 0.01,
+            "slip {slip}: {}",
+            tail(beyond_floored)
+        );
+        assert!(
+            relative_trace < 0.05 * added_trace,
+            "{relative_trace} vs {added_trace}"
+        );
+    }
+}
+
 #[test]
 fn slip_is_corrected_by_the_landmarks() {
     for version in [FastSlamVersion::One, FastSlamVersion::Two] {
