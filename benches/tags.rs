@@ -94,13 +94,7 @@ fn walk_bench(c: &mut Criterion) {
     let renderer = KinectRenderer::new(&calib, RenderOptions::default()).expect("default options");
     let world = World::builtin("obstacle-course").expect("a built-in world");
     let map = world.surveyed_tags(0.02);
-    let mut config = LandmarkConfig::default();
-    if let Ok(v) = std::env::var("MINSIDE") {
-        config.regions.min_decimated_side_px = v.parse().unwrap();
-    }
-    if let Ok(v) = std::env::var("SIGMAS") {
-        config.regions.sigmas = v.parse().unwrap();
-    }
+    let config = LandmarkConfig::default();
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let sd = [0.04, 0.04, 1f64.to_radians()];
     let pose_cov = Matrix3::from_diagonal(&Vector3::from(sd.map(|s| s * s)));
