@@ -1,5 +1,7 @@
-//! AprilTag detection on its own thread, beside the loop: the costliest step (about 10 ms a colour
-//! frame) never holds up a frame's brake command.
+//! AprilTag detection on its own thread, beside the loop: the costliest step (about 9 ms a whole
+//! colour frame, 2 ms in the regions where the localizer's mapped tags should be) never holds up
+//! a frame's brake command. Each colour frame goes with the localizer's forecasts as of its step
+//! ([`tag_forecasts`]).
 //!
 //! Two hand-offs:
 //! - [`Handoff::NextFrame`] (the simulator, a recording): the tags of the colour frame that went
