@@ -133,6 +133,12 @@ pub trait Localizer: Send {
     fn landmarks(&self) -> Vec<(u32, LandmarkEstimate)> {
         Vec::new()
     }
+    /// Whether it keeps a landmark map ([`Self::landmarks`]; empty when nothing is mapped yet).
+    /// The tag detector searches only where a map says tags are, so without one it searches
+    /// every colour frame whole.
+    fn keeps_landmarks(&self) -> bool {
+        false
+    }
     /// The mapped landmarks as the walker should see them: each one's position in the walker
     /// frame, mean and covariance (what the tag detector searches around). By default from
     /// [`Self::estimate`] and [`Self::landmarks`], their errors taken as independent; a filter

@@ -182,7 +182,8 @@ impl TagStage {
     }
 
     /// Hands a colour frame (and the depth frame that refines its ranges) to the detector, with
-    /// where `localizer` (its pose estimate and map, as of this frame) expects the mapped tags.
+    /// where `localizer` (its pose estimate and map, as of this frame) expects the mapped tags
+    /// (none given, or none kept: the whole frame is searched).
     pub fn submit(
         &mut self,
         rgb: RgbFrame,
@@ -199,7 +200,7 @@ impl TagStage {
         let job = Job {
             rgb,
             depth: depth.clone(),
-            forecasts: localizer.map(|l| tag_forecasts(l, &self.regions)),
+            forecasts: localizer.and_then(|l| tag_forecasts(l, &self.regions)),
             arrived,
         };
         if jobs.send(job).is_ok() {
@@ -222,13 +223,17 @@ impl TagStage {
     }
 }
 
-/// The localizer's mapped tags as the walker expects to see them.
-pub fn tag_forecasts(localizer: &dyn Localizer, config: &RegionConfig) -> Vec<TagForecast> {
-    localizer
-        .landmarks_from_walker()
-        .into_iter()
-        .map(|l| TagForecast::new(l.id, l.mean, l.covariance, config))
-        .collect()
+/// The localizer's mapped tags as the walker expects to see them; `None` when it keeps no
+/// landmark map (dead reckoning driving while a FastSLAM shadow needs the tags, say): the
+/// detector then searches whole frames.
+pub fn tag_forecasts(localizer: &dyn Localizer, config: &RegionConfig) -> Option<Vec<TagForecast>> {
+    localizer.keeps_landmarks().then(|| {
+        localizer
+            .landmarks_from_walker()
+            .into_iter()
+            .map(|l| TagForecast::new(l.id, l.mean, l.covariance, config))
+            .collect()
+    })
 }
 
 impl Drop for TagStage {

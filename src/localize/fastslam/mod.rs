@@ -691,6 +691,10 @@ impl Localizer for FastSlam {
         self.particles[self.best()].map.iter()
     }
 
+    fn keeps_landmarks(&self) -> bool {
+        true
+    }
+
     /// Each landmark of the best particle's map relative to each particle that holds it (moved
     /// by the motion not yet drawn), as a weighted mixture: map and pose drift together in a
     /// particle, so this spread is what the walker sees, not the pose's and the map's added.
