@@ -294,6 +294,22 @@ mod tests {
     }
 
     #[test]
+    fn only_a_localizer_that_keeps_a_landmark_map_gives_forecasts() {
+        use crate::config::LocalizerKind;
+        use crate::localize::{build_localizer, LocalizerSetup};
+        let loaded = LoadedConfig::builtin();
+        let c = &loaded.calibration;
+        let odometry = crate::config::OdometryCalibration::from_walker(&c.walker, &c.encoders);
+        let setup = LocalizerSetup::new(&loaded.run.localizer, &odometry, 1);
+        let regions = &loaded.run.landmarks.regions;
+        let dr = build_localizer(LocalizerKind::DeadReckoning, &setup).unwrap();
+        assert!(tag_forecasts(dr.as_ref(), regions).is_none());
+        // FastSLAM mapping with nothing mapped yet: a forecast of no tags (regions: none).
+        let fs = build_localizer(LocalizerKind::FastSlam2, &setup).unwrap();
+        assert_eq!(tag_forecasts(fs.as_ref(), regions), Some(Vec::new()));
+    }
+
+    #[test]
     fn next_frame_hands_every_result_to_the_following_step() {
         let mut s = stage(Handoff::NextFrame);
         assert!(s.take().is_empty(), "nothing submitted, nothing waited for");
