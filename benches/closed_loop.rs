@@ -11,6 +11,25 @@ use rollator::runs::closed_loop::{fast_trial_settings, run_closed_loop};
 use rollator::sim::simulator::{Floor, SimSettings};
 use rollator::sim::user::UserProfile;
 
+/// The first 10 simulated seconds of an obstacle-course trial with `config` as edited by `edit`.
+fn trial(loaded: &LoadedConfig, edit: impl Fn(&mut rollator::config::RunConfig)) -> u64 {
+    let mut settings = SimSettings::new(
+        "obstacle-course",
+        Floor::Clean,
+        UserProfile::impaired(),
+        1,
+        10.0,
+    );
+    let mut config = loaded.run.clone();
+    edit(&mut config);
+    fast_trial_settings(&mut settings, &mut config);
+    let bar = rollator::progress::Silent;
+    run_closed_loop(settings, &config, &loaded.calibration, None, &bar)
+        .expect("trial")
+        .summary
+        .steps
+}
+
 fn bench(c: &mut Criterion) {
     let loaded = LoadedConfig::builtin();
     let mut group = c.benchmark_group("closed loop");
@@ -21,23 +40,7 @@ fn bench(c: &mut Criterion) {
             controller.name()
         );
         group.bench_function(&name, |b| {
-            b.iter(|| {
-                let mut settings = SimSettings::new(
-                    "obstacle-course",
-                    Floor::Clean,
-                    UserProfile::impaired(),
-                    1,
-                    10.0,
-                );
-                let mut config = loaded.run.clone();
-                config.control.controller = controller;
-                fast_trial_settings(&mut settings, &mut config);
-                let bar = rollator::progress::Silent;
-                run_closed_loop(settings, &config, &loaded.calibration, None, &bar)
-                    .expect("trial")
-                    .summary
-                    .steps
-            })
+            b.iter(|| trial(&loaded, |c| c.control.controller = controller))
         });
     }
     for regions in [false, true] {
@@ -46,23 +49,11 @@ fn bench(c: &mut Criterion) {
         );
         group.bench_function(&name, |b| {
             b.iter(|| {
-                let mut settings = SimSettings::new(
-                    "obstacle-course",
-                    Floor::Clean,
-                    UserProfile::impaired(),
-                    1,
-                    10.0,
-                );
-                let mut config = loaded.run.clone();
-                config.control.controller = ControllerKind::OpenLoop;
-                config.localizer.kind = LocalizerKind::FastSlam2;
-                config.landmarks.regions.enabled = regions;
-                fast_trial_settings(&mut settings, &mut config);
-                let bar = rollator::progress::Silent;
-                run_closed_loop(settings, &config, &loaded.calibration, None, &bar)
-                    .expect("trial")
-                    .summary
-                    .steps
+                trial(&loaded, |c| {
+                    c.control.controller = ControllerKind::OpenLoop;
+                    c.localizer.kind = LocalizerKind::FastSlam2;
+                    c.landmarks.regions.enabled = regions;
+                })
             })
         });
     }

@@ -92,18 +92,7 @@ impl<'a> GrayView<'a> {
     /// The rectangle `region` of this image, sharing its pixels (no copy). Refused when it does
     /// not lie inside the image or is smaller than [`MIN_IMAGE_SIDE_PX`].
     pub fn sub(&self, region: &Region) -> Result<GrayView<'a>, LandmarkError> {
-        let fits = |start: usize, len: usize, total: usize| {
-            start.checked_add(len).is_some_and(|end| end <= total)
-        };
-        if !(fits(region.x, region.width, self.width) && fits(region.y, region.height, self.height))
-        {
-            return Err(LandmarkError::BadImage {
-                reason: format!(
-                    "region {} x {} px at ({}, {}) is not inside the {} x {} px image",
-                    region.width, region.height, region.x, region.y, self.width, self.height
-                ),
-            });
-        }
+        region.check_inside(self.width, self.height)?;
         let start = region.y * self.stride + region.x;
         GrayView::new(
             region.width,
@@ -140,6 +129,22 @@ impl Region {
 
     pub fn area(&self) -> usize {
         self.width * self.height
+    }
+
+    /// Refuses a region that does not lie inside a `width` x `height` image.
+    pub fn check_inside(&self, width: usize, height: usize) -> Result<(), LandmarkError> {
+        let fits = |start: usize, len: usize, total: usize| {
+            start.checked_add(len).is_some_and(|end| end <= total)
+        };
+        if fits(self.x, self.width, width) && fits(self.y, self.height, height) {
+            return Ok(());
+        }
+        Err(LandmarkError::BadImage {
+            reason: format!(
+                "region {} x {} px at ({}, {}) is not inside the {} x {} px image",
+                self.width, self.height, self.x, self.y, width, height
+            ),
+        })
     }
 }
 
@@ -195,16 +200,7 @@ pub fn rgb_to_gray_regions_into(
         }
     }
     for r in regions {
-        let inside = r.x.checked_add(r.width).is_some_and(|e| e <= rgb.width)
-            && r.y.checked_add(r.height).is_some_and(|e| e <= rgb.height);
-        if !inside {
-            return Err(LandmarkError::BadImage {
-                reason: format!(
-                    "region {} x {} px at ({}, {}) is not inside the {} x {} px image",
-                    r.width, r.height, r.x, r.y, rgb.width, rgb.height
-                ),
-            });
-        }
+        r.check_inside(rgb.width, rgb.height)?;
     }
     if (out.width, out.height) != (rgb.width, rgb.height) {
         out.width = rgb.width;

@@ -29,9 +29,9 @@ pub const FREENECT_LOG_ERROR: c_int = 1;
 // `#define FREENECT_COUNTS_PER_G 819` (line 42).
 pub const FREENECT_COUNTS_PER_G: f64 = 819.0;
 
-/// `freenect_frame_mode` (lines 130-145). Its anonymous union (lines 133-137: an `int32_t`,
-/// which libfreenect names `dummy`, a `freenect_video_format` and a `freenect_depth_format`) is
-/// the one 32-bit `format` field here.
+/// `freenect_frame_mode` (lines 130-145). Its anonymous union of three 32-bit members (lines
+/// 133-137: a plain `int32_t` placeholder, a `freenect_video_format` and a
+/// `freenect_depth_format`) is the one 32-bit `format` field here.
 /// 24 bytes; passed and returned by value.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
